@@ -1,6 +1,6 @@
 //! NMEA 0183: GGA, RMC, VTG and GST merged per epoch into one [`GnssFix`].
 //!
-//! Sentence syntax and checksums are the `nmea` crate's; this module adds the stream and the
+//! Sentence syntax and checksums are in [`sentence`]; this module adds the stream and the
 //! epoch logic. Sentences of one epoch share a UTC time (VTG has none and joins the current
 //! epoch); an epoch is emitted when a sentence with a new time arrives, or at
 //! [`NmeaReader::finish`]. Talkers GP, GN, GL, GA, BD/GB are accepted alike.
@@ -24,8 +24,9 @@ use crate::time::{GpsTime, GPS_UTC_LEAP_S};
 use chrono::{Datelike, NaiveDate, NaiveTime, Timelike};
 use gins_fusion::earth::Geodetic;
 use gins_fusion::Vec3;
-use nmea::sentences::{FixType as NmeaFix, GgaData, GstData, RmcData};
-use nmea::ParseResult;
+use sentence::{Gga, Gst, Rmc, Sentence, SentenceError};
+
+pub mod sentence;
 
 /// Knot → m/s.
 const KNOT_M_PER_S: f64 = 1852.0 / 3600.0;
@@ -97,10 +98,10 @@ impl NmeaError {
 #[derive(Debug, Default)]
 struct Epoch {
     time: Option<NaiveTime>,
-    gga: Option<GgaData>,
-    rmc: Option<RmcData>,
-    course_speed: Option<(Option<f32>, Option<f32>)>,
-    gst: Option<GstData>,
+    gga: Option<Gga>,
+    rmc: Option<Rmc>,
+    course_speed: Option<(Option<f64>, Option<f64>)>,
+    gst: Option<Gst>,
 }
 
 /// A streaming NMEA reader (module docs).
@@ -175,31 +176,26 @@ impl NmeaReader {
             self.emit(Err(NmeaError::NotSentence(shown)), sink);
             return;
         }
-        let parsed = match nmea::parse_str(text) {
+        let parsed = match sentence::parse(text) {
             Ok(p) => p,
-            Err(nmea::Error::ChecksumMismatch { calculated, found }) => {
-                self.emit(Err(NmeaError::Checksum { computed: calculated, found }), sink);
+            Err(SentenceError::Checksum { computed, found }) => {
+                self.emit(Err(NmeaError::Checksum { computed, found }), sink);
                 return;
             }
-            Err(nmea::Error::Unsupported(kind)) | Err(nmea::Error::WrongSentenceHeader { found: kind, .. }) => {
-                self.stats.skip(format!("nmea {kind:?} (not used)"));
-                return;
-            }
-            Err(nmea::Error::DisabledSentence) => {
-                let kind: String = text.chars().skip(3).take(3).collect();
-                self.stats.skip(format!("nmea {kind} (not used)"));
+            Err(SentenceError::Unsupported(kind)) => {
+                self.stats.skip(format!("nmea {} (not used)", kind.get(2..).unwrap_or(&kind)));
                 return;
             }
             Err(e) => {
-                self.emit(Err(NmeaError::Malformed(format!("{e:?}"))), sink);
+                self.emit(Err(NmeaError::Malformed(e.to_string())), sink);
                 return;
             }
         };
         let time = match &parsed {
-            ParseResult::GGA(g) => g.fix_time,
-            ParseResult::RMC(r) => r.fix_time,
-            ParseResult::GST(g) => g.time,
-            _ => None,
+            Sentence::Gga(g) => g.time,
+            Sentence::Rmc(r) => r.time,
+            Sentence::Gst(g) => g.time,
+            Sentence::Vtg(_) => None,
         };
         if let Some(t) = time {
             if self.epoch.time.is_some_and(|current| current != t) {
@@ -210,48 +206,47 @@ impl NmeaReader {
             self.epoch.time = Some(t);
         }
         match parsed {
-            ParseResult::GGA(g) => self.epoch.gga = Some(g),
-            ParseResult::RMC(r) => {
-                if let Some(d) = r.fix_date {
+            Sentence::Gga(g) => self.epoch.gga = Some(g),
+            Sentence::Rmc(r) => {
+                if let Some(d) = r.date {
                     self.date = Some(d);
                 }
-                self.epoch.course_speed = Some((r.true_course, r.speed_over_ground));
+                if r.valid {
+                    self.epoch.course_speed = Some((r.course_deg, r.speed_knots));
+                }
                 self.epoch.rmc = Some(r);
             }
-            ParseResult::VTG(v) => {
+            Sentence::Vtg(v) => {
                 if self.epoch.course_speed.is_none() {
-                    self.epoch.course_speed = Some((v.true_course, v.speed_over_ground));
+                    self.epoch.course_speed = Some((v.course_deg, v.speed_knots));
                 }
             }
-            ParseResult::GST(g) => self.epoch.gst = Some(g),
-            other => self.stats.skip(format!("nmea {:?} (not used)", std::mem::discriminant(&other))),
+            Sentence::Gst(g) => self.epoch.gst = Some(g),
         }
     }
 
     fn epoch_fix(&self, e: Epoch) -> Result<GnssFix, NmeaError> {
         let label = e.time.map_or_else(|| "?".to_string(), |t| t.format("%H:%M:%S%.3f").to_string());
         let gga = e.gga.ok_or_else(|| NmeaError::NoPosition(label.clone()))?;
-        let time = gga.fix_time.or(e.time).ok_or_else(|| NmeaError::NoPosition(label.clone()))?;
-        let date = e.rmc.as_ref().and_then(|r| r.fix_date).or(self.date).ok_or_else(|| NmeaError::NoDate(label.clone()))?;
-        let fix = match gga.fix_type {
-            Some(NmeaFix::Gps) => FixType::Fix3d,
-            Some(NmeaFix::DGps | NmeaFix::Pps) => FixType::Dgnss,
-            Some(NmeaFix::Rtk) => FixType::RtkFixed,
-            Some(NmeaFix::FloatRtk) => FixType::RtkFloat,
+        let time = gga.time.or(e.time).ok_or_else(|| NmeaError::NoPosition(label.clone()))?;
+        let date = e.rmc.as_ref().and_then(|r| r.date).or(self.date).ok_or_else(|| NmeaError::NoDate(label.clone()))?;
+        let fix = match gga.quality {
+            1 => FixType::Fix3d,
+            2 | 3 => FixType::Dgnss,
+            4 => FixType::RtkFixed,
+            5 => FixType::RtkFloat,
             _ => return Err(FixError::NoFix.into()),
         };
-        let (lat, lon) = match (gga.latitude, gga.longitude) {
+        let (lat, lon) = match (gga.lat_deg, gga.lon_deg) {
             (Some(lat), Some(lon)) => (lat, lon),
             _ => return Err(FixError::NoFix.into()),
         };
-        let height = f64::from(gga.altitude.unwrap_or(f32::NAN)) + f64::from(gga.geoid_separation.unwrap_or(0.0));
+        let height = gga.altitude_msl_m.unwrap_or(f64::NAN) + gga.geoid_separation_m.unwrap_or(0.0);
         let sod = f64::from(time.num_seconds_from_midnight()) + f64::from(time.nanosecond()) * 1e-9;
         let gps = GpsTime::from_utc(date.year(), date.month(), date.day(), sod).ok_or(FixError::NonFinite("time"))?;
-        let hdop = gga.hdop.map(f64::from);
+        let hdop = gga.hdop;
         let sigma = match &e.gst {
-            Some(GstData { lat_sd: Some(n), long_sd: Some(east), alt_sd: Some(d), .. }) => {
-                Vec3::new(f64::from(*n), f64::from(*east), f64::from(*d))
-            }
+            Some(Gst { lat_sigma_m: Some(n), lon_sigma_m: Some(east), alt_sigma_m: Some(d), .. }) => Vec3::new(*n, *east, *d),
             _ => {
                 let h = hdop.unwrap_or(1.0) * uere_m(fix) / 2f64.sqrt();
                 Vec3::new(h, h, 2.0 * h)
@@ -259,8 +254,8 @@ impl NmeaReader {
         };
         let velocity = match e.course_speed {
             Some((course, Some(knots))) => {
-                let speed = f64::from(knots) * KNOT_M_PER_S;
-                let course = course.map(|c| f64::from(c).to_radians());
+                let speed = knots * KNOT_M_PER_S;
+                let course = course.map(f64::to_radians);
                 match course {
                     Some(c) => Some(Vec3::new(speed * c.cos(), speed * c.sin(), 0.0)),
                     None if speed < 0.01 => Some(Vec3::zeros()),
@@ -281,11 +276,11 @@ impl NmeaReader {
             sigma_pos_n_m: sigma,
             velocity,
             fix,
-            satellites: gga.fix_satellites.map(|n| n.min(255) as u8),
-            geoid_height_m: gga.geoid_separation.map(f64::from),
+            satellites: gga.satellites.map(|n| n.min(255) as u8),
+            geoid_height_m: gga.geoid_separation_m,
             reported: ReportedAccuracy {
-                horizontal_m: e.gst.as_ref().and_then(|g| Some(f64::from(g.lat_sd?).hypot(f64::from(g.long_sd?)))),
-                vertical_m: e.gst.as_ref().and_then(|g| g.alt_sd.map(f64::from)),
+                horizontal_m: e.gst.as_ref().and_then(|g| Some(g.lat_sigma_m?.hypot(g.lon_sigma_m?))),
+                vertical_m: e.gst.as_ref().and_then(|g| g.alt_sigma_m),
                 speed_m_per_s: None,
                 hdop,
             },
@@ -357,8 +352,7 @@ pub fn format_epoch(fix: &GnssFix, talker: &str) -> String {
     bodies
         .iter()
         .map(|b| {
-            let checksum = b.bytes().fold(0u8, |acc, c| acc ^ c);
-            format!("${b}*{checksum:02X}\r\n")
+            format!("${b}*{:02X}\r\n", sentence::checksum(b))
         })
         .collect()
 }
