@@ -27,6 +27,10 @@ pub enum Command {
     Sim(cmd::sim::Args),
     /// Kalman-filter calibration on a stationary base (paper §2.2) and the drift it removes.
     Calibrate(cmd::calibrate::Args),
+    /// The fusion daemon: sources → solver → Zenoh (default: the simulated UAV, real time).
+    Run(cmd::run::Args),
+    /// Subscribe to a daemon's state and print it.
+    Echo(cmd::echo::Args),
 }
 
 /// Parse the process arguments, run, and map the outcome to an exit code (errors are printed
@@ -39,6 +43,8 @@ pub fn main() -> ExitCode {
         Command::Gnss(args) => cmd::gnss::run(&args),
         Command::Sim(args) => cmd::sim::run(&args),
         Command::Calibrate(args) => cmd::calibrate::run(&args),
+        Command::Run(args) => cmd::run::run(&args),
+        Command::Echo(args) => cmd::echo::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,7 +1,7 @@
 //! # gins — loosely coupled INS/GNSS fusion service for MEMS sensors
 //!
-//! The root package: command line, configuration loading, and (as the issues land) the daemon,
-//! its Zenoh bus, sources and sinks. The navigation math lives in [`gins_fusion`], GNSS input in
+//! The root package: command line, configuration loading, the daemon, its Zenoh bus, sources
+//! and sinks. The navigation math lives in [`gins_fusion`], GNSS input in
 //! [`gins_gnss`]; nothing here computes navigation itself.
 //!
 //! - [`cli`]: the `gins` command line (clap), one subcommand per module in [`cmd`].
@@ -10,10 +10,16 @@
 //! - [`cmd`]: the subcommands.
 //! - [`experiment`]: simulated outage-bridging experiments and their scores.
 //! - [`plot`]: SVG/PNG line plots for the reports.
+//! - [`daemon`]: `gins run` — sources, solver, publisher, status.
+//! - [`bus`]: Zenoh session configuration and the key layout.
+//! - [`imu_csv`]: the generic IMU CSV, read as a stream.
 
+pub mod bus;
 pub mod cli;
 pub mod cmd;
 pub mod config;
+pub mod daemon;
 pub mod experiment;
+pub mod imu_csv;
 pub mod plot;
 pub mod report;

@@ -235,7 +235,7 @@ pub struct NavSolution {
 }
 
 /// Counters of everything the navigator refused or did.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct NavCounters {
     /// IMU samples processed.
     pub imu_samples: u64,

@@ -50,24 +50,23 @@ pub struct Args {
     pub out: Option<PathBuf>,
 }
 
-fn read_csv(path: &PathBuf) -> anyhow::Result<Vec<ImuSample>> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+fn read_csv(path: &std::path::Path) -> anyhow::Result<Vec<ImuSample>> {
     let mut out = Vec::new();
-    let mut last_t: Option<f64> = None;
-    for (i, line) in text.lines().enumerate() {
-        let l = line.trim();
-        if l.is_empty() || l.starts_with('#') {
-            continue;
-        }
-        let v: Vec<f64> = l.split(',').map(|x| x.trim().parse::<f64>()).collect::<Result<_, _>>().with_context(|| format!("{}:{}: not 7 numbers", path.display(), i + 1))?;
-        anyhow::ensure!(v.len() >= 7, "{}:{}: {} columns, 7 expected (t, accel xyz, gyro xyz)", path.display(), i + 1, v.len());
-        if let Some(prev) = last_t {
-            let dt = v[0] - prev;
-            if dt > 0.0 && dt < 1.0 {
-                out.push(ImuSample::from_rates(v[0], dt, Vec3::new(v[4], v[5], v[6]), Vec3::new(v[1], v[2], v[3])));
+    let mut refused = 0usize;
+    for row in crate::imu_csv::ImuCsvReader::open(path)? {
+        match row {
+            Ok(s) => out.push(s),
+            Err(e @ crate::imu_csv::ImuCsvError::Io { .. }) => return Err(e.into()),
+            Err(e) => {
+                if refused == 0 {
+                    eprintln!("warning: {e}");
+                }
+                refused += 1;
             }
         }
-        last_t = Some(v[0]);
+    }
+    if refused > 1 {
+        eprintln!("warning: {refused} rows of {} refused in all", path.display());
     }
     anyhow::ensure!(out.len() > 100, "{}: too few samples ({})", path.display(), out.len());
     Ok(out)

@@ -2,6 +2,8 @@
 
 pub mod budget;
 pub mod calibrate;
+pub mod echo;
 pub mod gnss;
+pub mod run;
 pub mod sensors;
 pub mod sim;

@@ -1,0 +1,325 @@
+//! The daemon's configuration (`config/gins.toml`, embedded as the default): who it is on the
+//! bus, what it reads, how the navigator is set up and how often it publishes. Every table
+//! rejects unknown keys, so a misspelt key is an error naming the file, line and key before
+//! anything starts.
+
+use crate::config::{parse_toml, ConfigError, Origin};
+use gins_fusion::nav::HeadingSource;
+use gins_fusion::sim::Vehicle;
+use serde::Deserialize;
+use std::path::{Path, PathBuf};
+
+/// The shipped default: the simulated UAV, paced in real time, with outages.
+pub const EMBEDDED_DAEMON_CONFIG: &str = include_str!("../../config/gins.toml");
+
+/// How fast file and simulated sources play.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Speed {
+    /// A multiple of real time (1 = real time).
+    Factor(f64),
+    /// As fast as the solver takes it (sources wait on the bounded queue; nothing drops).
+    Max,
+}
+
+impl std::str::FromStr for Speed {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        if s == "max" {
+            return Ok(Speed::Max);
+        }
+        match s.parse::<f64>() {
+            Ok(x) if x.is_finite() && x > 0.0 => Ok(Speed::Factor(x)),
+            _ => Err(format!("speed {s:?}: expected a positive number or \"max\"")),
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for Speed {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        #[derive(Deserialize)]
+        #[serde(untagged)]
+        enum Raw {
+            Number(f64),
+            Text(String),
+        }
+        match Raw::deserialize(d)? {
+            Raw::Number(x) => x.to_string().parse(),
+            Raw::Text(s) => s.parse(),
+        }
+        .map_err(serde::de::Error::custom)
+    }
+}
+
+/// The whole daemon configuration.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DaemonConfig {
+    /// This instance's name: the key prefix is `gins/<name>` unless `zenoh.prefix` says else.
+    pub name: String,
+    /// The Zenoh session.
+    #[serde(default)]
+    pub zenoh: ZenohSettings,
+    /// What is published how often.
+    #[serde(default)]
+    pub publish: PublishSettings,
+    /// The navigator.
+    pub navigator: NavigatorSettings,
+    /// Queue sizes.
+    #[serde(default)]
+    pub queues: QueueSettings,
+    /// The inputs (at least one).
+    #[serde(rename = "source")]
+    pub sources: Vec<SourceConfig>,
+    /// Stop after this much input time (s); the command line's `--duration`.
+    #[serde(default)]
+    pub duration_s: Option<f64>,
+}
+
+/// Zenoh session settings. Without `config_file` the defaults are peer mode, listening on
+/// `tcp/127.0.0.1:7447`, multicast scouting off; with it, only the keys given here override the
+/// file.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ZenohSettings {
+    /// `peer`, `client` or `router`.
+    pub mode: Option<String>,
+    /// Endpoints to listen on, e.g. `tcp/0.0.0.0:7447`.
+    pub listen: Option<Vec<String>>,
+    /// Endpoints (routers or peers) to connect to.
+    pub connect: Option<Vec<String>>,
+    /// UDP multicast scouting.
+    pub multicast_scouting: Option<bool>,
+    /// A full Zenoh json5 configuration (routers, TLS, access control).
+    pub config_file: Option<PathBuf>,
+    /// Key prefix (default `gins/<name>`).
+    pub prefix: Option<String>,
+}
+
+/// Default listen endpoint.
+pub const DEFAULT_ENDPOINT: &str = "tcp/127.0.0.1:7447";
+
+/// Publication settings.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PublishSettings {
+    /// Rate of `state` (Hz); at most the IMU rate (higher means every sample).
+    #[serde(default = "default_state_rate")]
+    pub state_rate_hz: f64,
+    /// Publish one `innovation` record per GNSS update attempt.
+    #[serde(default = "yes")]
+    pub innovations: bool,
+    /// Log the status line every second.
+    #[serde(default = "yes")]
+    pub log_status: bool,
+}
+
+fn default_state_rate() -> f64 {
+    50.0
+}
+
+fn yes() -> bool {
+    true
+}
+
+impl Default for PublishSettings {
+    fn default() -> Self {
+        Self { state_rate_hz: default_state_rate(), innovations: true, log_status: true }
+    }
+}
+
+/// Navigator settings; what is not given follows `gins sim`'s defaults for the sensor
+/// ([`crate::experiment::default_navigator`]).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NavigatorSettings {
+    /// Catalog IMU whose datasheet figures set the process noise.
+    pub sensor: String,
+    /// `aircraft` (no vehicle constraints) or `ground` (non-holonomic constraint).
+    #[serde(default = "default_vehicle")]
+    pub vehicle: Vehicle,
+    /// Initial heading source (default: GNSS course above 5 m/s).
+    pub heading: Option<HeadingSource>,
+    /// Static alignment time (s).
+    pub static_s: Option<f64>,
+    /// GNSS antenna position in the body frame (m, FRD).
+    pub lever_arm_b_m: Option<[f64; 3]>,
+    /// Covariance propagation every N IMU samples.
+    pub covariance_every: Option<u32>,
+    /// Longest GNSS latency buffered and fused at the time of validity (s).
+    pub max_delay_s: Option<f64>,
+}
+
+fn default_vehicle() -> Vehicle {
+    Vehicle::Aircraft
+}
+
+/// Queue sizes (messages).
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct QueueSettings {
+    /// Sources → solver.
+    #[serde(default = "default_input_queue")]
+    pub input: usize,
+    /// Solver → publisher.
+    #[serde(default = "default_output_queue")]
+    pub output: usize,
+}
+
+fn default_input_queue() -> usize {
+    4096
+}
+
+fn default_output_queue() -> usize {
+    1024
+}
+
+impl Default for QueueSettings {
+    fn default() -> Self {
+        Self { input: default_input_queue(), output: default_output_queue() }
+    }
+}
+
+/// One input.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum SourceConfig {
+    /// A scenario flown by a catalog sensor with a simulated receiver.
+    Sim {
+        /// A scenario file or the name of a shipped one.
+        scenario: String,
+        /// Catalog IMU.
+        sensor: String,
+        /// GNSS rate (Hz).
+        #[serde(default = "default_gnss_rate")]
+        gnss_rate_hz: f64,
+        /// Outage schedule (`gins sim --outages` syntax); default: 10, 30, 60 s windows.
+        outages: Option<String>,
+        /// Receiver latency (s).
+        #[serde(default)]
+        latency_s: f64,
+        /// Seed of the sensor and receiver noise.
+        #[serde(default = "default_seed")]
+        seed: u64,
+        /// Pace.
+        #[serde(default = "real_time")]
+        speed: Speed,
+    },
+    /// Recorded files: the generic IMU CSV and a GNSS file (RTKLIB .pos, UBX, NMEA).
+    Replay {
+        /// IMU file.
+        imu: PathBuf,
+        /// GNSS file.
+        gnss: PathBuf,
+        /// Pace.
+        #[serde(default = "real_time")]
+        speed: Speed,
+    },
+    /// IMU samples and GNSS fixes published by other processes on `<prefix>/in/imu` and
+    /// `<prefix>/in/gnss` (schemas `gins.imu/1`, `gins.gnss/1`).
+    Zenoh {},
+    /// MAVLink over UDP from a flight controller.
+    Mavlink {
+        /// Local address to receive on, e.g. `0.0.0.0:14550`.
+        bind: String,
+        /// RAW_IMU accelerometer scale (m/s² per count); RAW_IMU is refused without it.
+        raw_accel_m_per_s2_per_count: Option<f64>,
+        /// RAW_IMU gyro scale (rad/s per count).
+        raw_gyro_rad_per_s_per_count: Option<f64>,
+    },
+}
+
+fn default_gnss_rate() -> f64 {
+    5.0
+}
+
+fn default_seed() -> u64 {
+    1
+}
+
+fn real_time() -> Speed {
+    Speed::Factor(1.0)
+}
+
+impl SourceConfig {
+    /// A short name for logs and status.
+    pub fn label(&self) -> String {
+        match self {
+            SourceConfig::Sim { scenario, .. } => format!("sim:{scenario}"),
+            SourceConfig::Replay { imu, .. } => format!("replay:{}", imu.display()),
+            SourceConfig::Zenoh {} => "zenoh".into(),
+            SourceConfig::Mavlink { bind, .. } => format!("mavlink:{bind}"),
+        }
+    }
+
+    /// Override the pace of a paced source (sim, replay).
+    pub fn set_speed(&mut self, pace: Speed) {
+        if let SourceConfig::Sim { speed, .. } | SourceConfig::Replay { speed, .. } = self {
+            *speed = pace;
+        }
+    }
+}
+
+impl DaemonConfig {
+    /// The key prefix.
+    pub fn prefix(&self) -> String {
+        self.zenoh.prefix.clone().unwrap_or_else(|| format!("gins/{}", self.name))
+    }
+
+    /// Parse and check a configuration text.
+    pub fn parse(text: &str, origin: &Origin) -> Result<Self, ConfigError> {
+        let c: DaemonConfig = parse_toml(text, origin)?;
+        let invalid = |message: String| ConfigError::Invalid { origin: origin.clone(), line: None, message };
+        if c.name.is_empty() || c.name.contains(['/', '*', '$', '?', '#']) {
+            return Err(invalid(format!("name {:?}: must be non-empty, without / * $ ? #", c.name)));
+        }
+        if c.sources.is_empty() {
+            return Err(invalid("no [[source]]: the daemon needs at least one input".into()));
+        }
+        if !c.publish.state_rate_hz.is_finite() || c.publish.state_rate_hz <= 0.0 {
+            return Err(invalid(format!("publish.state_rate_hz = {}: must be > 0", c.publish.state_rate_hz)));
+        }
+        if c.queues.input == 0 || c.queues.output == 0 {
+            return Err(invalid("queues: sizes must be ≥ 1".into()));
+        }
+        Ok(c)
+    }
+
+    /// Load from a file, or the embedded default.
+    pub fn load(path: Option<&Path>) -> Result<Self, ConfigError> {
+        match path {
+            Some(p) => {
+                let origin = Origin::File(p.to_path_buf());
+                let text = std::fs::read_to_string(p).map_err(|source| ConfigError::Read { origin: origin.clone(), source })?;
+                Self::parse(&text, &origin)
+            }
+            None => Self::parse(EMBEDDED_DAEMON_CONFIG, &Origin::Embedded("config/gins.toml")),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_embedded_default_is_the_real_time_simulated_uav() {
+        let c = DaemonConfig::load(None).unwrap();
+        assert_eq!(c.prefix(), "gins/uav");
+        assert!(matches!(c.sources.as_slice(), [SourceConfig::Sim { speed: Speed::Factor(s), .. }] if *s == 1.0));
+    }
+
+    #[test]
+    fn an_unknown_key_names_file_line_and_key() {
+        let text = EMBEDDED_DAEMON_CONFIG.replacen("state_rate_hz", "state_rate", 1);
+        let line = text.lines().position(|l| l.starts_with("state_rate ")).unwrap() + 1;
+        let msg = DaemonConfig::parse(&text, &Origin::File("g.toml".into())).unwrap_err().to_string();
+        assert!(msg.starts_with(&format!("g.toml:{line}:")) && msg.contains("state_rate"), "{msg}");
+    }
+
+    #[test]
+    fn speed_reads_numbers_and_max() {
+        assert_eq!("max".parse::<Speed>(), Ok(Speed::Max));
+        assert_eq!("2.5".parse::<Speed>(), Ok(Speed::Factor(2.5)));
+        assert!("-1".parse::<Speed>().is_err() && "fast".parse::<Speed>().is_err());
+    }
+}

@@ -1,0 +1,152 @@
+//! The solver: the one owner of the navigator. It takes inputs in arrival order, feeds them to
+//! [`Navigator`], counts every refusal under its reason, and produces the outgoing state (at the
+//! configured rate of input time) and one innovation record per GNSS update attempt.
+
+use super::input::Input;
+use super::messages::{Innovation, State};
+use gins_fusion::eskf::MeasurementKind;
+use gins_fusion::eskf::control::Outcome;
+use gins_fusion::nav::{Mode, NavCounters, Navigator, NavigatorConfig};
+use gins_fusion::InputError;
+use std::collections::BTreeMap;
+
+/// What the solver hands the publisher.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Output {
+    /// A state to publish on `state` (and answer queries with).
+    State(State),
+    /// A GNSS update attempt for `innovation`.
+    Innovation(Innovation),
+}
+
+/// The solver (module docs).
+#[derive(Debug)]
+pub struct Solver {
+    nav: Navigator,
+    state_period_s: f64,
+    innovations: bool,
+    last_state_t_s: f64,
+    seq: u64,
+    refused: BTreeMap<String, u64>,
+    first_t_s: Option<f64>,
+    last_t_s: Option<f64>,
+    last_gnss_fused_t_s: Option<f64>,
+}
+
+fn imu_reason(e: &InputError) -> &'static str {
+    match e {
+        InputError::NonFinite { .. } => "imu non-finite",
+        InputError::NonPositiveInterval { .. } => "imu non-positive interval",
+        InputError::TimeNotIncreasing { .. } => "imu time not increasing",
+        InputError::OutOfRange { .. } => "imu out of range",
+    }
+}
+
+impl Solver {
+    /// A solver publishing states every `1/state_rate_hz` s of input time.
+    pub fn new(config: NavigatorConfig, state_rate_hz: f64, innovations: bool) -> Self {
+        Self {
+            nav: Navigator::new(config),
+            state_period_s: 1.0 / state_rate_hz,
+            innovations,
+            last_state_t_s: f64::NEG_INFINITY,
+            seq: 0,
+            refused: BTreeMap::new(),
+            first_t_s: None,
+            last_t_s: None,
+            last_gnss_fused_t_s: None,
+        }
+    }
+
+    fn refuse(&mut self, reason: &str) {
+        match self.refused.get_mut(reason) {
+            Some(n) => *n += 1,
+            None => {
+                self.refused.insert(reason.to_string(), 1);
+            }
+        }
+    }
+
+    /// Feed one input; what is to be published goes to `out`.
+    pub fn handle(&mut self, input: &Input, mut out: impl FnMut(Output)) {
+        match input {
+            Input::Imu(s) => {
+                if let Err(e) = self.nav.push_imu(s) {
+                    tracing::debug!(error = %e, "IMU sample refused");
+                    self.refuse(imu_reason(&e));
+                } else {
+                    self.first_t_s.get_or_insert(s.t_s);
+                    self.last_t_s = Some(s.t_s);
+                }
+                // ZUPT and NHC records are not published; drain them so they do not pile up.
+                self.nav.drain_diagnostics().for_each(drop);
+                if s.t_s - self.last_state_t_s >= self.state_period_s - 1e-9 {
+                    if let Some(state) = self.state() {
+                        self.last_state_t_s = s.t_s;
+                        self.seq += 1;
+                        out(Output::State(state));
+                    }
+                }
+            }
+            Input::Gnss(f) => {
+                self.nav.push_gnss(f);
+                let records: Vec<_> = self.nav.drain_diagnostics().filter(|d| matches!(d.kind, MeasurementKind::GnssPosition | MeasurementKind::GnssVelocity)).collect();
+                for d in records {
+                    match d.outcome {
+                        Outcome::Rejected(r) => self.refuse(&format!("gnss {}", r.name())),
+                        Outcome::Fused | Outcome::Reset if d.kind == MeasurementKind::GnssPosition => {
+                            self.last_gnss_fused_t_s = Some(self.last_gnss_fused_t_s.map_or(d.t_s, |t| t.max(d.t_s)));
+                        }
+                        _ => {}
+                    }
+                    if self.innovations {
+                        out(Output::Innovation(Innovation::from_diagnostic(&d)));
+                    }
+                }
+            }
+        }
+    }
+
+    /// The current state message, once aligned.
+    pub fn state(&self) -> Option<State> {
+        self.nav.solution().map(|s| State::from_solution(self.seq, &s, self.gnss_age_s()))
+    }
+
+    /// Input time since the last fused GNSS position (s).
+    pub fn gnss_age_s(&self) -> Option<f64> {
+        Some(self.last_t_s? - self.last_gnss_fused_t_s?)
+    }
+
+    /// Input time covered so far (s).
+    pub fn elapsed_s(&self) -> f64 {
+        match (self.first_t_s, self.last_t_s) {
+            (Some(a), Some(b)) => b - a,
+            _ => 0.0,
+        }
+    }
+
+    /// Time of the latest sample processed.
+    pub fn last_t_s(&self) -> Option<f64> {
+        self.last_t_s
+    }
+
+    /// The navigator's mode.
+    pub fn mode(&self) -> Mode {
+        self.nav.mode()
+    }
+
+    /// The navigator's counters.
+    pub fn counters(&self) -> NavCounters {
+        self.nav.counters()
+    }
+
+    /// Refusals inside the navigator, by reason.
+    pub fn refused(&self) -> &BTreeMap<String, u64> {
+        &self.refused
+    }
+
+    /// States produced so far.
+    pub fn states(&self) -> u64 {
+        self.seq
+    }
+}

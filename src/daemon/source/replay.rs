@@ -1,0 +1,64 @@
+//! The replay source: a recorded IMU file (the generic CSV, read as a stream) and a GNSS file
+//! (RTKLIB .pos, UBX or NMEA, detected from its first bytes), merged in time order: a fix is
+//! delivered once the IMU stream has reached its time of validity.
+
+use super::Pacer;
+use crate::daemon::config::Speed;
+use crate::daemon::input::{Input, InputSender};
+use crate::imu_csv::{ImuCsvError, ImuCsvReader};
+use anyhow::Context;
+use gins_fusion::gnss_fix::GnssFix;
+use std::path::PathBuf;
+
+/// Recorded files to play.
+#[derive(Debug, Clone)]
+pub struct ReplaySource {
+    /// The IMU CSV.
+    pub imu: PathBuf,
+    /// The GNSS fixes, in time order.
+    pub fixes: Vec<GnssFix>,
+    /// Pace.
+    pub speed: Speed,
+}
+
+impl ReplaySource {
+    /// Open and decode the GNSS file, check the IMU file opens (before anything starts).
+    pub fn new(imu: PathBuf, gnss: PathBuf, speed: Speed) -> anyhow::Result<Self> {
+        ImuCsvReader::open(&imu)?;
+        let bytes = std::fs::read(&gnss).with_context(|| format!("cannot read {}", gnss.display()))?;
+        let format = gins_gnss::reader::detect(&bytes).with_context(|| format!("{}: not a GNSS format gins reads (RTKLIB .pos, UBX, NMEA)", gnss.display()))?;
+        let (mut fixes, errors, _) = gins_gnss::reader::read_all(&bytes, format);
+        if let Some(e) = errors.first() {
+            tracing::warn!(file = %gnss.display(), refused = errors.len(), first = %e, "GNSS records refused");
+        }
+        fixes.sort_by(|a, b| a.t_s.total_cmp(&b.t_s));
+        anyhow::ensure!(!fixes.is_empty(), "{}: no usable fixes", gnss.display());
+        Ok(Self { imu, fixes, speed })
+    }
+
+    /// Play the files into the queue.
+    pub async fn run(self, out: InputSender) -> anyhow::Result<()> {
+        let mut pacer = Pacer::new(self.speed);
+        let mut fixes = self.fixes.into_iter().peekable();
+        for row in ImuCsvReader::open(&self.imu)? {
+            let sample = match row {
+                Ok(s) => s,
+                Err(e @ ImuCsvError::Io { .. }) => return Err(e.into()),
+                Err(ImuCsvError::Row { reason, .. }) => {
+                    out.stats.refuse(&format!("imu csv {reason}"));
+                    continue;
+                }
+            };
+            pacer.wait(sample.t_s).await;
+            if out.send(Input::Imu(sample)).await.is_err() {
+                return Ok(());
+            }
+            while let Some(f) = fixes.next_if(|f| f.t_s <= sample.t_s) {
+                if out.send(Input::Gnss(f)).await.is_err() {
+                    return Ok(());
+                }
+            }
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,77 @@
+//! The simulated source: a scenario (`gins sim`'s) flown by a catalog sensor, observed by a
+//! simulated receiver with its outages and latency; fixes are delivered at their arrival time
+//! (validity + latency), so the solver sees what a real receiver link would give it.
+
+use super::Pacer;
+use crate::config::{load_catalog, load_scenario};
+use crate::daemon::config::Speed;
+use crate::daemon::input::{Input, InputSender};
+use gins_fusion::imu::model::ImuErrorModel;
+use gins_fusion::sim::TruthGenerator;
+use gins_gnss::outage::OutageSchedule;
+use gins_gnss::sim::{SimReceiver, SimReceiverConfig, SimulatedFix};
+use std::collections::VecDeque;
+
+/// What the simulated source flies.
+#[derive(Debug, Clone)]
+pub struct SimSource {
+    /// The motion.
+    pub scenario: gins_fusion::sim::Scenario,
+    /// The sensor.
+    pub sensor: gins_fusion::imu::spec::ImuSpec,
+    /// The receiver.
+    pub receiver: SimReceiverConfig,
+    /// Seed of sensor and receiver noise.
+    pub seed: u64,
+    /// Pace.
+    pub speed: Speed,
+}
+
+impl SimSource {
+    /// Resolve the configuration (scenario, catalog sensor, outage schedule) before starting.
+    pub fn new(scenario: &str, sensor: &str, gnss_rate_hz: f64, outages: Option<&str>, latency_s: f64, seed: u64, speed: Speed) -> anyhow::Result<Self> {
+        let scenario = load_scenario(scenario)?;
+        let sensor = load_catalog(None)?.resolve(sensor)?;
+        let mut receiver = SimReceiverConfig::white(gnss_rate_hz);
+        receiver.latency_s = latency_s;
+        receiver.outages = match outages {
+            Some(spec) => spec.parse::<OutageSchedule>()?,
+            None => crate::experiment::default_outages(scenario.duration_s()),
+        };
+        receiver.validate()?;
+        Ok(Self { scenario, sensor, receiver, seed, speed })
+    }
+
+    /// Fly the scenario into the queue; returns at its end or when the solver has gone.
+    pub async fn run(self, out: InputSender) -> anyhow::Result<()> {
+        let trajectory = self.scenario.trajectory()?;
+        let truth = TruthGenerator::new(&trajectory, 1.0 / self.scenario.imu_rate_hz);
+        // The same seed derivation as `gins sim`'s run_once: the daemon's sim reproduces it.
+        let mut unit = ImuErrorModel::new(&self.sensor, self.seed.wrapping_mul(2).wrapping_add(1));
+        let mut receiver = SimReceiver::new(self.receiver.clone(), self.seed.wrapping_mul(2).wrapping_add(2), 0.0, trajectory.duration_s)?;
+        let mut in_flight: VecDeque<SimulatedFix> = VecDeque::new();
+        let mut pacer = Pacer::new(self.speed);
+        for epoch in truth {
+            let t = epoch.state.t_s;
+            pacer.wait(t).await;
+            match unit.apply(&epoch.imu) {
+                Ok(sample) => {
+                    if out.send(Input::Imu(sample)).await.is_err() {
+                        return Ok(());
+                    }
+                }
+                Err(e) => out.stats.refuse(&format!("sensor model: {e}")),
+            }
+            if let Some(f) = receiver.observe(&epoch.state) {
+                in_flight.push_back(f);
+            }
+            while in_flight.front().is_some_and(|f| f.arrival_s <= t + 1e-9) {
+                let f = in_flight.pop_front().expect("checked non-empty");
+                if out.send(Input::Gnss(f.fix)).await.is_err() {
+                    return Ok(());
+                }
+            }
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,573 @@
+//! The real daemon over loopback: started in-process by `gins::daemon::run` (or as the `gins`
+//! binary), each test on its own ports, talked to through Zenoh, UDP and a Python subscriber.
+//! Each test checks content — positions against the simulation truth, counters against what
+//! was sent — not just receipt.
+
+use gins::bus::{self, Keys};
+use gins::config::Origin;
+use gins::daemon::config::DaemonConfig;
+use gins::daemon::messages::{GnssIn, ImuIn, State, Status, IMU_SCHEMA};
+use gins::daemon::Summary;
+use gins_fusion::earth::{curvilinear_difference_n, Geodetic, LocalEarth};
+use gins_fusion::gnss_fix::{FixType, GnssFix, ReportedAccuracy, Velocity};
+use gins_fusion::nav::Mode;
+use gins_fusion::Vec3;
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+use tokio::sync::oneshot;
+use zenoh::sample::SampleKind;
+
+fn free_tcp_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
+}
+
+fn free_udp_port() -> u16 {
+    std::net::UdpSocket::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
+}
+
+/// A daemon configuration for a test: its own name (prefix) and zenoh table, no status log,
+/// states at 10 Hz of input time (`every_sample`: at every IMU sample).
+fn config(name: &str, zenoh: &str, body: &str) -> DaemonConfig {
+    config_at(name, zenoh, body, 10.0)
+}
+
+fn config_at(name: &str, zenoh: &str, body: &str, state_rate_hz: f64) -> DaemonConfig {
+    let text = format!(
+        "name = \"{name}\"\n[zenoh]\n{zenoh}\n[publish]\nstate_rate_hz = {state_rate_hz}\nlog_status = false\n{body}"
+    );
+    DaemonConfig::parse(&text, &Origin::Embedded("test")).unwrap_or_else(|e| panic!("{e}\n{text}"))
+}
+
+fn listening(port: u16) -> String {
+    format!("listen = [\"tcp/127.0.0.1:{port}\"]")
+}
+
+const SIM: &str = r#"
+[navigator]
+sensor = "icm42688p"
+[[source]]
+kind = "sim"
+scenario = "uav-survey"
+sensor = "icm42688p"
+seed = 3
+speed = 25.0
+"#;
+
+/// Start the daemon in-process; the sender shuts it down.
+fn start(config: DaemonConfig) -> (oneshot::Sender<()>, tokio::task::JoinHandle<anyhow::Result<Summary>>) {
+    let (stop, stopped) = oneshot::channel::<()>();
+    let task = tokio::spawn(gins::daemon::run(config, async move {
+        let _ = stopped.await;
+    }));
+    (stop, task)
+}
+
+/// Wait until something accepts TCP on the port, then open a session connected to it.
+async fn connect(port: u16) -> zenoh::Session {
+    for _ in 0..400 {
+        if std::net::TcpStream::connect(("127.0.0.1", port)).is_ok() {
+            return bus::open(&bus::connecting(&format!("tcp/127.0.0.1:{port}"))).await.unwrap();
+        }
+        tokio::time::sleep(Duration::from_millis(25)).await;
+    }
+    panic!("nothing listens on {port}");
+}
+
+/// Wait until the daemon's liveliness token is visible: its inputs are subscribed then.
+async fn wait_alive(session: &zenoh::Session, keys: &Keys) {
+    for _ in 0..200 {
+        let replies = session.liveliness().get(&keys.alive).await.unwrap();
+        if let Ok(r) = replies.recv_async().await {
+            if r.result().is_ok() {
+                return;
+            }
+        }
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    panic!("{} never appeared", keys.alive);
+}
+
+fn collect<T: serde::de::DeserializeOwned + Send + 'static>(sink: &Arc<Mutex<Vec<T>>>) -> impl Fn(zenoh::sample::Sample) + Send + Sync + 'static {
+    let sink = sink.clone();
+    move |s| {
+        let v: T = serde_json::from_slice(&s.payload().to_bytes()).expect("a message of the documented schema");
+        sink.lock().unwrap().push(v);
+    }
+}
+
+/// The latest state from the queryable.
+async fn query_state(session: &zenoh::Session, keys: &Keys) -> Option<State> {
+    let replies = session.get(&keys.state).await.unwrap();
+    let reply = replies.recv_async().await.ok()?;
+    let sample = reply.result().ok()?;
+    assert_eq!(sample.encoding(), &zenoh::bytes::Encoding::APPLICATION_JSON);
+    Some(serde_json::from_slice(&sample.payload().to_bytes()).unwrap())
+}
+
+/// Truth positions of the simulated scenario at its IMU rate, from the same generator.
+fn sim_truth(until_s: f64) -> Vec<(f64, Geodetic)> {
+    let scenario = gins::config::load_scenario("uav-survey").unwrap();
+    let trajectory = scenario.trajectory().unwrap();
+    gins_fusion::sim::TruthGenerator::new(&trajectory, 1.0 / scenario.imu_rate_hz)
+        .take_while(|e| e.state.t_s <= until_s + 1.0)
+        .map(|e| (e.state.t_s, e.state.position))
+        .collect()
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn sim_states_match_the_truth_within_sigma_and_the_token_comes_and_goes() {
+    let port = free_tcp_port();
+    let mut cfg = config("simtest", &listening(port), SIM);
+    cfg.duration_s = Some(200.0);
+    let keys = Keys::new(&cfg.prefix());
+    let (_stop, daemon) = start(cfg);
+    let session = connect(port).await;
+    let states: Arc<Mutex<Vec<State>>> = Arc::default();
+    let _sub = session.declare_subscriber(&keys.state).callback(collect(&states)).await.unwrap();
+    let alive: Arc<Mutex<Vec<SampleKind>>> = Arc::default();
+    let a = alive.clone();
+    let _live = session.liveliness().declare_subscriber(&keys.alive).history(true).callback(move |s| a.lock().unwrap().push(s.kind())).await.unwrap();
+    wait_alive(&session, &keys).await;
+
+    // Mid-run, the queryable answers with the latest state.
+    tokio::time::sleep(Duration::from_secs(4)).await;
+    let queried = query_state(&session, &keys).await.expect("the queryable answers");
+    assert_eq!(queried.schema, "gins.state/1");
+    assert!(queried.seq > 0 && queried.t_s > 60.0, "{queried:?}");
+
+    let summary = daemon.await.unwrap().unwrap();
+    assert!(summary.navigator.gnss_fused > 500, "{:?}", summary.navigator);
+    assert!(summary.final_status.final_status);
+    for _ in 0..100 {
+        if alive.lock().unwrap().contains(&SampleKind::Delete) {
+            break;
+        }
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    assert_eq!(alive.lock().unwrap().as_slice(), [SampleKind::Put, SampleKind::Delete], "token appears, then is withdrawn");
+
+    let states = states.lock().unwrap().clone();
+    let truth = sim_truth(200.0);
+    let navigating: Vec<&State> = states.iter().filter(|s| s.mode == Mode::Navigating).collect();
+    assert!(navigating.len() > 500, "{} navigating states of {}", navigating.len(), states.len());
+    assert!(states.windows(2).all(|w| w[1].seq > w[0].seq && w[1].t_s > w[0].t_s), "ordered");
+    let mut worst: f64 = 0.0;
+    let mut sum_sq = 0.0;
+    for s in &navigating {
+        let i = truth.partition_point(|(t, _)| *t < s.t_s - 1e-6);
+        let (t, p) = truth[i];
+        assert!((t - s.t_s).abs() < 1e-6, "state at {} has no truth sample", s.t_s);
+        let e = curvilinear_difference_n(&Geodetic::from_deg(s.lat_deg, s.lon_deg, s.h_m), &p);
+        for k in 0..3 {
+            let z = e[k] / s.sigma_pos_n_m[k];
+            worst = worst.max(z.abs());
+            sum_sq += z * z;
+        }
+    }
+    let mean_sq = sum_sq / (3 * navigating.len()) as f64;
+    // A consistent filter's normalized errors are N(0,1): the mean square near 1 (these are
+    // correlated samples of one run, so a generous factor), none beyond 5σ.
+    assert!(worst < 5.0, "worst normalized position error {worst:.2}");
+    assert!(mean_sq < 2.5, "mean squared normalized error {mean_sq:.2}");
+}
+
+/// A level, stationary IMU at `p` (yaw 0): Earth rate and the reaction to gravity.
+fn at_rest(p: &Geodetic) -> (Vec3, Vec3) {
+    let e = LocalEarth::at(p.lat_rad, p.h_m);
+    (e.omega_ie_n(), Vec3::new(0.0, 0.0, -e.g_n.z))
+}
+
+fn fix_at(t_s: f64, p: Geodetic) -> GnssFix {
+    GnssFix {
+        t_s,
+        week: None,
+        position: p,
+        sigma_pos_n_m: Vec3::new(0.5, 0.5, 1.0),
+        velocity: Some(Velocity { v_eb_n_m_per_s: Vec3::zeros(), sigma_n_m_per_s: Vec3::repeat(0.1), has_down: true }),
+        fix: FixType::Fix3d,
+        satellites: Some(12),
+        geoid_height_m: None,
+        reported: ReportedAccuracy::default(),
+    }
+}
+
+const STATIC_NAV: &str = r#"
+[navigator]
+sensor = "adis16465"
+vehicle = "ground"
+static_s = 5.0
+heading = { source = "fixed", yaw_deg = 0.0, sigma_deg = 2.0 }
+"#;
+
+fn count(s: &gins::daemon::messages::SourceStatus, reason: &str) -> u64 {
+    s.rejected.get(reason).copied().unwrap_or(0)
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn zenoh_inputs_feed_the_filter_and_bad_messages_are_counted() {
+    let port = free_tcp_port();
+    // A state per sample, so the last sample's state shows it was processed.
+    let cfg = config_at("zin", &listening(port), &format!("{STATIC_NAV}\n[[source]]\nkind = \"zenoh\"\n"), 1000.0);
+    let keys = Keys::new(&cfg.prefix());
+    let (stop, daemon) = start(cfg);
+    let session = connect(port).await;
+    wait_alive(&session, &keys).await;
+    let imu = session.declare_publisher(&keys.in_imu).congestion_control(zenoh::qos::CongestionControl::Block).await.unwrap();
+    let gnss = session.declare_publisher(&keys.in_gnss).congestion_control(zenoh::qos::CongestionControl::Block).await.unwrap();
+
+    let p = Geodetic::from_deg(47.4, 8.5, 430.0);
+    let (w, f) = at_rest(&p);
+    let reading = |t: f64| ImuIn {
+        schema: IMU_SCHEMA.into(),
+        t_s: t,
+        dt_s: None,
+        gyro_rad_per_s: Some(w.into()),
+        accel_m_per_s2: Some(f.into()),
+        dtheta_rad: None,
+        dv_m_per_s: None,
+    };
+    let send_imu = |m: &ImuIn| serde_json::to_vec(m).unwrap();
+    let mut good = 0u64;
+    let mut t = 100.0;
+    for k in 0..3000 {
+        t = 100.0 + k as f64 * 0.01;
+        imu.put(send_imu(&reading(t))).await.unwrap();
+        good += 1;
+        if k % 20 == 0 {
+            gnss.put(serde_json::to_vec(&GnssIn::from_fix(&fix_at(t, p))).unwrap()).await.unwrap();
+        }
+        match k {
+            500 => {
+                // Garbage, an overflowing number, a wrong schema, a mixture of rates and increments.
+                imu.put("not json").await.unwrap();
+                imu.put(r#"{"schema":"gins.imu/1","t_s":1e999,"gyro_rad_per_s":[0,0,0],"accel_m_per_s2":[0,0,-9.8]}"#).await.unwrap();
+                imu.put(send_imu(&ImuIn { schema: "gins.imu/0".into(), ..reading(t + 0.001) })).await.unwrap();
+                imu.put(send_imu(&ImuIn { dtheta_rad: Some([0.0; 3]), ..reading(t + 0.001) })).await.unwrap();
+                gnss.put("{\"schema\":").await.unwrap();
+            }
+            // A duplicate and a sample going backwards.
+            600 => {
+                imu.put(send_imu(&reading(t))).await.unwrap();
+                imu.put(send_imu(&reading(t - 0.5))).await.unwrap();
+            }
+            // An impossible latitude and, once navigating, a 50 m outlier.
+            701 => gnss.put(serde_json::to_vec(&GnssIn { lat_deg: 95.0, ..GnssIn::from_fix(&fix_at(t, p)) }).unwrap()).await.unwrap(),
+            2001 => {
+                let off = gins_fusion::earth::displaced(&p, &Vec3::new(50.0, 0.0, 0.0));
+                gnss.put(serde_json::to_vec(&GnssIn::from_fix(&fix_at(t, off))).unwrap()).await.unwrap();
+            }
+            _ => {}
+        }
+    }
+    // A gap of 2 s: the clock restarts, then 100 more good samples with fixes.
+    for k in 0..100 {
+        t = 132.0 + k as f64 * 0.01;
+        imu.put(send_imu(&reading(t))).await.unwrap();
+        good += 1;
+        if k % 20 == 10 {
+            gnss.put(serde_json::to_vec(&GnssIn::from_fix(&fix_at(t, p))).unwrap()).await.unwrap();
+        }
+    }
+    // The daemon keeps running through all of it: it catches up with the last sample.
+    let mut last = None;
+    for _ in 0..400 {
+        last = query_state(&session, &keys).await;
+        if last.as_ref().is_some_and(|s| (s.t_s - t).abs() < 1e-9) {
+            break;
+        }
+        tokio::time::sleep(Duration::from_millis(25)).await;
+    }
+    let last = last.expect("a state");
+    assert!((last.t_s - t).abs() < 1e-9, "the last state is at {} s, not {t} s", last.t_s);
+    stop.send(()).unwrap();
+    let summary = daemon.await.unwrap().unwrap();
+    let src = &summary.sources[0];
+    assert_eq!(src.dropped_queue_full, 0);
+    assert_eq!(count(src, "imu malformed json"), 2, "{src:?}");
+    assert_eq!(count(src, "imu wrong schema"), 1, "{src:?}");
+    assert_eq!(count(src, "imu needs gyro+accel rates or dtheta+dv increments"), 1, "{src:?}");
+    assert_eq!(count(src, "imu time not increasing"), 2, "{src:?}");
+    assert_eq!(count(src, "imu gap (clock restarted)"), 1, "{src:?}");
+    assert_eq!(count(src, "imu first reading (starts the clock)"), 1, "{src:?}");
+    assert_eq!(count(src, "gnss malformed json"), 1, "{src:?}");
+    // Every good reading but the first (clock start) and the one after the gap reached the filter.
+    assert_eq!(src.imu, good - 2, "{src:?}");
+    assert_eq!(summary.navigator.imu_samples, good - 2);
+    let refused = &summary.final_status.refused;
+    assert_eq!(refused.get("gnss invalid"), Some(&1), "{refused:?}");
+    assert_eq!(refused.get("gnss gate"), Some(&1), "{refused:?}");
+    assert!(summary.navigator.gnss_fused > 100, "{:?}", summary.navigator);
+    assert_eq!(last.mode, Mode::Navigating);
+    let e = curvilinear_difference_n(&Geodetic::from_deg(last.lat_deg, last.lon_deg, last.h_m), &p);
+    for k in 0..3 {
+        assert!(e[k].abs() < 5.0 * last.sigma_pos_n_m[k], "axis {k}: error {:.3} m, σ {:.3} m", e[k], last.sigma_pos_n_m[k]);
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn mavlink_over_udp_feeds_the_filter_and_garbage_is_counted() {
+    use mavlink::dialects::common::{GpsFixType, GpsInputIgnoreFlags, MavMessage, GPS_INPUT_DATA, HIGHRES_IMU_DATA};
+    let (port, udp) = (free_tcp_port(), free_udp_port());
+    let cfg = config_at("mav", &listening(port), &format!("{STATIC_NAV}\n[[source]]\nkind = \"mavlink\"\nbind = \"127.0.0.1:{udp}\"\n"), 1000.0);
+    let keys = Keys::new(&cfg.prefix());
+    let (stop, daemon) = start(cfg);
+    let session = connect(port).await;
+    wait_alive(&session, &keys).await;
+
+    let p = Geodetic::from_deg(47.4, 8.5, 430.0);
+    let (w, f) = at_rest(&p);
+    let sender = tokio::net::UdpSocket::bind("127.0.0.1:0").await.unwrap();
+    sender.connect(("127.0.0.1", udp)).await.unwrap();
+    let header = mavlink::MavHeader { system_id: 1, component_id: 1, sequence: 0 };
+    let frame = |m: &MavMessage| {
+        let mut buf = Vec::new();
+        mavlink::write_v2_msg(&mut buf, header, m).unwrap();
+        buf
+    };
+    let boot_us = 5_000_000u64;
+    let mut sent_imu = 0u64;
+    for k in 0..2000u64 {
+        let time_usec = boot_us + k * 10_000;
+        let imu = MavMessage::HIGHRES_IMU(HIGHRES_IMU_DATA {
+            time_usec,
+            xacc: f.x as f32,
+            yacc: f.y as f32,
+            zacc: f.z as f32,
+            xgyro: w.x as f32,
+            ygyro: w.y as f32,
+            zgyro: w.z as f32,
+            ..Default::default()
+        });
+        sender.send(&frame(&imu)).await.unwrap();
+        sent_imu += 1;
+        if k % 20 == 0 {
+            let gps = MavMessage::GPS_INPUT(GPS_INPUT_DATA {
+                time_usec,
+                lat: (p.lat_rad.to_degrees() * 1e7).round() as i32,
+                lon: (p.lon_rad.to_degrees() * 1e7).round() as i32,
+                alt: p.h_m as f32,
+                hdop: 0.8,
+                vdop: 1.2,
+                horiz_accuracy: 0.7,
+                vert_accuracy: 1.0,
+                speed_accuracy: 0.1,
+                ignore_flags: GpsInputIgnoreFlags::empty(),
+                fix_type: GpsFixType::GPS_FIX_TYPE_3D_FIX,
+                satellites_visible: 14,
+                ..Default::default()
+            });
+            sender.send(&frame(&gps)).await.unwrap();
+        }
+        if k == 700 {
+            // Garbage, and a frame with a broken checksum.
+            sender.send(b"hello, flight controller").await.unwrap();
+            let mut bad = frame(&imu);
+            let n = bad.len();
+            bad[n - 1] ^= 0xff;
+            sender.send(&bad).await.unwrap();
+        }
+        if k % 50 == 0 {
+            // Loopback UDP drops when the receive buffer overflows: pace the sender a little.
+            tokio::time::sleep(Duration::from_millis(2)).await;
+        }
+    }
+    let t_end = (boot_us + 1999 * 10_000) as f64 * 1e-6;
+    let mut last = None;
+    for _ in 0..400 {
+        last = query_state(&session, &keys).await;
+        if last.as_ref().is_some_and(|s| (s.t_s - t_end).abs() < 1e-6) {
+            break;
+        }
+        tokio::time::sleep(Duration::from_millis(25)).await;
+    }
+    stop.send(()).unwrap();
+    let summary = daemon.await.unwrap().unwrap();
+    let src = &summary.sources[0];
+    assert_eq!(count(src, "mavlink datagram without a valid message"), 2, "{src:?}");
+    assert_eq!(src.imu, sent_imu - 1, "all but the clock-starting reading: {src:?}");
+    assert_eq!(src.gnss, 100, "{src:?}");
+    assert!(summary.navigator.gnss_fused > 50, "{:?}", summary.navigator);
+    let last = last.expect("a state");
+    assert!((last.t_s - t_end).abs() < 1e-6, "the last state is at {} s, not {t_end} s", last.t_s);
+    assert_eq!(last.mode, Mode::Navigating);
+    let e = curvilinear_difference_n(&Geodetic::from_deg(last.lat_deg, last.lon_deg, last.h_m), &p);
+    assert!(e.xy().norm() < 5.0 * last.sigma_pos_n_m[0].hypot(last.sigma_pos_n_m[1]), "error {e:?}");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn through_a_router_clients_get_the_same_stream() {
+    let router_port = free_tcp_port();
+    let router = bus::open(&gins::daemon::config::ZenohSettings {
+        mode: Some("router".into()),
+        listen: Some(vec![format!("tcp/127.0.0.1:{router_port}")]),
+        ..Default::default()
+    })
+    .await
+    .unwrap();
+    let endpoint = format!("tcp/127.0.0.1:{router_port}");
+    let client = format!("mode = \"client\"\nlisten = []\nconnect = [\"{endpoint}\"]");
+    let mut cfg = config("routed", &client, SIM);
+    cfg.duration_s = Some(120.0);
+    let keys = Keys::new(&cfg.prefix());
+    let subscriber = bus::open(&gins::daemon::config::ZenohSettings {
+        mode: Some("client".into()),
+        connect: Some(vec![endpoint]),
+        ..bus::connecting("unused")
+    })
+    .await
+    .unwrap();
+    let states: Arc<Mutex<Vec<State>>> = Arc::default();
+    let statuses: Arc<Mutex<Vec<Status>>> = Arc::default();
+    let _s1 = subscriber.declare_subscriber(&keys.state).callback(collect(&states)).await.unwrap();
+    let _s2 = subscriber.declare_subscriber(&keys.status).callback(collect(&statuses)).await.unwrap();
+    let (_stop, daemon) = start(cfg);
+    let summary = daemon.await.unwrap().unwrap();
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    let states = states.lock().unwrap().clone();
+    assert!(states.len() > 300, "{} states through the router", states.len());
+    assert!(states.windows(2).all(|w| w[1].seq > w[0].seq));
+    let last = states.last().unwrap();
+    assert_eq!(last.mode, Mode::Navigating);
+    assert!((last.lat_deg - 54.2).abs() < 0.1 && (last.lon_deg - 37.6).abs() < 0.1, "{last:?}");
+    let statuses = statuses.lock().unwrap().clone();
+    assert!(statuses.last().is_some_and(|s| s.final_status && s.navigator == summary.navigator), "the final status arrives");
+    router.close().await.unwrap();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn the_python_subscriber_decodes_the_state() {
+    let port = free_tcp_port();
+    let cfg = config("py", &listening(port), SIM);
+    let keys = Keys::new(&cfg.prefix());
+    let (stop, daemon) = start(cfg);
+    let session = connect(port).await;
+    wait_alive(&session, &keys).await;
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/examples/subscribe.py");
+    let out = tokio::task::spawn_blocking(move || {
+        std::process::Command::new("python3")
+            .args([script, "--connect", &format!("tcp/127.0.0.1:{port}"), "--key", "gins/py/state", "--count", "5", "--json", "--timeout", "30"])
+            .output()
+            .expect("python3 runs")
+    })
+    .await
+    .unwrap();
+    assert!(out.status.success(), "python subscriber failed: {}", String::from_utf8_lossy(&out.stderr));
+    let lines: Vec<serde_json::Value> = String::from_utf8_lossy(&out.stdout).lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(lines.len(), 5);
+    for v in &lines {
+        assert_eq!(v["schema"], "gins.state/1");
+        assert_eq!(v["key"], "gins/py/state");
+        assert_eq!(v["encoding"], "application/json");
+        // Python decoded the same numbers the daemon published: a state of this scenario.
+        let state: State = serde_json::from_value(serde_json::json!({
+            "schema": v["schema"], "seq": v["seq"], "t_s": v["t_s"], "publish_unix_s": v["publish_unix_s"], "mode": v["mode"],
+            "lat_deg": v["lat_deg"], "lon_deg": v["lon_deg"], "h_m": v["h_m"], "v_n_m_per_s": v["v_n_m_per_s"],
+            "yaw_deg": v["yaw_deg"], "pitch_deg": v["pitch_deg"], "roll_deg": v["roll_deg"], "sigma_pos_n_m": v["sigma_pos_n_m"],
+            "sigma_vel_n_m_per_s": v["sigma_vel_n_m_per_s"], "sigma_att_deg": v["sigma_att_deg"],
+            "gyro_bias_deg_per_h": v["gyro_bias_deg_per_h"], "accel_bias_mg": v["accel_bias_mg"], "gnss_age_s": v["gnss_age_s"],
+        }))
+        .unwrap();
+        assert!((state.lat_deg - 54.2).abs() < 0.05 && (state.lon_deg - 37.6).abs() < 0.05, "{state:?}");
+    }
+    stop.send(()).unwrap();
+    daemon.await.unwrap().unwrap();
+}
+
+fn temp_config(name: &str, text: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("gins-daemon-test-{name}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("gins.toml");
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn the_binary_shuts_down_cleanly_on_sigterm() {
+    let port = free_tcp_port();
+    let text = format!("name = \"term\"\n[zenoh]\n{}\n[publish]\nstate_rate_hz = 5.0\n{SIM}", listening(port));
+    let path = temp_config("term", &text);
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_gins"))
+        .args(["run", "--config", path.to_str().unwrap(), "--speed", "5"])
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let keys = Keys::new("gins/term");
+    let session = connect(port).await;
+    let statuses: Arc<Mutex<Vec<Status>>> = Arc::default();
+    let _s = session.declare_subscriber(&keys.status).callback(collect(&statuses)).await.unwrap();
+    let alive: Arc<Mutex<Vec<SampleKind>>> = Arc::default();
+    let a = alive.clone();
+    let _live = session.liveliness().declare_subscriber(&keys.alive).history(true).callback(move |s| a.lock().unwrap().push(s.kind())).await.unwrap();
+    wait_alive(&session, &keys).await;
+    tokio::time::sleep(Duration::from_millis(1500)).await;
+    let killed = std::process::Command::new("kill").args(["-TERM", &child.id().to_string()]).status().unwrap();
+    assert!(killed.success());
+    let status = tokio::task::spawn_blocking(move || {
+        let s = child.wait().unwrap();
+        let mut err = String::new();
+        std::io::Read::read_to_string(child.stderr.as_mut().unwrap(), &mut err).unwrap();
+        (s, err)
+    })
+    .await
+    .unwrap();
+    assert!(status.0.success(), "exit {:?}: {}", status.0, status.1);
+    assert!(status.1.contains("shutdown requested") && status.1.contains("gins daemon stopped"), "{}", status.1);
+    // The status line is logged each second: mode, position, σ, GNSS age, counters.
+    assert!(status.1.contains("| σh ") && status.1.contains("GNSS age") && status.1.contains("drops 0"), "{}", status.1);
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    let statuses = statuses.lock().unwrap().clone();
+    assert!(statuses.len() >= 2, "1 Hz status: {}", statuses.len());
+    assert!(statuses.last().unwrap().final_status, "the last status is the final one");
+    assert!(statuses[..statuses.len() - 1].iter().all(|s| !s.final_status));
+    assert_eq!(alive.lock().unwrap().last(), Some(&SampleKind::Delete), "the token is withdrawn");
+    std::fs::remove_dir_all(path.parent().unwrap()).ok();
+}
+
+#[test]
+fn a_config_error_names_file_line_and_key_and_nothing_starts() {
+    let port = free_tcp_port();
+    let text = format!("name = \"bad\"\n[zenoh]\n{}\n[publish]\nstate_rate_hz = 5.0\nsate_every = 3\n{SIM}", listening(port));
+    let path = temp_config("bad", &text);
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_gins")).args(["run", "--config", path.to_str().unwrap()]).output().unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains(&format!("{}:6:", path.display())) && err.contains("sate_every"), "{err}");
+    assert!(std::net::TcpStream::connect(("127.0.0.1", port)).is_err(), "nothing listens");
+    // A source that cannot start is a configuration error too.
+    let missing = text.replace("sate_every = 3\n", "").replace("scenario = \"uav-survey\"", "scenario = \"no-such\"");
+    std::fs::write(&path, missing).unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_gins")).args(["run", "--config", path.to_str().unwrap()]).output().unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("no-such"), "{}", String::from_utf8_lossy(&out.stderr));
+    std::fs::remove_dir_all(path.parent().unwrap()).ok();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn echo_prints_states_and_exits_after_count() {
+    let port = free_tcp_port();
+    let cfg = config("echo", &listening(port), SIM);
+    let keys = Keys::new(&cfg.prefix());
+    let (stop, daemon) = start(cfg);
+    let session = connect(port).await;
+    wait_alive(&session, &keys).await;
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let run = |json: bool| {
+        let endpoint = endpoint.clone();
+        tokio::task::spawn_blocking(move || {
+            let mut args = vec!["echo", "--connect", &endpoint, "--key", "gins/echo/state", "--count", "3"];
+            if json {
+                args.push("--json");
+            }
+            std::process::Command::new(env!("CARGO_BIN_EXE_gins")).args(args).output().unwrap()
+        })
+    };
+    let (readable, raw) = (run(false).await.unwrap(), run(true).await.unwrap());
+    stop.send(()).unwrap();
+    daemon.await.unwrap().unwrap();
+    assert!(readable.status.success(), "{}", String::from_utf8_lossy(&readable.stderr));
+    let lines: Vec<String> = String::from_utf8_lossy(&readable.stdout).lines().map(String::from).collect();
+    assert_eq!(lines.len(), 3, "{lines:?}");
+    assert!(lines.iter().all(|l| l.starts_with("t ") && l.contains("54.2") && l.contains(" m/s ")), "{lines:?}");
+    let states: Vec<State> = String::from_utf8_lossy(&raw.stdout).lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(states.len(), 3);
+}
