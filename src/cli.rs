@@ -31,6 +31,8 @@ pub enum Command {
     Run(cmd::run::Args),
     /// Subscribe to a daemon's state and print it.
     Echo(cmd::echo::Args),
+    /// Measure the daemon: IMU-to-state latency over Zenoh loopback and its CPU use.
+    Bench(cmd::bench::Args),
 }
 
 /// Parse the process arguments, run, and map the outcome to an exit code (errors are printed
@@ -45,6 +47,7 @@ pub fn main() -> ExitCode {
         Command::Calibrate(args) => cmd::calibrate::run(&args),
         Command::Run(args) => cmd::run::run(&args),
         Command::Echo(args) => cmd::echo::run(&args),
+        Command::Bench(args) => cmd::bench::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

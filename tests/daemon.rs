@@ -571,3 +571,63 @@ async fn echo_prints_states_and_exits_after_count() {
     let states: Vec<State> = String::from_utf8_lossy(&raw.stdout).lines().map(|l| serde_json::from_str(l).unwrap()).collect();
     assert_eq!(states.len(), 3);
 }
+
+/// The recorded drive replayed through the daemon as fast as it goes: every IMU row and every
+/// fix reaches the solver, the mounting rotation levels the solution, and while GNSS is fused
+/// the published positions sit on the RTK fixes.
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn replay_of_the_recorded_drive_reaches_the_solver_and_sits_on_rtk() {
+    let data = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/rtklib-drive");
+    let port = free_tcp_port();
+    let body = format!(
+        r#"
+[navigator]
+sensor = "ism330dhcx"
+vehicle = "ground"
+lever_arm_b_m = [0.0, -0.05, 0.0]
+[[source]]
+kind = "replay"
+imu = "{data}/imu_1934_gpst_si.csv"
+gnss = "{data}/gnss_1934_sf.pos"
+imu_time_offset_s = -0.125
+sensor_to_body = [[-0.988660423, -0.092585519, 0.118230661], [-0.093239486, 0.995643711, 0.0], [-0.117715614, -0.011023766, -0.992986158]]
+speed = 20.0
+"#
+    );
+    let mut cfg = config("drive", &listening(port), &body);
+    cfg.duration_s = Some(70.0);
+    let keys = Keys::new(&cfg.prefix());
+    let (_stop, daemon) = start(cfg);
+    let session = connect(port).await;
+    let states: Arc<Mutex<Vec<State>>> = Arc::default();
+    let _sub = session.declare_subscriber(&keys.state).callback(collect(&states)).await.unwrap();
+    let summary = daemon.await.unwrap().unwrap();
+    let src = &summary.sources[0];
+    let bytes = std::fs::read(format!("{data}/gnss_1934_sf.pos")).unwrap();
+    let (fixes, _, _) = gins_gnss::reader::read_all(&bytes, gins_gnss::reader::Format::Pos);
+    // 70 s of 100 Hz rows (the first row only starts the clock), and every fix up to there
+    // (those before the first IMU row included).
+    let t_end = 243_261.854 - 0.125 + 70.01;
+    let expected_fixes = fixes.iter().filter(|f| f.t_s <= t_end + 1e-6).count() as u64;
+    assert!((6999..=7001).contains(&src.imu), "{src:?}");
+    assert!(src.gnss.abs_diff(expected_fixes) <= 1, "{src:?}, {expected_fixes} fixes expected");
+    assert!(src.rejected.is_empty(), "{src:?}");
+    let states = states.lock().unwrap().clone();
+    let first = states.first().expect("states once aligned");
+    // f_b at rest ≈ (−0.003, 0.193, −9.930) m/s² after the rotation: roll = atan2(−f_y, −f_z)
+    // ≈ −1.1°, pitch ≈ 0 (the first state comes once moving, on a nearly level street).
+    assert!((first.roll_deg + 1.1).abs() < 1.0 && first.pitch_deg.abs() < 1.0, "{first:?}");
+    let mut compared = 0;
+    for s in states.iter().filter(|s| s.mode == Mode::Navigating && s.gnss_age_s.is_some_and(|a| a < 0.3)) {
+        // The RTK position interpolated to the state's time between the bracketing 4 Hz fixes.
+        let i = fixes.partition_point(|f| f.t_s <= s.t_s);
+        let (Some(a), Some(b)) = (i.checked_sub(1).and_then(|j| fixes.get(j)), fixes.get(i)) else { continue };
+        let w = (s.t_s - a.t_s) / (b.t_s - a.t_s);
+        let lerp = |x: f64, y: f64| x + w * (y - x);
+        let rtk = Geodetic { lat_rad: lerp(a.position.lat_rad, b.position.lat_rad), lon_rad: lerp(a.position.lon_rad, b.position.lon_rad), h_m: lerp(a.position.h_m, b.position.h_m) };
+        let e = curvilinear_difference_n(&Geodetic::from_deg(s.lat_deg, s.lon_deg, s.h_m), &rtk);
+        assert!(e.xy().norm() < 1.0, "at {} s the state is {:.2} m from the RTK fix", s.t_s, e.xy().norm());
+        compared += 1;
+    }
+    assert!(compared > 20, "{compared} states compared");
+}

@@ -1,5 +1,6 @@
 //! One module per `gins` subcommand: its clap arguments and its `run`.
 
+pub mod bench;
 pub mod budget;
 pub mod calibrate;
 pub mod echo;

@@ -160,22 +160,15 @@ pub struct QueueSettings {
     /// Sources → solver.
     #[serde(default = "default_input_queue")]
     pub input: usize,
-    /// Solver → publisher.
-    #[serde(default = "default_output_queue")]
-    pub output: usize,
 }
 
 fn default_input_queue() -> usize {
     4096
 }
 
-fn default_output_queue() -> usize {
-    1024
-}
-
 impl Default for QueueSettings {
     fn default() -> Self {
-        Self { input: default_input_queue(), output: default_output_queue() }
+        Self { input: default_input_queue() }
     }
 }
 
@@ -210,6 +203,13 @@ pub enum SourceConfig {
         imu: PathBuf,
         /// GNSS file.
         gnss: PathBuf,
+        /// Rotation from the IMU's sensor frame to the body frame (FRD), rows of C_bs:
+        /// ω_b = C_bs·ω_s, f_b = C_bs·f_s. Default: the identity (the sensor frame is FRD).
+        #[serde(default)]
+        sensor_to_body: Option<[[f64; 3]; 3]>,
+        /// Added to the IMU time stamps to put them on the GNSS time base (s).
+        #[serde(default)]
+        imu_time_offset_s: f64,
         /// Pace.
         #[serde(default = "real_time")]
         speed: Speed,
@@ -278,8 +278,8 @@ impl DaemonConfig {
         if !c.publish.state_rate_hz.is_finite() || c.publish.state_rate_hz <= 0.0 {
             return Err(invalid(format!("publish.state_rate_hz = {}: must be > 0", c.publish.state_rate_hz)));
         }
-        if c.queues.input == 0 || c.queues.output == 0 {
-            return Err(invalid("queues: sizes must be ≥ 1".into()));
+        if c.queues.input == 0 {
+            return Err(invalid("queues.input must be ≥ 1".into()));
         }
         Ok(c)
     }

@@ -147,8 +147,8 @@ pub struct Status {
     pub refused: BTreeMap<String, u64>,
     /// Per input.
     pub sources: Vec<SourceStatus>,
-    /// Outgoing messages dropped because the publisher queue was full.
-    pub dropped_output: u64,
+    /// Publications Zenoh refused (puts block when the network is slow, so none are dropped).
+    pub failed_publications: u64,
     /// Time since the last fused GNSS fix (s).
     pub gnss_age_s: Option<f64>,
     /// 1σ horizontal position error now (m).

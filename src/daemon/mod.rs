@@ -1,16 +1,18 @@
 //! `gins run`: the fusion daemon (DESIGN.md §5).
 //!
 //! ```text
-//!  sources (tasks) ──bounded queue──▶ solver loop ──bounded queue──▶ publisher task ──▶ Zenoh
-//!  sim | replay | zenoh | mavlink      (owns the navigator,            state / innovation
-//!                                       1 Hz status, shutdown)         (+ latest for queries)
+//!  sources (tasks) ──bounded queue──▶ solver loop ──▶ outlets ──▶ Zenoh: state / status /
+//!  sim | replay | zenoh | mavlink      (owns the navigator,         innovation (+ the latest
+//!                                       1 Hz status, shutdown)      state for the queryable)
 //! ```
 //!
 //! Everything is injected: [`run`] takes the parsed configuration and a shutdown future, so
 //! tests start the real daemon in-process on their own ports. Every refusal and every drop is
 //! counted and published in `status`: sources count what they refuse and what a full queue made
-//! them drop; the solver counts what the navigator refused; the solver counts outgoing messages
-//! dropped because the publisher fell behind.
+//! them drop; the solver counts what the navigator refused. Publication blocks rather than
+//! drops (Zenoh congestion control `Block`), so a slow network shows up as a full input queue,
+//! where it is counted. (A separate publisher task was measured: one more thread hand-off per
+//! state, +2–3 % CPU at 1 kHz, for nothing gained.)
 //!
 //! The daemon ends when the shutdown future completes, when `duration_s` of input time has been
 //! processed, or when every source has ended (a replayed file, a finished scenario). It then
@@ -80,7 +82,7 @@ pub fn navigator_config(s: &NavigatorSettings) -> anyhow::Result<NavigatorConfig
 /// A source resolved before anything starts (files opened, sockets bound).
 enum Prepared {
     Sim(Box<source::sim::SimSource>),
-    Replay(source::replay::ReplaySource),
+    Replay(Box<source::replay::ReplaySource>),
     Zenoh,
     Mavlink(tokio::net::UdpSocket, source::mavlink::RawScales),
 }
@@ -90,7 +92,9 @@ async fn prepare(s: &SourceConfig) -> anyhow::Result<Prepared> {
         SourceConfig::Sim { scenario, sensor, gnss_rate_hz, outages, latency_s, seed, speed } => {
             Prepared::Sim(Box::new(source::sim::SimSource::new(scenario, sensor, *gnss_rate_hz, outages.as_deref(), *latency_s, *seed, *speed)?))
         }
-        SourceConfig::Replay { imu, gnss, speed } => Prepared::Replay(source::replay::ReplaySource::new(imu.clone(), gnss.clone(), *speed)?),
+        SourceConfig::Replay { imu, gnss, sensor_to_body, imu_time_offset_s, speed } => {
+            Prepared::Replay(Box::new(source::replay::ReplaySource::new(imu.clone(), gnss.clone(), *sensor_to_body, *imu_time_offset_s, *speed)?))
+        }
         SourceConfig::Zenoh {} => Prepared::Zenoh,
         SourceConfig::Mavlink { bind, raw_accel_m_per_s2_per_count, raw_gyro_rad_per_s_per_count } => {
             let socket = tokio::net::UdpSocket::bind(bind).await.with_context(|| format!("mavlink: cannot bind UDP {bind}"))?;
@@ -99,40 +103,84 @@ async fn prepare(s: &SourceConfig) -> anyhow::Result<Prepared> {
     })
 }
 
-/// Publishes what the solver produces; keeps the latest state for the queryable.
-async fn publish(mut rx: mpsc::Receiver<(Option<Output>, Option<Status>)>, session: zenoh::Session, keys: Keys, latest: Arc<Mutex<Option<Vec<u8>>>>) -> anyhow::Result<u64> {
-    let declare = |key: String| {
-        let s = session.clone();
-        async move { s.declare_publisher(key.clone()).encoding(Encoding::APPLICATION_JSON).await.map_err(|e| anyhow!("zenoh: cannot declare {key}: {e}")) }
-    };
-    let state = declare(keys.state.clone()).await?;
-    let status = declare(keys.status.clone()).await?;
-    let innovation = declare(keys.innovation.clone()).await?;
-    let mut failed = 0u64;
-    while let Some((output, st)) = rx.recv().await {
-        let (publisher, payload) = match (output, st) {
-            (Some(Output::State(s)), _) => {
-                let bytes = serde_json::to_vec(&s)?;
-                *latest.lock().unwrap_or_else(std::sync::PoisonError::into_inner) = Some(bytes.clone());
-                (&state, bytes)
-            }
-            (Some(Output::Innovation(i)), _) => (&innovation, serde_json::to_vec(&i)?),
-            (None, Some(s)) => (&status, serde_json::to_vec(&s)?),
-            (None, None) => continue,
+/// The daemon's outlets: one Zenoh publisher per key, and the latest state for the queryable.
+/// Puts use congestion control `Block`: when the network cannot keep up, the solver slows, its
+/// input queue fills and live sources count what they drop — no message is lost uncounted.
+struct Outlets {
+    state: zenoh::pubsub::Publisher<'static>,
+    status: zenoh::pubsub::Publisher<'static>,
+    innovation: zenoh::pubsub::Publisher<'static>,
+    latest: Arc<Mutex<Option<Vec<u8>>>>,
+    failed: u64,
+}
+
+impl Outlets {
+    async fn declare(session: &zenoh::Session, keys: &Keys, latest: Arc<Mutex<Option<Vec<u8>>>>) -> anyhow::Result<Self> {
+        // State is latency-critical: express, so Zenoh sends it at once instead of batching.
+        let declare = |key: String, express: bool| async move {
+            session
+                .declare_publisher(key.clone())
+                .encoding(Encoding::APPLICATION_JSON)
+                .congestion_control(zenoh::qos::CongestionControl::Block)
+                .express(express)
+                .await
+                .map_err(|e| anyhow!("zenoh: cannot declare {key}: {e}"))
         };
-        if let Err(e) = publisher.put(payload).await {
-            failed += 1;
+        Ok(Self {
+            state: declare(keys.state.clone(), true).await?,
+            status: declare(keys.status.clone(), false).await?,
+            innovation: declare(keys.innovation.clone(), false).await?,
+            latest,
+            failed: 0,
+        })
+    }
+
+    async fn put(&mut self, publisher: Which, payload: Vec<u8>) {
+        let p = match publisher {
+            Which::State => {
+                *self.latest.lock().unwrap_or_else(std::sync::PoisonError::into_inner) = Some(payload.clone());
+                &self.state
+            }
+            Which::Status => &self.status,
+            Which::Innovation => &self.innovation,
+        };
+        if let Err(e) = p.put(payload).await {
+            self.failed += 1;
             tracing::warn!(error = %e, "zenoh put failed");
         }
     }
-    Ok(failed)
+
+    async fn output(&mut self, o: Output) {
+        let encoded = match &o {
+            Output::State(s) => serde_json::to_vec(s).map(|b| (Which::State, b)),
+            Output::Innovation(i) => serde_json::to_vec(i).map(|b| (Which::Innovation, b)),
+        };
+        match encoded {
+            Ok((w, b)) => self.put(w, b).await,
+            Err(e) => tracing::error!(error = %e, "cannot encode a message"),
+        }
+    }
+
+    async fn status(&mut self, s: &Status) {
+        match serde_json::to_vec(s) {
+            Ok(b) => self.put(Which::Status, b).await,
+            Err(e) => tracing::error!(error = %e, "cannot encode the status"),
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy)]
+enum Which {
+    State,
+    Status,
+    Innovation,
 }
 
 fn log_status(s: &Status, state: Option<&messages::State>) {
     let pos = state.map_or_else(|| "-".to_string(), |x| format!("{:.6}° {:.6}° {:.1} m", x.lat_deg, x.lon_deg, x.h_m));
     let sigma = s.sigma_horizontal_m.map_or_else(|| "-".into(), |v| format!("{v:.2} m"));
     let age = s.gnss_age_s.map_or_else(|| "none".into(), |v| format!("{v:.1} s"));
-    let drops: u64 = s.sources.iter().map(|x| x.dropped_queue_full).sum::<u64>() + s.dropped_output;
+    let drops: u64 = s.sources.iter().map(|x| x.dropped_queue_full).sum::<u64>() + s.failed_publications;
     // Input faults: what sources refused, and IMU samples the navigator refused (GNSS
     // rejections are decisions about good input and are shown on their own).
     let faults: u64 = s.sources.iter().map(|x| x.rejected.values().sum::<u64>()).sum::<u64>()
@@ -176,8 +224,7 @@ pub async fn run(config: DaemonConfig, shutdown: impl Future<Output = ()>) -> an
         .await
         .map_err(zerr("queryable"))?;
 
-    let (out_tx, out_rx) = mpsc::channel(config.queues.output);
-    let publisher = tokio::spawn(publish(out_rx, session.clone(), keys.clone(), latest));
+    let mut outlets = Outlets::declare(&session, &keys, latest).await?;
 
     let (tx, mut rx) = mpsc::channel::<Input>(config.queues.input);
     let mut stats: Vec<Arc<SourceStats>> = Vec::new();
@@ -221,8 +268,8 @@ pub async fn run(config: DaemonConfig, shutdown: impl Future<Output = ()>) -> an
     tracing::info!(prefix = %config.prefix(), "gins daemon up");
 
     let mut solver = Solver::new(nav_config, config.publish.state_rate_hz, config.publish.innovations);
-    let mut dropped_output = 0u64;
-    let status = |solver: &Solver, dropped_output: u64, final_status: bool| Status {
+    let mut pending: Vec<Output> = Vec::with_capacity(4);
+    let status = |solver: &Solver, failed_publications: u64, final_status: bool| Status {
         schema: STATUS_SCHEMA.into(),
         name: config.name.clone(),
         t_s: solver.last_t_s(),
@@ -233,7 +280,7 @@ pub async fn run(config: DaemonConfig, shutdown: impl Future<Output = ()>) -> an
         navigator: solver.counters(),
         refused: solver.refused().clone(),
         sources: stats.iter().map(|s| s.snapshot()).collect(),
-        dropped_output,
+        failed_publications,
         gnss_age_s: solver.gnss_age_s(),
         sigma_horizontal_m: solver.state().map(|s| s.sigma_pos_n_m[0].hypot(s.sigma_pos_n_m[1])),
     };
@@ -248,24 +295,21 @@ pub async fn run(config: DaemonConfig, shutdown: impl Future<Output = ()>) -> an
                 break;
             }
             _ = tick.tick() => {
-                let s = status(&solver, dropped_output, false);
+                let s = status(&solver, outlets.failed, false);
                 if config.publish.log_status {
                     log_status(&s, solver.state().as_ref());
                 }
-                if out_tx.try_send((None, Some(s))).is_err() {
-                    dropped_output += 1;
-                }
+                outlets.status(&s).await;
             }
             input = rx.recv() => {
                 let Some(input) = input else {
                     tracing::info!("all sources have ended");
                     break;
                 };
-                solver.handle(&input, |o| {
-                    if out_tx.try_send((Some(o), None)).is_err() {
-                        dropped_output += 1;
-                    }
-                });
+                solver.handle(&input, |o| pending.push(o));
+                for o in pending.drain(..) {
+                    outlets.output(o).await;
+                }
                 if config.duration_s.is_some_and(|d| solver.elapsed_s() >= d) {
                     tracing::info!(duration_s = solver.elapsed_s(), "duration reached");
                     break;
@@ -284,14 +328,13 @@ pub async fn run(config: DaemonConfig, shutdown: impl Future<Output = ()>) -> an
     for w in watchers {
         let _ = w.await;
     }
-    let final_status = status(&solver, dropped_output, true);
+    let final_status = status(&solver, outlets.failed, true);
     log_status(&final_status, solver.state().as_ref());
-    out_tx.send((None, Some(final_status.clone()))).await.map_err(|_| anyhow!("the publisher stopped early"))?;
-    drop(out_tx);
-    let failed_puts = publisher.await.map_err(|e| anyhow!("publisher task: {e}"))??;
-    if failed_puts > 0 {
-        tracing::warn!(failed_puts, "some publications failed");
+    outlets.status(&final_status).await;
+    if outlets.failed > 0 {
+        tracing::warn!(failed_puts = outlets.failed, "some publications failed");
     }
+    drop(outlets);
     token.undeclare().await.map_err(|e| anyhow!("zenoh: cannot withdraw the liveliness token: {e}"))?;
     queryable.undeclare().await.map_err(|e| anyhow!("zenoh: cannot undeclare the queryable: {e}"))?;
     session.close().await.map_err(|e| anyhow!("zenoh: cannot close the session: {e}"))?;
