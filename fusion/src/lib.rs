@@ -46,6 +46,7 @@
 //! - [`sim`] trajectories from scenario segments and their exact IMU increments.
 //! - [`budget`] the paper's error budget (Tables 3–4).
 //! - [`calibrate`] Kalman-filter calibration on a stationary base (paper §2.2).
+//! - [`rolling`] the rolling-vehicle attitude system with two skewed gyros (paper §3, eqs. 1–6).
 //! - [`gnss_fix`] the GNSS fix the filter fuses (produced by gins-gnss).
 //! - [`eskf`] the error-state Kalman filter.
 //! - [`nav`] alignment, modes, delayed fixes, pseudo-measurements around the filter.
@@ -71,6 +72,7 @@ pub mod eskf;
 pub mod gnss_fix;
 pub mod imu;
 pub mod nav;
+pub mod rolling;
 pub mod sim;
 pub mod stats;
 pub mod strapdown;

@@ -20,6 +20,7 @@
 
 pub mod channel;
 pub mod scenario;
+pub mod spin;
 
 pub use scenario::{Kinematics, Scenario, ScenarioError, Segment, Trajectory, Vehicle};
 
