@@ -27,6 +27,8 @@ pub enum Command {
     Sim(cmd::sim::Args),
     /// Kalman-filter calibration on a stationary base (paper §2.2) and the drift it removes.
     Calibrate(cmd::calibrate::Args),
+    /// The paper's rolling vehicle (§3): two skewed gyros against a saturating orthogonal triad.
+    Spin(cmd::spin::Args),
     /// The fusion daemon: sources → solver → Zenoh (default: the simulated UAV, real time).
     Run(cmd::run::Args),
     /// Subscribe to a daemon's state and print it.
@@ -45,6 +47,7 @@ pub fn main() -> ExitCode {
         Command::Gnss(args) => cmd::gnss::run(&args),
         Command::Sim(args) => cmd::sim::run(&args),
         Command::Calibrate(args) => cmd::calibrate::run(&args),
+        Command::Spin(args) => cmd::spin::run(&args),
         Command::Run(args) => cmd::run::run(&args),
         Command::Echo(args) => cmd::echo::run(&args),
         Command::Bench(args) => cmd::bench::run(&args),

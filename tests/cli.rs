@@ -175,3 +175,22 @@ fn calibrate_json_shape_and_effect() {
     let ratio = d["heading"]["raw_deg"].as_f64().unwrap().abs() / d["heading"]["calibrated_deg"].as_f64().unwrap().abs();
     assert!(ratio > 3.0, "heading drift ratio {ratio}");
 }
+
+/// `gins spin` on the shipped scenario: the JSON has the documented shape, the conventional
+/// triad saturates, and the two skewed gyros keep sin γ, cos γ and the yaw/pitch rates where
+/// the triad loses them.
+#[test]
+fn spin_two_skewed_gyros_follow_a_roll_the_triad_cannot() {
+    let out = gins(&["spin", "--json"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["orthogonal_saturated_fraction"], 1.0);
+    assert!(v["max_skewed_gyro_rate_deg_per_s"].as_f64().unwrap() < v["gyro_range_deg_per_s"].as_f64().unwrap());
+    let (two, tri) = (&v["two_skewed_gyros"], &v["orthogonal_triad"]);
+    for k in ["roll_rate_deg_per_s", "sin_cos_roll", "yaw_rate_deg_per_s", "pitch_rate_deg_per_s", "yaw_deg", "pitch_deg", "command_resolution"] {
+        assert!(two[k]["rms"].as_f64().unwrap() <= two[k]["max"].as_f64().unwrap(), "{k}");
+        assert!(two[k]["rms"].as_f64().unwrap() < tri[k]["rms"].as_f64().unwrap(), "{k}: two gyros should beat the saturated triad");
+    }
+    assert!(two["sin_cos_roll"]["rms"].as_f64().unwrap() < 0.2 && tri["sin_cos_roll"]["rms"].as_f64().unwrap() > 0.5);
+    assert!(two["yaw_rate_deg_per_s"]["rms"].as_f64().unwrap() < 1.0, "{two}");
+}

@@ -8,3 +8,4 @@ pub mod gnss;
 pub mod run;
 pub mod sensors;
 pub mod sim;
+pub mod spin;

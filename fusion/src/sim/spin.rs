@@ -35,6 +35,19 @@ pub struct SpinScenario {
     pub sensor: String,
     /// Gyro range override (deg/s), e.g. 1000 for a ±1000 °/s part.
     pub gyro_range_deg_per_s: Option<f64>,
+    /// Gyro scale-factor error override (ppm, 1σ): what is left after a turntable calibration.
+    #[serde(default)]
+    pub gyro_scale_factor_ppm: Option<f64>,
+    /// Gyro axis misalignment override (mrad, 1σ), after calibration.
+    #[serde(default)]
+    pub gyro_misalignment_mrad: Option<f64>,
+    /// Gyro nonlinearity override (% of full scale).
+    #[serde(default)]
+    pub gyro_nonlinearity_percent_fs: Option<f64>,
+    /// Gyro output filter bandwidth override (Hz); the sensor's filter must pass the roll
+    /// frequency with little lag, since its delay acts on the demodulation like a roll error.
+    #[serde(default)]
+    pub gyro_bandwidth_hz: Option<f64>,
     /// Roll rate at the start and at the end (rev/s), swept linearly.
     pub roll_rate_rev_per_s: [f64; 2],
     /// Initial roll γ0 (deg).
@@ -219,6 +232,10 @@ mod tests {
             skew_deg: 5.0,
             sensor: "ideal".into(),
             gyro_range_deg_per_s: None,
+            gyro_scale_factor_ppm: None,
+            gyro_misalignment_mrad: None,
+            gyro_nonlinearity_percent_fs: None,
+            gyro_bandwidth_hz: None,
             roll_rate_rev_per_s: [5.0, 20.0],
             initial_roll_deg: 30.0,
             initial_yaw_deg: 10.0,
