@@ -35,9 +35,12 @@ pub struct Args {
     /// machine's.
     #[arg(long)]
     pub baseline: bool,
-    /// Internal: act as that relay, listening on this port.
-    #[arg(long, hide = true, value_name = "PORT")]
-    pub relay: Option<u16>,
+    /// Zenoh transport between the processes: `tcp` (127.0.0.1) or `unix` (a unix socket).
+    #[arg(long, value_delimiter = ',', default_values_t = vec!["tcp".to_string()])]
+    pub transport: Vec<String>,
+    /// Internal: act as that relay, listening on this endpoint.
+    #[arg(long, hide = true, value_name = "ENDPOINT")]
+    pub relay: Option<String>,
 }
 
 /// The time of validity of a state (or of a relayed IMU message).
@@ -47,8 +50,8 @@ struct Stamp {
 }
 
 /// The relay: subscribe to the IMU input, put each payload back on `state` at once.
-async fn relay(port: u16) -> anyhow::Result<()> {
-    let settings = crate::daemon::config::ZenohSettings { listen: Some(vec![format!("tcp/127.0.0.1:{port}")]), ..Default::default() };
+async fn relay(endpoint: String) -> anyhow::Result<()> {
+    let settings = crate::daemon::config::ZenohSettings { listen: Some(vec![endpoint]), ..Default::default() };
     let session = bus::open(&settings).await?;
     let keys = Keys::new("gins/bench");
     let publisher = session.declare_publisher(keys.state.clone()).express(true).await.map_err(|e| anyhow::anyhow!("{e}"))?;
@@ -69,6 +72,8 @@ async fn relay(port: u16) -> anyhow::Result<()> {
 pub struct Figures {
     /// What was measured: `daemon` or the `zenoh relay` floor.
     pub target: &'static str,
+    /// Transport: `tcp` or `unix`.
+    pub transport: String,
     /// IMU rate (Hz).
     pub rate_hz: f64,
     /// Samples measured.
@@ -111,30 +116,46 @@ impl Drop for Child {
     }
 }
 
-async fn measure(rate_hz: f64, seconds: f64, baseline: bool) -> anyhow::Result<Figures> {
+/// Whether something accepts connections on the endpoint yet.
+fn accepting(endpoint: &str) -> bool {
+    if let Some(addr) = endpoint.strip_prefix("tcp/") {
+        return std::net::TcpStream::connect(addr).is_ok();
+    }
+    #[cfg(unix)]
+    if let Some(path) = endpoint.strip_prefix("unixsock-stream/") {
+        return std::os::unix::net::UnixStream::connect(path).is_ok();
+    }
+    false
+}
+
+async fn measure(rate_hz: f64, seconds: f64, baseline: bool, transport: &str) -> anyhow::Result<Figures> {
     let port = std::net::TcpListener::bind("127.0.0.1:0")?.local_addr()?.port();
     let dir = std::env::temp_dir().join(format!("gins-bench-{}-{port}", std::process::id()));
     std::fs::create_dir_all(&dir)?;
+    let endpoint = match transport {
+        "tcp" => format!("tcp/127.0.0.1:{port}"),
+        "unix" => format!("unixsock-stream/{}", dir.join("zenoh.sock").display()),
+        other => anyhow::bail!("--transport {other}: expected tcp or unix"),
+    };
     let config = dir.join("bench.toml");
     std::fs::write(
         &config,
         format!(
-            "name = \"bench\"\n[zenoh]\nlisten = [\"tcp/127.0.0.1:{port}\"]\n[publish]\nstate_rate_hz = 100000.0\ninnovations = false\nlog_status = false\n\
+            "name = \"bench\"\n[zenoh]\nlisten = [\"{endpoint}\"]\n[publish]\nstate_rate_hz = 100000.0\ninnovations = false\nlog_status = false\n\
              [navigator]\nsensor = \"icm42688p\"\nstatic_s = 2.0\nheading = {{ source = \"fixed\", yaw_deg = 0.0, sigma_deg = 2.0 }}\n[[source]]\nkind = \"zenoh\"\n"
         ),
     )?;
     let mut command = std::process::Command::new(std::env::current_exe()?);
     if baseline {
-        command.args(["bench", "--relay", &port.to_string()]);
+        command.args(["bench", "--relay", &endpoint]);
     } else {
         command.args(["run", "--config"]).arg(&config);
     }
     let child = Child(command.stderr(std::process::Stdio::null()).spawn()?);
     let pid = child.0.id();
-    let endpoint = format!("tcp/127.0.0.1:{port}");
     let mut opened = None;
     for _ in 0..200 {
-        if std::net::TcpStream::connect(("127.0.0.1", port)).is_ok() {
+        if accepting(&endpoint) {
             opened = Some(bus::open(&bus::connecting(&endpoint)).await?);
             break;
         }
@@ -230,6 +251,7 @@ async fn measure(rate_hz: f64, seconds: f64, baseline: bool) -> anyhow::Result<F
     std::fs::remove_dir_all(&dir).ok();
     Ok(Figures {
         target: if baseline { "zenoh relay" } else { "daemon" },
+        transport: transport.to_string(),
         rate_hz,
         samples: measured.len(),
         missing: measured.len() - got.len(),
@@ -242,21 +264,23 @@ async fn measure(rate_hz: f64, seconds: f64, baseline: bool) -> anyhow::Result<F
 
 /// Run the benchmark and report.
 pub fn run(args: &Args) -> anyhow::Result<()> {
-    if let Some(port) = args.relay {
+    if let Some(endpoint) = &args.relay {
         let runtime = tokio::runtime::Builder::new_multi_thread().enable_all().build()?;
-        return runtime.block_on(relay(port));
+        return runtime.block_on(relay(endpoint.clone()));
     }
     anyhow::ensure!(args.rates.iter().all(|r| (1.0..=10_000.0).contains(r)), "--rates: each in 1..=10000 Hz");
     anyhow::ensure!(args.seconds >= 1.0, "--seconds must be ≥ 1");
     let runtime = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build()?;
     let figures = runtime.block_on(async {
         let mut out = Vec::new();
-        for &r in &args.rates {
-            for baseline in [false, true].into_iter().filter(|b| !b || args.baseline) {
-                if !args.json {
-                    eprintln!("measuring {} at {r} Hz for {} s …", if baseline { "the zenoh relay" } else { "the daemon" }, args.seconds);
+        for transport in &args.transport {
+            for &r in &args.rates {
+                for baseline in [false, true].into_iter().filter(|b| !b || args.baseline) {
+                    if !args.json {
+                        eprintln!("measuring {} over {transport} at {r} Hz for {} s …", if baseline { "the zenoh relay" } else { "the daemon" }, args.seconds);
+                    }
+                    out.push(measure(r, args.seconds, baseline, transport).await?);
                 }
-                out.push(measure(r, args.seconds, baseline).await?);
             }
         }
         anyhow::Ok(out)
@@ -265,9 +289,9 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         println!("{}", serde_json::to_string_pretty(&serde_json::json!({ "rates": figures }))?);
         return Ok(());
     }
-    let mut t = Table::new(["process", "IMU rate (Hz)", "samples", "missing", "p50 (ms)", "p99 (ms)", "max (ms)", "daemon CPU (% core)"]);
+    let mut t = Table::new(["process", "transport", "IMU rate (Hz)", "samples", "missing", "p50 (ms)", "p99 (ms)", "max (ms)", "daemon CPU (% core)"]);
     for f in &figures {
-        t.row([f.target.to_string(), format!("{}", f.rate_hz), f.samples.to_string(), f.missing.to_string(), format!("{:.3}", f.p50_ms), format!("{:.3}", f.p99_ms), format!("{:.3}", f.max_ms), format!("{:.1}", f.cpu_percent)]);
+        t.row([f.target.to_string(), f.transport.clone(), format!("{}", f.rate_hz), f.samples.to_string(), f.missing.to_string(), format!("{:.3}", f.p50_ms), format!("{:.3}", f.p99_ms), format!("{:.3}", f.max_ms), format!("{:.1}", f.cpu_percent)]);
     }
     println!("Latency from publishing an IMU sample to receiving its state, Zenoh loopback (targets: p99 < 1 ms, CPU < 10 % at 1 kHz)\n");
     print!("{}", t.render());
