@@ -25,6 +25,8 @@ pub enum Command {
     Gnss(cmd::gnss::Args),
     /// Outage-bridging experiment on a simulated scenario, over Monte Carlo runs.
     Sim(cmd::sim::Args),
+    /// Recorded IMU + GNSS through the filter, outage bridging scored against RTK.
+    Replay(cmd::replay::Args),
     /// Kalman-filter calibration on a stationary base (paper §2.2) and the drift it removes.
     Calibrate(cmd::calibrate::Args),
     /// The paper's rolling vehicle (§3): two skewed gyros against a saturating orthogonal triad.
@@ -47,6 +49,7 @@ pub fn main() -> ExitCode {
         Command::Gnss(args) => cmd::gnss::run(&args),
         Command::Sim(args) => cmd::sim::run(&args),
         Command::Calibrate(args) => cmd::calibrate::run(&args),
+        Command::Replay(args) => cmd::replay::run(&args),
         Command::Spin(args) => cmd::spin::run(&args),
         Command::Run(args) => cmd::run::run(&args),
         Command::Echo(args) => cmd::echo::run(&args),

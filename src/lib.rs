@@ -12,7 +12,8 @@
 //! - [`plot`]: SVG/PNG line plots for the reports.
 //! - [`daemon`]: `gins run` — sources, solver, publisher, status.
 //! - [`bus`]: Zenoh session configuration and the key layout.
-//! - [`imu_csv`]: the generic IMU CSV, read as a stream.
+//! - [`imu_csv`]: the generic IMU CSV, read as a stream, and the IMU's mounting.
+//! - [`replay`]: recorded data through the navigator, scored against RTK in outage windows.
 
 pub mod bus;
 pub mod cli;
@@ -22,4 +23,5 @@ pub mod daemon;
 pub mod experiment;
 pub mod imu_csv;
 pub mod plot;
+pub mod replay;
 pub mod report;

@@ -25,7 +25,7 @@
 //! (moving averages of |ω| and ||f| − g| below thresholds) says the vehicle is at rest, and the
 //! non-holonomic constraint for ground vehicles (off by default).
 
-use crate::attitude::Euler;
+use crate::attitude::{exp_rotation_vector, Euler};
 use crate::earth::{displaced, Geodetic, LocalEarth, OMEGA_IE_RAD_PER_S};
 use crate::error::InputError;
 use crate::eskf::control::{check_quality, gate_threshold, Diagnostic, GnssControlConfig, Outcome, RejectReason};
@@ -35,6 +35,7 @@ use crate::eskf::state::{Nominal, ATT, BA, BG, N, POS, SA, SG, VEL};
 use crate::eskf::ErrorStateFilter;
 use crate::gnss_fix::GnssFix;
 use crate::imu::ImuSample;
+use crate::Quat;
 use crate::strapdown::NavState;
 use crate::Vec3;
 use std::collections::VecDeque;
@@ -190,6 +191,12 @@ struct Core {
     position_sigma_m: Vec3,
     /// The rest period has been averaged (alignment waits only for a position or heading).
     leveled: bool,
+    /// After levelling, while waiting for a heading: the attitude propagated by the gyros
+    /// (bias-compensated by the mean rest rate) from the levelled roll and pitch with yaw 0,
+    /// so that the vehicle's tilt when the heading arrives is known (a car may have driven up
+    /// a hill meanwhile); and the time it has been propagated.
+    coarse_q_nb: Option<Quat>,
+    coarse_s: f64,
     last_gnss_fused_s: Option<f64>,
     last_gnss_t_s: Option<f64>,
     gated_since_s: Option<f64>,
@@ -211,6 +218,8 @@ impl Core {
         self.position = other.position;
         self.position_sigma_m = other.position_sigma_m;
         self.leveled = other.leveled;
+        self.coarse_q_nb = other.coarse_q_nb;
+        self.coarse_s = other.coarse_s;
         self.last_gnss_fused_s = other.last_gnss_fused_s;
         self.last_gnss_t_s = other.last_gnss_t_s;
         self.gated_since_s = other.gated_since_s;
@@ -293,6 +302,8 @@ impl Navigator {
                 position,
                 position_sigma_m: Vec3::repeat(1.0),
                 leveled: false,
+                coarse_q_nb: None,
+                coarse_s: 0.0,
                 last_gnss_fused_s: None,
                 last_gnss_t_s: None,
                 gated_since_s: None,
@@ -427,6 +438,13 @@ impl Navigator {
                 core.align_dtheta += raw.dtheta_b_rad;
                 core.align_s += raw.dt_s;
                 core.leveled = core.align_s >= self.config.alignment.static_s;
+            } else {
+                // Savage 1998 eq. 7.2.2.1-5 with the rest rate (bias + Earth rate) removed.
+                let (roll, pitch) = mean_level(&core.align_dv);
+                let q = core.coarse_q_nb.get_or_insert_with(|| Euler { yaw_rad: 0.0, pitch_rad: pitch, roll_rad: roll }.to_q_nb());
+                let rest_rate = core.align_dtheta / core.align_s;
+                *q *= exp_rotation_vector(&(raw.dtheta_b_rad - rest_rate * raw.dt_s));
+                core.coarse_s += raw.dt_s;
             }
             if core.leveled {
                 let known_heading = match self.config.alignment.heading {
@@ -482,7 +500,15 @@ impl Navigator {
     #[allow(clippy::too_many_arguments)]
     fn start(&mut self, position: Geodetic, sigma_pos: Vec3, velocity: Vec3, sigma_vel: Vec3, yaw: f64, sigma_yaw: f64, t_s: f64) {
         let core = &mut self.core;
-        let (roll, pitch) = mean_level(&core.align_dv);
+        // Roll and pitch: levelled at rest, or as propagated since then (3-2-1 pitch and roll do
+        // not depend on yaw, so the arbitrary yaw of the propagation drops out).
+        let (roll, pitch) = match core.coarse_q_nb {
+            Some(q) => {
+                let e = Euler::from_q_nb(&q);
+                (e.roll_rad, e.pitch_rad)
+            }
+            None => mean_level(&core.align_dv),
+        };
         let noise = self.config.noise;
         let earth = LocalEarth::at(position.lat_rad, position.h_m);
         let q_nb = Euler { yaw_rad: yaw, pitch_rad: pitch, roll_rad: roll }.to_q_nb();
@@ -497,7 +523,9 @@ impl Navigator {
         let gyro_bias_sigma = (averaging.powi(2) + heading_share.powi(2) + noise.gyro_bias_psd * core.align_s).sqrt();
         // The levelling error is the accelerometer bias over g (they are fully correlated at
         // rest; the filter learns them apart once the vehicle manoeuvres).
-        let tilt = (noise.accel_bias_initial_sigma / earth.g_n.z).max(1e-4);
+        // Propagated since levelling, the tilt also carries the gyro noise and bias over that time.
+        let propagated = (noise.gyro_white.powi(2) * core.coarse_s + (gyro_bias_sigma * core.coarse_s).powi(2)).sqrt();
+        let tilt = (noise.accel_bias_initial_sigma / earth.g_n.z).max(1e-4).hypot(propagated);
         let mut p0 = [0.0; N];
         let mut set = |b: std::ops::Range<usize>, v: Vec3| b.zip(v.iter()).for_each(|(i, s)| p0[i] = s * s);
         set(POS, sigma_pos);

@@ -5,6 +5,7 @@ pub mod budget;
 pub mod calibrate;
 pub mod echo;
 pub mod gnss;
+pub mod replay;
 pub mod run;
 pub mod sensors;
 pub mod sim;

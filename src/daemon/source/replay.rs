@@ -5,11 +5,9 @@
 use super::Pacer;
 use crate::daemon::config::Speed;
 use crate::daemon::input::{Input, InputSender};
-use crate::imu_csv::{ImuCsvError, ImuCsvReader};
+use crate::imu_csv::{ImuCsvError, ImuCsvReader, Mounting};
 use anyhow::Context;
 use gins_fusion::gnss_fix::GnssFix;
-use gins_fusion::imu::ImuSample;
-use gins_fusion::Mat3;
 use std::path::PathBuf;
 
 /// Recorded files to play.
@@ -19,10 +17,8 @@ pub struct ReplaySource {
     pub imu: PathBuf,
     /// The GNSS fixes, in time order.
     pub fixes: Vec<GnssFix>,
-    /// Sensor frame → body frame, C_bs.
-    pub c_bs: Mat3,
-    /// Added to IMU time stamps (s).
-    pub imu_time_offset_s: f64,
+    /// How the IMU sits in the vehicle.
+    pub mounting: Mounting,
     /// Pace.
     pub speed: Speed,
 }
@@ -31,10 +27,7 @@ impl ReplaySource {
     /// Open and decode the GNSS file, check the IMU file opens and the rotation is one (before
     /// anything starts).
     pub fn new(imu: PathBuf, gnss: PathBuf, sensor_to_body: Option<[[f64; 3]; 3]>, imu_time_offset_s: f64, speed: Speed) -> anyhow::Result<Self> {
-        let c_bs = sensor_to_body.map_or_else(Mat3::identity, |r| Mat3::from_fn(|i, j| r[i][j]));
-        let orthonormality = (c_bs * c_bs.transpose() - Mat3::identity()).abs().max();
-        anyhow::ensure!(orthonormality < 1e-6 && c_bs.determinant() > 0.0, "sensor_to_body is not a rotation (|C·Cᵀ − I| = {orthonormality:.1e}, det {:.6})", c_bs.determinant());
-        anyhow::ensure!(imu_time_offset_s.is_finite(), "imu_time_offset_s must be finite");
+        let mounting = Mounting::new(sensor_to_body, imu_time_offset_s)?;
         ImuCsvReader::open(&imu)?;
         let bytes = std::fs::read(&gnss).with_context(|| format!("cannot read {}", gnss.display()))?;
         let format = gins_gnss::reader::detect(&bytes).with_context(|| format!("{}: not a GNSS format gins reads (RTKLIB .pos, UBX, NMEA)", gnss.display()))?;
@@ -44,7 +37,7 @@ impl ReplaySource {
         }
         fixes.sort_by(|a, b| a.t_s.total_cmp(&b.t_s));
         anyhow::ensure!(!fixes.is_empty(), "{}: no usable fixes", gnss.display());
-        Ok(Self { imu, fixes, c_bs, imu_time_offset_s, speed })
+        Ok(Self { imu, fixes, mounting, speed })
     }
 
     /// Play the files into the queue.
@@ -53,12 +46,7 @@ impl ReplaySource {
         let mut fixes = self.fixes.into_iter().peekable();
         for row in ImuCsvReader::open(&self.imu)? {
             let sample = match row {
-                Ok(s) => ImuSample {
-                    t_s: s.t_s + self.imu_time_offset_s,
-                    dt_s: s.dt_s,
-                    dtheta_b_rad: self.c_bs * s.dtheta_b_rad,
-                    dv_b_m_per_s: self.c_bs * s.dv_b_m_per_s,
-                },
+                Ok(s) => self.mounting.apply(&s),
                 Err(e @ ImuCsvError::Io { .. }) => return Err(e.into()),
                 Err(ImuCsvError::Row { reason, .. }) => {
                     out.stats.refuse(&format!("imu csv {reason}"));

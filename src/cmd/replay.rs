@@ -1,0 +1,185 @@
+//! `gins replay`: recorded IMU + GNSS through the navigator, outage bridging scored against
+//! RTK on the schedule of the dataset configuration ([`crate::replay`]).
+
+use crate::replay::{pass, read_fixes, windows, Dataset, ReplayMode, WindowScore};
+use crate::report::{sig, Table};
+use anyhow::Context;
+use gins_gnss::outage::{OutageSchedule, Window};
+use std::io::Write;
+use std::path::PathBuf;
+
+/// Arguments of `gins replay`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Dataset configuration (e.g. config/datasets/rtklib-drive.toml).
+    #[arg(long, value_name = "FILE")]
+    pub config: PathBuf,
+    /// `general` (no vehicle constraints) or `ground` (ZUPT at stops, non-holonomic constraint).
+    #[arg(long, default_value = "general")]
+    pub mode: String,
+    /// Replace the dataset's outage schedule (gins sim --outages syntax, GNSS time base).
+    #[arg(long, value_name = "SPEC")]
+    pub outages: Option<String>,
+    /// Replace the IMU file.
+    #[arg(long, value_name = "FILE")]
+    pub imu: Option<PathBuf>,
+    /// Replace the GNSS file.
+    #[arg(long, value_name = "FILE")]
+    pub gnss: Option<PathBuf>,
+    /// Write report.json, trace.csv and a plot into this directory.
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Print the report as one JSON object.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Per window length.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct OutageReport {
+    /// L (s).
+    pub duration_s: f64,
+    /// Its windows.
+    pub windows: Vec<WindowScore>,
+    /// Mean of the per-window maxima (m).
+    pub mean_max_horizontal_m: f64,
+    /// Windows whose max error is inside the predicted 3σ at their end.
+    pub inside_3_sigma: usize,
+}
+
+/// What `gins replay` reports.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct ReplayReport {
+    /// Dataset.
+    pub dataset: String,
+    /// Mode.
+    pub mode: ReplayMode,
+    /// Per outage length.
+    pub outages: Vec<OutageReport>,
+    /// RMS horizontal error at RTK-fixed epochs with GNSS (m).
+    pub rms_horizontal_m_with_gnss: f64,
+    /// IMU samples processed (all passes).
+    pub imu_samples: u64,
+    /// Wall time of all passes (s).
+    pub wall_s: f64,
+}
+
+/// Run the replay and report.
+pub fn run(args: &Args) -> anyhow::Result<()> {
+    let mut d = Dataset::load(&args.config)?;
+    if let Some(p) = &args.imu {
+        d.imu = p.clone();
+    }
+    if let Some(p) = &args.gnss {
+        d.gnss = p.clone();
+    }
+    let mode = match args.mode.as_str() {
+        "general" => ReplayMode::General,
+        "ground" => ReplayMode::Ground,
+        other => anyhow::bail!("--mode {other}: expected general or ground"),
+    };
+    let nav = d.navigator(mode)?;
+    let started = std::time::Instant::now();
+    let fixes = read_fixes(&d.gnss)?;
+    let last_rtk = fixes.iter().filter(|f| f.fix == gins_fusion::gnss_fix::FixType::RtkFixed).map(|f| f.t_s).fold(f64::NEG_INFINITY, f64::max);
+    anyhow::ensure!(last_rtk.is_finite(), "{}: no RTK-fixed epochs to score against", d.gnss.display());
+    // The groups of windows to score: the dataset's schedule, or the one given.
+    let groups: Vec<(f64, Vec<Window>)> = match &args.outages {
+        Some(spec) => {
+            let schedule: OutageSchedule = spec.parse()?;
+            schedule.validate()?;
+            let set = schedule.windows(fixes[0].t_s, last_rtk);
+            let mut lengths: Vec<f64> = set.iter().map(|w| w.duration_s).collect();
+            lengths.sort_by(f64::total_cmp);
+            lengths.dedup_by(|a, b| (*a - *b).abs() < 1e-9);
+            lengths.iter().map(|&l| (l, set.iter().filter(|w| (w.duration_s - l).abs() < 1e-9).copied().collect())).collect()
+        }
+        None => d.outages.durations_s.iter().map(|&l| (l, windows(&d.outages, l, last_rtk))).collect(),
+    };
+    let show = !args.json;
+    let total = groups.len() + 1;
+    // Progress on stderr, a line rewritten at each whole percent.
+    let progress = |k: usize| {
+        let mut shown = -1i64;
+        move |f: f64| {
+            let percent = (100.0 * f).floor() as i64;
+            if show && percent != shown {
+                shown = percent;
+                eprint!("\rpass {}/{total} {percent:>3} %", k + 1);
+            }
+        }
+    };
+    let clean = pass(&d, nav, &fixes, &[], progress(0))?;
+    let mut samples = clean.imu_samples;
+    let mut outages = Vec::new();
+    let mut traces = Vec::new();
+    for (k, (l, w)) in groups.iter().enumerate() {
+        let p = pass(&d, nav, &fixes, w, progress(k + 1))?;
+        samples += p.imu_samples;
+        let n = p.windows.len().max(1) as f64;
+        outages.push(OutageReport {
+            duration_s: *l,
+            mean_max_horizontal_m: p.windows.iter().map(|w| w.max_horizontal_m).sum::<f64>() / n,
+            inside_3_sigma: p.windows.iter().filter(|w| w.epochs > 0 && w.max_horizontal_m <= 3.0 * w.predicted_sigma_horizontal_m).count(),
+            windows: p.windows.clone(),
+        });
+        traces.push((*l, p.trace));
+    }
+    if show {
+        eprintln!();
+    }
+    let report = ReplayReport {
+        dataset: d.name.clone(),
+        mode,
+        outages,
+        rms_horizontal_m_with_gnss: clean.rms_with_gnss_m,
+        imu_samples: samples,
+        wall_s: started.elapsed().as_secs_f64(),
+    };
+    if let Some(dir) = &args.out {
+        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+        std::fs::write(dir.join("report.json"), serde_json::to_string_pretty(&report)?)?;
+        let mut csv = std::io::BufWriter::new(std::fs::File::create(dir.join("trace.csv"))?);
+        writeln!(csv, "outage_length_s,t_s,horizontal_error_m,predicted_sigma_horizontal_m,in_outage")?;
+        for (l, trace) in &traces {
+            for (t, e, s, w) in trace {
+                writeln!(csv, "{l},{t:.3},{e:.4},{s:.4},{w}")?;
+            }
+        }
+        csv.flush()?;
+        let colors = ["#1f5fbf", "#2e8b57", "#c0392b", "#8e44ad"];
+        crate::plot::Plot {
+            title: format!("{}: horizontal error against RTK ({:?} mode)", d.name, mode),
+            x_label: "GPS time of week (s)".into(),
+            y_label: "horizontal error (m)".into(),
+            series: traces
+                .iter()
+                .enumerate()
+                .map(|(i, (l, t))| crate::plot::Series {
+                    name: format!("{l} s outages"),
+                    points: t.iter().filter(|p| p.1.is_finite()).map(|p| (p.0, p.1)).collect(),
+                    color: colors[i % colors.len()],
+                    dashed: false,
+                    markers: false,
+                })
+                .collect(),
+            bands: Vec::new(),
+        }
+        .write(dir, "horizontal_error")?;
+    }
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+        return Ok(());
+    }
+    println!("{} — {:?} mode, {} IMU samples in {:.2} s ({:.0} samples/s over all passes)\n", d.name, mode, report.imu_samples, report.wall_s, report.imu_samples as f64 / report.wall_s);
+    let mut t = Table::new(["outage (s)", "windows", "mean max horizontal (m)", "worst window (m)", "max inside 3σ"]);
+    for o in &report.outages {
+        let worst = o.windows.iter().map(|w| w.max_horizontal_m).fold(0.0, f64::max);
+        t.row([format!("{}", o.duration_s), o.windows.len().to_string(), sig(o.mean_max_horizontal_m, 3), sig(worst, 3), format!("{}/{}", o.inside_3_sigma, o.windows.len())]);
+    }
+    print!("{}", t.render());
+    println!("\nRMS horizontal error with GNSS: {} m", sig(report.rms_horizontal_m_with_gnss, 3));
+    let c = clean.counters;
+    println!("Pass without outages: {} GNSS fixes fused, {} rejected, {} resets, {} zero-velocity updates; {} IMU rows refused", c.gnss_fused, c.gnss_rejected, c.resets, c.zupts, clean.imu_refused);
+    Ok(())
+}

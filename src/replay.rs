@@ -1,0 +1,351 @@
+//! Replay of recorded data through the navigator and its scoring against RTK (issue 7's
+//! schedule, so figures compare with the peer filters'):
+//!
+//! - outage windows of L s start at `first_start_s` and then every `every_s`, as long as a
+//!   window ends at least `end_margin_s` before the last RTK epoch; GNSS epochs in (a, b] are
+//!   withheld from the filter;
+//! - at every withheld RTK-fixed epoch the solution is interpolated (linearly between the IMU
+//!   samples around it) and moved to the antenna with the lever arm; the horizontal error to the
+//!   RTK position gives, per window, its maximum and RMS, and the filter's predicted horizontal
+//!   σ at the window's end;
+//! - per L the mean of the per-window maxima; with GNSS, the RMS over the fixed epochs that were
+//!   fused (a pass without outages).
+//!
+//! The IMU file is read as a stream and nothing per sample is kept, so memory stays flat on
+//! inputs of any length.
+
+use crate::config::{parse_toml, ConfigError, Origin};
+use crate::imu_csv::{ImuCsvError, ImuCsvReader, Mounting};
+use anyhow::Context;
+use gins_fusion::earth::{curvilinear_difference_n, displaced, Geodetic};
+use gins_fusion::gnss_fix::{FixType, GnssFix};
+use gins_fusion::nav::{Mode, Navigator, NavigatorConfig, ZuptConfig};
+use gins_fusion::units;
+use gins_fusion::Vec3;
+use gins_gnss::outage::Window;
+use serde::Deserialize;
+use std::path::{Path, PathBuf};
+
+/// A dataset configuration (`config/datasets/*.toml`).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Dataset {
+    /// Name.
+    pub name: String,
+    /// What it is.
+    #[serde(default)]
+    pub description: String,
+    /// The generic IMU CSV (relative paths: to the working directory).
+    pub imu: PathBuf,
+    /// The GNSS file (RTKLIB .pos, UBX, NMEA).
+    pub gnss: PathBuf,
+    /// Sensor frame → body FRD, rows of C_bs.
+    #[serde(default)]
+    pub sensor_to_body: Option<[[f64; 3]; 3]>,
+    /// Added to IMU time stamps (s).
+    #[serde(default)]
+    pub imu_time_offset_s: f64,
+    /// GNSS antenna in the body frame (m).
+    #[serde(default)]
+    pub lever_arm_b_m: [f64; 3],
+    /// Catalog IMU for the noise model (overridden by `[noise]`).
+    pub sensor: String,
+    /// Explicit noise tuning (datasheet units).
+    #[serde(default)]
+    pub noise: Option<NoiseTuning>,
+    /// Worst fix type fused (e.g. `rtk_fixed`).
+    #[serde(default = "default_min_fix")]
+    pub min_fix: FixType,
+    /// Fuse the GNSS velocity.
+    #[serde(default)]
+    pub fuse_velocity: bool,
+    /// Multiplies the receiver's σ.
+    #[serde(default = "one")]
+    pub sigma_scale: f64,
+    /// Static alignment (s).
+    #[serde(default = "default_static")]
+    pub static_s: f64,
+    /// Initial heading source (default: GNSS course above 5 m/s, 1° sideslip).
+    #[serde(default)]
+    pub heading: Option<gins_fusion::nav::HeadingSource>,
+    /// The scoring schedule.
+    pub outages: OutageScoring,
+}
+
+fn default_min_fix() -> FixType {
+    FixType::Fix3d
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+fn default_static() -> f64 {
+    30.0
+}
+
+/// Noise tuning in datasheet units.
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NoiseTuning {
+    /// Angle random walk (°/√h).
+    pub arw_deg_per_sqrt_h: f64,
+    /// Velocity random walk (m/s/√h).
+    pub vrw_m_per_s_per_sqrt_h: f64,
+    /// Gyro bias σ (°/h), Gauss–Markov.
+    pub gyro_bias_deg_per_h: f64,
+    /// Accelerometer bias σ (mGal), Gauss–Markov.
+    pub accel_bias_mgal: f64,
+    /// Scale-factor σ, gyro and accelerometer (ppm).
+    pub scale_ppm: f64,
+    /// Correlation time of the biases and scale factors (s).
+    pub correlation_s: f64,
+}
+
+/// The outage schedule of the scoring.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OutageScoring {
+    /// Start of the first window (s, GNSS time base).
+    pub first_start_s: f64,
+    /// Spacing of window starts (s).
+    pub every_s: f64,
+    /// Window lengths scored (s).
+    pub durations_s: Vec<f64>,
+    /// A window must end this long before the last RTK epoch (s).
+    #[serde(default = "one")]
+    pub end_margin_s: f64,
+}
+
+/// Which constraints the navigator applies.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ReplayMode {
+    /// UAV-style: no vehicle constraints.
+    General,
+    /// Ground vehicle: zero-velocity updates at stops and the non-holonomic constraint.
+    Ground,
+}
+
+impl Dataset {
+    /// Load a dataset file.
+    pub fn load(path: &Path) -> Result<Self, ConfigError> {
+        let origin = Origin::File(path.to_path_buf());
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read { origin: origin.clone(), source })?;
+        parse_toml(&text, &origin)
+    }
+
+    /// The navigator settings for a mode.
+    pub fn navigator(&self, mode: ReplayMode) -> anyhow::Result<NavigatorConfig> {
+        let sensor = crate::config::load_catalog(None)?.resolve(&self.sensor)?;
+        let vehicle = match mode {
+            ReplayMode::General => gins_fusion::sim::Vehicle::Aircraft,
+            ReplayMode::Ground => gins_fusion::sim::Vehicle::Ground,
+        };
+        let mut c = crate::experiment::default_navigator(&sensor, vehicle);
+        c.alignment.static_s = self.static_s;
+        if let Some(h) = self.heading {
+            c.alignment.heading = h;
+        }
+        c.lever_arm_b_m = Vec3::from(self.lever_arm_b_m);
+        c.gnss.min_fix = self.min_fix;
+        c.gnss.fuse_velocity = self.fuse_velocity;
+        c.gnss.sigma_scale = self.sigma_scale;
+        if let Some(n) = self.noise {
+            let gm_psd = |sigma: f64, tau: f64| 2.0 * sigma * sigma / tau;
+            c.noise.gyro_white = n.arw_deg_per_sqrt_h * units::DEG_PER_SQRT_H;
+            c.noise.accel_white = n.vrw_m_per_s_per_sqrt_h * units::M_PER_S_PER_SQRT_H;
+            c.noise.gyro_bias_initial_sigma = n.gyro_bias_deg_per_h * units::DEG_PER_H;
+            c.noise.gyro_bias_tau_s = n.correlation_s;
+            c.noise.gyro_bias_psd = gm_psd(c.noise.gyro_bias_initial_sigma, n.correlation_s);
+            // 1 mGal = 1e-5 m/s².
+            c.noise.accel_bias_initial_sigma = n.accel_bias_mgal * 1e-5;
+            c.noise.accel_bias_tau_s = n.correlation_s;
+            c.noise.accel_bias_psd = gm_psd(c.noise.accel_bias_initial_sigma, n.correlation_s);
+            c.noise.gyro_scale_sigma = n.scale_ppm * 1e-6;
+            c.noise.accel_scale_sigma = n.scale_ppm * 1e-6;
+            c.noise.scale_tau_s = n.correlation_s;
+        }
+        if mode == ReplayMode::Ground {
+            c.zupt = Some(ZuptConfig { during_navigation: true, ..c.zupt.unwrap_or(ZuptConfig { sigma_m_per_s: 0.02, window: 100, max_rate_rad_per_s: 0.05, max_accel_m_per_s2: 0.3, every: 10, during_navigation: true }) });
+        }
+        Ok(c)
+    }
+
+    /// The mounting of the IMU.
+    pub fn mounting(&self) -> anyhow::Result<Mounting> {
+        Mounting::new(self.sensor_to_body, self.imu_time_offset_s)
+    }
+}
+
+/// The GNSS file's fixes, in time order.
+pub fn read_fixes(path: &Path) -> anyhow::Result<Vec<GnssFix>> {
+    let bytes = std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let format = gins_gnss::reader::detect(&bytes).with_context(|| format!("{}: not a GNSS format gins reads", path.display()))?;
+    let (mut fixes, _, _) = gins_gnss::reader::read_all(&bytes, format);
+    fixes.sort_by(|a, b| a.t_s.total_cmp(&b.t_s));
+    anyhow::ensure!(!fixes.is_empty(), "{}: no usable fixes", path.display());
+    Ok(fixes)
+}
+
+/// The windows of one length under the schedule.
+pub fn windows(s: &OutageScoring, duration_s: f64, last_rtk_s: f64) -> Vec<Window> {
+    (0..)
+        .map(|k| Window { start_s: s.first_start_s + k as f64 * s.every_s, duration_s })
+        .take_while(|w| w.end_s() <= last_rtk_s - s.end_margin_s + 1e-9)
+        .collect()
+}
+
+/// One scored window.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct WindowScore {
+    /// Start (s).
+    pub start_s: f64,
+    /// Max horizontal error over its RTK epochs (m).
+    pub max_horizontal_m: f64,
+    /// RMS horizontal error (m).
+    pub rms_horizontal_m: f64,
+    /// Predicted horizontal σ at the end (m).
+    pub predicted_sigma_horizontal_m: f64,
+    /// RTK-fixed epochs scored.
+    pub epochs: usize,
+}
+
+/// One pass over the data.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Pass {
+    /// Per window.
+    pub windows: Vec<WindowScore>,
+    /// RMS horizontal error at fused RTK epochs outside windows, while navigating (m).
+    pub rms_with_gnss_m: f64,
+    /// IMU samples processed.
+    pub imu_samples: u64,
+    /// IMU rows refused.
+    pub imu_refused: u64,
+    /// The navigator's counters.
+    pub counters: gins_fusion::nav::NavCounters,
+    /// 1 Hz trace: (t, horizontal error to the latest RTK epoch or NaN, predicted σ_h, in window).
+    pub trace: Vec<(f64, f64, f64, bool)>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_drive_schedule_has_six_six_and_five_windows() {
+        // The recorded drive's last RTK-fixed epoch is at 243807.5 s of week.
+        let s = OutageScoring { first_start_s: 243_323.0, every_s: 90.0, durations_s: vec![10.0, 30.0, 60.0], end_margin_s: 1.0 };
+        let counts: Vec<usize> = s.durations_s.iter().map(|&l| windows(&s, l, 243_807.5).len()).collect();
+        assert_eq!(counts, [6, 6, 5]);
+        let w = windows(&s, 60.0, 243_807.5);
+        assert_eq!((w[0].start_s, w[4].start_s, w[4].end_s()), (243_323.0, 243_683.0, 243_743.0));
+    }
+}
+
+#[derive(Debug, Default, Clone, Copy)]
+struct Acc {
+    max: f64,
+    sum_sq: f64,
+    n: usize,
+    sigma_end: f64,
+}
+
+/// Replay the data once with `windows` withheld.
+pub fn pass(d: &Dataset, nav: NavigatorConfig, fixes: &[GnssFix], windows: &[Window], mut progress: impl FnMut(f64)) -> anyhow::Result<Pass> {
+    let mounting = d.mounting()?;
+    let lever = Vec3::from(d.lever_arm_b_m);
+    let mut navigator = Navigator::new(nav);
+    let mut next_fix = 0usize;
+    let reference: Vec<&GnssFix> = fixes.iter().filter(|f| f.fix == FixType::RtkFixed).collect();
+    let mut next_ref = 0usize;
+    let mut acc = vec![Acc::default(); windows.len()];
+    let (mut sq_with, mut n_with) = (0.0, 0usize);
+    let mut previous: Option<(f64, Geodetic)> = None;
+    let (mut samples, mut refused) = (0u64, 0u64);
+    let mut trace = Vec::new();
+    let mut last_err = f64::NAN;
+    let mut next_trace_s = f64::NEG_INFINITY;
+    let t_first = fixes.first().map_or(0.0, |f| f.t_s);
+    let t_last = fixes.last().map_or(1.0, |f| f.t_s);
+    for row in ImuCsvReader::open(&d.imu)? {
+        let sample = match row {
+            Ok(s) => mounting.apply(&s),
+            Err(e @ ImuCsvError::Io { .. }) => return Err(e.into()),
+            Err(_) => {
+                refused += 1;
+                continue;
+            }
+        };
+        if navigator.push_imu(&sample).is_err() {
+            refused += 1;
+            continue;
+        }
+        samples += 1;
+        while let Some(f) = fixes.get(next_fix).filter(|f| f.t_s <= sample.t_s) {
+            next_fix += 1;
+            if !windows.iter().any(|w| w.contains(f.t_s)) {
+                navigator.push_gnss(f);
+            }
+        }
+        navigator.drain_diagnostics().for_each(drop);
+        let Some(solution) = navigator.solution() else { continue };
+        let n = &solution.nominal.nav;
+        let antenna = displaced(&n.position, &(n.q_nb * lever));
+        let sigma_h = solution.sigma_pos_n_m.xy().norm();
+        if let Some((t0, p0)) = previous {
+            while let Some(r) = reference.get(next_ref).filter(|r| r.t_s <= n.t_s) {
+                next_ref += 1;
+                if r.t_s <= t0 {
+                    continue;
+                }
+                let w = (r.t_s - t0) / (n.t_s - t0);
+                let at = Geodetic {
+                    lat_rad: p0.lat_rad + w * (antenna.lat_rad - p0.lat_rad),
+                    lon_rad: p0.lon_rad + w * (antenna.lon_rad - p0.lon_rad),
+                    h_m: p0.h_m + w * (antenna.h_m - p0.h_m),
+                };
+                let e = curvilinear_difference_n(&at, &r.position).xy().norm();
+                last_err = e;
+                match windows.iter().position(|win| win.contains(r.t_s)) {
+                    Some(i) => {
+                        let a = &mut acc[i];
+                        a.max = a.max.max(e);
+                        a.sum_sq += e * e;
+                        a.n += 1;
+                        a.sigma_end = sigma_h;
+                    }
+                    None if solution.mode == Mode::Navigating => {
+                        sq_with += e * e;
+                        n_with += 1;
+                    }
+                    None => {}
+                }
+            }
+        }
+        previous = Some((n.t_s, antenna));
+        if n.t_s >= next_trace_s {
+            next_trace_s = n.t_s + 1.0;
+            trace.push((n.t_s, last_err, sigma_h, windows.iter().any(|w| w.contains(n.t_s))));
+            progress(((n.t_s - t_first) / (t_last - t_first)).clamp(0.0, 1.0));
+        }
+    }
+    Ok(Pass {
+        windows: windows
+            .iter()
+            .zip(&acc)
+            .map(|(w, a)| WindowScore {
+                start_s: w.start_s,
+                max_horizontal_m: a.max,
+                rms_horizontal_m: (a.sum_sq / a.n.max(1) as f64).sqrt(),
+                predicted_sigma_horizontal_m: a.sigma_end,
+                epochs: a.n,
+            })
+            .collect(),
+        rms_with_gnss_m: (sq_with / n_with.max(1) as f64).sqrt(),
+        imu_samples: samples,
+        imu_refused: refused,
+        counters: navigator.counters(),
+        trace,
+    })
+}
