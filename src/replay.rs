@@ -53,6 +53,12 @@ pub struct Dataset {
     /// Explicit noise tuning (datasheet units).
     #[serde(default)]
     pub noise: Option<NoiseTuning>,
+    /// Take the white-noise terms (ARW, VRW) from the recording's rest period instead: the
+    /// standard deviation of the rates and specific forces over the first `static_s` seconds,
+    /// times √dt. This is the vibration the installed IMU really sees (engine running: far above
+    /// the datasheet), measured once per recording — no per-window tuning.
+    #[serde(default)]
+    pub white_noise_from_rest: bool,
     /// Worst fix type fused (e.g. `rtk_fixed`).
     #[serde(default = "default_min_fix")]
     pub min_fix: FixType,
@@ -135,6 +141,34 @@ impl Dataset {
         parse_toml(&text, &origin)
     }
 
+    /// White noise of the rest period: (ARW rad/√s, VRW m/s/√s), the per-axis standard
+    /// deviations of rate and specific force (RMS over the axes) times √dt.
+    pub fn rest_white_noise(&self) -> anyhow::Result<(f64, f64)> {
+        let mounting = self.mounting()?;
+        let (mut n, mut sum_w, mut sum_w2, mut sum_f, mut sum_f2, mut sum_dt) = (0usize, Vec3::zeros(), Vec3::zeros(), Vec3::zeros(), Vec3::zeros(), 0.0);
+        let mut start = None;
+        for row in ImuCsvReader::open(&self.imu)? {
+            let Ok(raw) = row else { continue };
+            let s = mounting.apply(&raw);
+            let t0 = *start.get_or_insert(s.t_s);
+            if s.t_s - t0 > self.static_s {
+                break;
+            }
+            let (w, f) = (s.dtheta_b_rad / s.dt_s, s.dv_b_m_per_s / s.dt_s);
+            sum_w += w;
+            sum_w2 += w.component_mul(&w);
+            sum_f += f;
+            sum_f2 += f.component_mul(&f);
+            sum_dt += s.dt_s;
+            n += 1;
+        }
+        anyhow::ensure!(n > 10, "{}: too few samples in the first {} s to measure the rest noise", self.imu.display(), self.static_s);
+        let k = n as f64;
+        let std = |sum: Vec3, sum2: Vec3| ((sum2 / k - (sum / k).component_mul(&(sum / k))).map(|v| v.max(0.0)).sum() / 3.0).sqrt();
+        let dt = sum_dt / k;
+        Ok((std(sum_w, sum_w2) * dt.sqrt(), std(sum_f, sum_f2) * dt.sqrt()))
+    }
+
     /// The navigator settings for a mode.
     pub fn navigator(&self, mode: ReplayMode) -> anyhow::Result<NavigatorConfig> {
         let sensor = crate::config::load_catalog(None)?.resolve(&self.sensor)?;
@@ -165,6 +199,11 @@ impl Dataset {
             c.noise.gyro_scale_sigma = n.scale_ppm * 1e-6;
             c.noise.accel_scale_sigma = n.scale_ppm * 1e-6;
             c.noise.scale_tau_s = n.correlation_s;
+        }
+        if self.white_noise_from_rest {
+            let (arw, vrw) = self.rest_white_noise()?;
+            c.noise.gyro_white = arw;
+            c.noise.accel_white = vrw;
         }
         if mode == ReplayMode::Ground {
             c.zupt = Some(ZuptConfig { during_navigation: true, ..c.zupt.unwrap_or(ZuptConfig { sigma_m_per_s: 0.02, window: 100, max_rate_rad_per_s: 0.05, max_accel_m_per_s2: 0.3, every: 10, during_navigation: true }) });

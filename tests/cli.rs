@@ -194,3 +194,34 @@ fn spin_two_skewed_gyros_follow_a_roll_the_triad_cannot() {
     assert!(two["sin_cos_roll"]["rms"].as_f64().unwrap() < 0.2 && tri["sin_cos_roll"]["rms"].as_f64().unwrap() > 0.5);
     assert!(two["yaw_rate_deg_per_s"]["rms"].as_f64().unwrap() < 1.0, "{two}");
 }
+
+/// `gins replay` of the recorded drive in its general mode, on issue 7's schedule: the JSON has
+/// the documented shape (6, 6 and 5 windows), and the figures hold what was measured when the
+/// rest-period noise model went in — at least as good as the peer filter at 10 and 30 s, within
+/// a few cm of RTK with GNSS, and every window's maximum inside the predicted 3σ.
+#[test]
+fn replay_of_the_drive_scores_against_rtk() {
+    let out = Command::new(env!("CARGO_BIN_EXE_gins"))
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .args(["replay", "--config", "config/datasets/rtklib-drive.toml", "--json"])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let outages = v["outages"].as_array().unwrap();
+    let counts: Vec<usize> = outages.iter().map(|o| o["windows"].as_array().unwrap().len()).collect();
+    assert_eq!(counts, [6, 6, 5]);
+    assert_eq!(outages[0]["windows"][0]["start_s"], 243_323.0);
+    for o in outages {
+        for w in o["windows"].as_array().unwrap() {
+            for k in ["max_horizontal_m", "rms_horizontal_m", "predicted_sigma_horizontal_m"] {
+                assert!(w[k].as_f64().unwrap() > 0.0, "{k} in {w}");
+            }
+            assert!(w["max_horizontal_m"].as_f64().unwrap() <= 3.0 * w["predicted_sigma_horizontal_m"].as_f64().unwrap(), "{w}");
+        }
+    }
+    let mean_max = |i: usize| outages[i]["mean_max_horizontal_m"].as_f64().unwrap();
+    assert!(mean_max(0) < 4.3 && mean_max(1) < 37.0, "10 s {:.2} m, 30 s {:.1} m", mean_max(0), mean_max(1));
+    assert!(v["rms_horizontal_m_with_gnss"].as_f64().unwrap() < 0.09);
+    assert!(v["imu_samples"].as_u64().unwrap() > 4 * 54_000 && v["wall_s"].as_f64().unwrap() > 0.0);
+}

@@ -171,7 +171,12 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         println!("{}", serde_json::to_string_pretty(&report)?);
         return Ok(());
     }
-    println!("{} — {:?} mode, {} IMU samples in {:.2} s ({:.0} samples/s over all passes)\n", d.name, mode, report.imu_samples, report.wall_s, report.imu_samples as f64 / report.wall_s);
+    println!("{} — {:?} mode, {} IMU samples in {:.2} s ({:.0} samples/s over all passes)", d.name, mode, report.imu_samples, report.wall_s, report.imu_samples as f64 / report.wall_s);
+    if d.white_noise_from_rest {
+        let (arw, vrw) = d.rest_white_noise()?;
+        println!("white noise from the rest period: ARW {:.2} °/√h, VRW {:.3} m/s/√h", arw / gins_fusion::units::DEG_PER_SQRT_H, vrw / gins_fusion::units::M_PER_S_PER_SQRT_H);
+    }
+    println!();
     let mut t = Table::new(["outage (s)", "windows", "mean max horizontal (m)", "worst window (m)", "max inside 3σ"]);
     for o in &report.outages {
         let worst = o.windows.iter().map(|w| w.max_horizontal_m).fold(0.0, f64::max);
