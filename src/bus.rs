@@ -76,6 +76,40 @@ pub async fn open(settings: &ZenohSettings) -> anyhow::Result<zenoh::Session> {
     zenoh::open(session_config(settings)?).await.map_err(|e| anyhow!("cannot open the Zenoh session: {e}"))
 }
 
+/// Whether something accepts connections on a `tcp/` or `unixsock-stream/` endpoint yet.
+pub fn accepting(endpoint: &str) -> bool {
+    if let Some(addr) = endpoint.strip_prefix("tcp/") {
+        return std::net::TcpStream::connect(addr).is_ok();
+    }
+    #[cfg(unix)]
+    if let Some(path) = endpoint.strip_prefix("unixsock-stream/") {
+        return std::os::unix::net::UnixStream::connect(path).is_ok();
+    }
+    false
+}
+
+/// For a process that starts a daemon and then talks to it (bench, tests): wait until the
+/// endpoint accepts connections, open a session connected to it, and wait until the daemon's
+/// liveliness token `alive_key` is visible (its inputs are subscribed by then). Gives up after
+/// `timeout`.
+pub async fn connect_when_alive(endpoint: &str, alive_key: &str, timeout: std::time::Duration) -> anyhow::Result<zenoh::Session> {
+    let deadline = tokio::time::Instant::now() + timeout;
+    let pause = std::time::Duration::from_millis(25);
+    while !accepting(endpoint) {
+        anyhow::ensure!(tokio::time::Instant::now() < deadline, "nothing accepts connections on {endpoint}");
+        tokio::time::sleep(pause).await;
+    }
+    let session = open(&connecting(endpoint)).await?;
+    loop {
+        let replies = session.liveliness().get(alive_key).await.map_err(|e| anyhow!("zenoh: {e}"))?;
+        if replies.recv_async().await.is_ok_and(|r| r.result().is_ok()) {
+            return Ok(session);
+        }
+        anyhow::ensure!(tokio::time::Instant::now() < deadline, "{alive_key} never appeared");
+        tokio::time::sleep(pause).await;
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -217,11 +217,15 @@ impl Dataset {
     }
 }
 
-/// The GNSS file's fixes, in time order.
+/// The GNSS file's fixes in time order, its format detected from its first bytes; records the
+/// readers refuse are logged with their count.
 pub fn read_fixes(path: &Path) -> anyhow::Result<Vec<GnssFix>> {
     let bytes = std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
-    let format = gins_gnss::reader::detect(&bytes).with_context(|| format!("{}: not a GNSS format gins reads", path.display()))?;
-    let (mut fixes, _, _) = gins_gnss::reader::read_all(&bytes, format);
+    let format = gins_gnss::reader::detect(&bytes).with_context(|| format!("{}: not a GNSS format gins reads (RTKLIB .pos, UBX, NMEA)", path.display()))?;
+    let (mut fixes, errors, _) = gins_gnss::reader::read_all(&bytes, format);
+    if let Some(e) = errors.first() {
+        tracing::warn!(file = %path.display(), refused = errors.len(), first = %e, "GNSS records refused");
+    }
     fixes.sort_by(|a, b| a.t_s.total_cmp(&b.t_s));
     anyhow::ensure!(!fixes.is_empty(), "{}: no usable fixes", path.display());
     Ok(fixes)

@@ -62,29 +62,9 @@ fn start(config: DaemonConfig) -> (oneshot::Sender<()>, tokio::task::JoinHandle<
     (stop, task)
 }
 
-/// Wait until something accepts TCP on the port, then open a session connected to it.
-async fn connect(port: u16) -> zenoh::Session {
-    for _ in 0..400 {
-        if std::net::TcpStream::connect(("127.0.0.1", port)).is_ok() {
-            return bus::open(&bus::connecting(&format!("tcp/127.0.0.1:{port}"))).await.unwrap();
-        }
-        tokio::time::sleep(Duration::from_millis(25)).await;
-    }
-    panic!("nothing listens on {port}");
-}
-
-/// Wait until the daemon's liveliness token is visible: its inputs are subscribed then.
-async fn wait_alive(session: &zenoh::Session, keys: &Keys) {
-    for _ in 0..200 {
-        let replies = session.liveliness().get(&keys.alive).await.unwrap();
-        if let Ok(r) = replies.recv_async().await {
-            if r.result().is_ok() {
-                return;
-            }
-        }
-        tokio::time::sleep(Duration::from_millis(50)).await;
-    }
-    panic!("{} never appeared", keys.alive);
+/// A session connected to the daemon on `port`, once its token `keys.alive` is visible.
+async fn connect_alive(port: u16, keys: &Keys) -> zenoh::Session {
+    bus::connect_when_alive(&format!("tcp/127.0.0.1:{port}"), &keys.alive, Duration::from_secs(20)).await.unwrap()
 }
 
 fn collect<T: serde::de::DeserializeOwned + Send + 'static>(sink: &Arc<Mutex<Vec<T>>>) -> impl Fn(zenoh::sample::Sample) + Send + Sync + 'static {
@@ -121,13 +101,12 @@ async fn sim_states_match_the_truth_within_sigma_and_the_token_comes_and_goes() 
     cfg.duration_s = Some(200.0);
     let keys = Keys::new(&cfg.prefix());
     let (_stop, daemon) = start(cfg);
-    let session = connect(port).await;
+    let session = connect_alive(port, &keys).await;
     let states: Arc<Mutex<Vec<State>>> = Arc::default();
     let _sub = session.declare_subscriber(&keys.state).callback(collect(&states)).await.unwrap();
     let alive: Arc<Mutex<Vec<SampleKind>>> = Arc::default();
     let a = alive.clone();
     let _live = session.liveliness().declare_subscriber(&keys.alive).history(true).callback(move |s| a.lock().unwrap().push(s.kind())).await.unwrap();
-    wait_alive(&session, &keys).await;
 
     // Mid-run, the queryable answers with the latest state.
     tokio::time::sleep(Duration::from_secs(4)).await;
@@ -210,8 +189,7 @@ async fn zenoh_inputs_feed_the_filter_and_bad_messages_are_counted() {
     let cfg = config_at("zin", &listening(port), &format!("{STATIC_NAV}\n[[source]]\nkind = \"zenoh\"\n"), 1000.0);
     let keys = Keys::new(&cfg.prefix());
     let (stop, daemon) = start(cfg);
-    let session = connect(port).await;
-    wait_alive(&session, &keys).await;
+    let session = connect_alive(port, &keys).await;
     let imu = session.declare_publisher(&keys.in_imu).congestion_control(zenoh::qos::CongestionControl::Block).await.unwrap();
     let gnss = session.declare_publisher(&keys.in_gnss).congestion_control(zenoh::qos::CongestionControl::Block).await.unwrap();
 
@@ -311,8 +289,7 @@ async fn mavlink_over_udp_feeds_the_filter_and_garbage_is_counted() {
     let cfg = config_at("mav", &listening(port), &format!("{STATIC_NAV}\n[[source]]\nkind = \"mavlink\"\nbind = \"127.0.0.1:{udp}\"\n"), 1000.0);
     let keys = Keys::new(&cfg.prefix());
     let (stop, daemon) = start(cfg);
-    let session = connect(port).await;
-    wait_alive(&session, &keys).await;
+    let session = connect_alive(port, &keys).await;
 
     let p = Geodetic::from_deg(47.4, 8.5, 430.0);
     let (w, f) = at_rest(&p);
@@ -440,8 +417,7 @@ async fn the_python_subscriber_decodes_the_state() {
     let cfg = config("py", &listening(port), SIM);
     let keys = Keys::new(&cfg.prefix());
     let (stop, daemon) = start(cfg);
-    let session = connect(port).await;
-    wait_alive(&session, &keys).await;
+    let _up = connect_alive(port, &keys).await;
     let script = concat!(env!("CARGO_MANIFEST_DIR"), "/examples/subscribe.py");
     let out = tokio::task::spawn_blocking(move || {
         std::process::Command::new("python3")
@@ -492,13 +468,12 @@ async fn the_binary_shuts_down_cleanly_on_sigterm() {
         .spawn()
         .unwrap();
     let keys = Keys::new("gins/term");
-    let session = connect(port).await;
+    let session = connect_alive(port, &keys).await;
     let statuses: Arc<Mutex<Vec<Status>>> = Arc::default();
     let _s = session.declare_subscriber(&keys.status).callback(collect(&statuses)).await.unwrap();
     let alive: Arc<Mutex<Vec<SampleKind>>> = Arc::default();
     let a = alive.clone();
     let _live = session.liveliness().declare_subscriber(&keys.alive).history(true).callback(move |s| a.lock().unwrap().push(s.kind())).await.unwrap();
-    wait_alive(&session, &keys).await;
     tokio::time::sleep(Duration::from_millis(1500)).await;
     let killed = std::process::Command::new("kill").args(["-TERM", &child.id().to_string()]).status().unwrap();
     assert!(killed.success());
@@ -548,8 +523,7 @@ async fn echo_prints_states_and_exits_after_count() {
     let cfg = config("echo", &listening(port), SIM);
     let keys = Keys::new(&cfg.prefix());
     let (stop, daemon) = start(cfg);
-    let session = connect(port).await;
-    wait_alive(&session, &keys).await;
+    let _up = connect_alive(port, &keys).await;
     let endpoint = format!("tcp/127.0.0.1:{port}");
     let run = |json: bool| {
         let endpoint = endpoint.clone();
@@ -598,7 +572,7 @@ speed = 20.0
     cfg.duration_s = Some(70.0);
     let keys = Keys::new(&cfg.prefix());
     let (_stop, daemon) = start(cfg);
-    let session = connect(port).await;
+    let session = connect_alive(port, &keys).await;
     let states: Arc<Mutex<Vec<State>>> = Arc::default();
     let _sub = session.declare_subscriber(&keys.state).callback(collect(&states)).await.unwrap();
     let summary = daemon.await.unwrap().unwrap();

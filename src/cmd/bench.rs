@@ -116,18 +116,6 @@ impl Drop for Child {
     }
 }
 
-/// Whether something accepts connections on the endpoint yet.
-fn accepting(endpoint: &str) -> bool {
-    if let Some(addr) = endpoint.strip_prefix("tcp/") {
-        return std::net::TcpStream::connect(addr).is_ok();
-    }
-    #[cfg(unix)]
-    if let Some(path) = endpoint.strip_prefix("unixsock-stream/") {
-        return std::os::unix::net::UnixStream::connect(path).is_ok();
-    }
-    false
-}
-
 async fn measure(rate_hz: f64, seconds: f64, baseline: bool, transport: &str) -> anyhow::Result<Figures> {
     let port = std::net::TcpListener::bind("127.0.0.1:0")?.local_addr()?.port();
     let dir = std::env::temp_dir().join(format!("gins-bench-{}-{port}", std::process::id()));
@@ -153,26 +141,8 @@ async fn measure(rate_hz: f64, seconds: f64, baseline: bool, transport: &str) ->
     }
     let child = Child(command.stderr(std::process::Stdio::null()).spawn()?);
     let pid = child.0.id();
-    let mut opened = None;
-    for _ in 0..200 {
-        if accepting(&endpoint) {
-            opened = Some(bus::open(&bus::connecting(&endpoint)).await?);
-            break;
-        }
-        tokio::time::sleep(Duration::from_millis(25)).await;
-    }
-    let session = opened.context("the daemon did not start listening")?;
     let keys = Keys::new("gins/bench");
-    let mut alive = false;
-    for _ in 0..200 {
-        let replies = session.liveliness().get(&keys.alive).await.map_err(|e| anyhow::anyhow!("{e}"))?;
-        if replies.recv_async().await.is_ok_and(|r| r.result().is_ok()) {
-            alive = true;
-            break;
-        }
-        tokio::time::sleep(Duration::from_millis(25)).await;
-    }
-    anyhow::ensure!(alive, "the daemon's token never appeared");
+    let session = bus::connect_when_alive(&endpoint, &keys.alive, Duration::from_secs(10)).await?;
 
     let align_s = 3.0;
     let total = ((align_s + seconds) * rate_hz).round() as usize;

@@ -178,11 +178,12 @@ fn gyro_spec(s: &SpinScenario) -> anyhow::Result<ImuSpec> {
     Ok(spec)
 }
 
-/// Calibrate a unit at rest for `seconds`: the scalar Kalman estimate of each gyro's output.
-fn calibrate(unit: &mut ImuErrorModel, s: &SpinScenario, seconds: f64) -> anyhow::Result<Vec3> {
+/// Calibrate a unit at rest for `seconds`: the scalar Kalman estimate of each gyro's output,
+/// with the per-sample noise variance of the spec's white noise.
+fn calibrate(unit: &mut ImuErrorModel, spec: &ImuSpec, s: &SpinScenario, seconds: f64) -> anyhow::Result<Vec3> {
     let dt = 1.0 / s.rate_hz;
     let n = (seconds * s.rate_hz).round() as usize;
-    let r = (unit_noise_sigma(s)?).powi(2).max(1e-30);
+    let r = (spec.gyro.noise_density * s.rate_hz.sqrt()).powi(2).max(1e-30);
     let mut filters = [ScalarKalman::new(0.0, 1.0, r, 0.0); 3];
     for k in 0..n {
         let exact = ImuSample { t_s: (k + 1) as f64 * dt, dt_s: dt, dtheta_b_rad: Vec3::zeros(), dv_b_m_per_s: Vec3::zeros() };
@@ -192,10 +193,6 @@ fn calibrate(unit: &mut ImuErrorModel, s: &SpinScenario, seconds: f64) -> anyhow
         }
     }
     Ok(Vec3::new(filters[0].estimate, filters[1].estimate, filters[2].estimate))
-}
-
-fn unit_noise_sigma(s: &SpinScenario) -> anyhow::Result<f64> {
-    Ok(gyro_spec(s)?.gyro.noise_density * s.rate_hz.sqrt())
 }
 
 /// Time after launch not scored (s): the sensor's output filter settling from rest to the
@@ -210,7 +207,7 @@ pub fn compare(s: &SpinScenario, seed: u64, mut trace: impl FnMut(&[f64])) -> an
     let mut pair = ImuErrorModel::new(&spec, seed.wrapping_mul(2).wrapping_add(1));
     let mut triad = ImuErrorModel::new(&spec, seed.wrapping_mul(2).wrapping_add(2));
     let (pair_bias, triad_bias) = if s.calibration_s > 0.0 {
-        (calibrate(&mut pair, s, s.calibration_s)?, calibrate(&mut triad, s, s.calibration_s)?)
+        (calibrate(&mut pair, &spec, s, s.calibration_s)?, calibrate(&mut triad, &spec, s, s.calibration_s)?)
     } else {
         (Vec3::zeros(), Vec3::zeros())
     };

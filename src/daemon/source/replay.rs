@@ -6,7 +6,6 @@ use super::Pacer;
 use crate::daemon::config::Speed;
 use crate::daemon::input::{Input, InputSender};
 use crate::imu_csv::{ImuCsvError, ImuCsvReader, Mounting};
-use anyhow::Context;
 use gins_fusion::gnss_fix::GnssFix;
 use std::path::PathBuf;
 
@@ -29,14 +28,7 @@ impl ReplaySource {
     pub fn new(imu: PathBuf, gnss: PathBuf, sensor_to_body: Option<[[f64; 3]; 3]>, imu_time_offset_s: f64, speed: Speed) -> anyhow::Result<Self> {
         let mounting = Mounting::new(sensor_to_body, imu_time_offset_s)?;
         ImuCsvReader::open(&imu)?;
-        let bytes = std::fs::read(&gnss).with_context(|| format!("cannot read {}", gnss.display()))?;
-        let format = gins_gnss::reader::detect(&bytes).with_context(|| format!("{}: not a GNSS format gins reads (RTKLIB .pos, UBX, NMEA)", gnss.display()))?;
-        let (mut fixes, errors, _) = gins_gnss::reader::read_all(&bytes, format);
-        if let Some(e) = errors.first() {
-            tracing::warn!(file = %gnss.display(), refused = errors.len(), first = %e, "GNSS records refused");
-        }
-        fixes.sort_by(|a, b| a.t_s.total_cmp(&b.t_s));
-        anyhow::ensure!(!fixes.is_empty(), "{}: no usable fixes", gnss.display());
+        let fixes = crate::replay::read_fixes(&gnss)?;
         Ok(Self { imu, fixes, mounting, speed })
     }
 

@@ -6,6 +6,7 @@
 
 use crate::daemon::input::{Input, InputSender, RateIntegrator};
 use crate::daemon::messages::{GnssIn, ImuIn, ImuReading};
+use gins_fusion::Vec3;
 use std::sync::Mutex;
 
 /// The longest interval between rate-type IMU readings integrated as one sample (s).
@@ -25,30 +26,25 @@ pub fn imu_message(bytes: &[u8], clock: &Mutex<RateIntegrator>, out: &InputSende
             return Ok(());
         }
     };
-    let sample = match msg.reading() {
-        Ok(ImuReading::Increments(s)) => {
-            // Keep the rate clock in step so a later rate reading measures from here.
-            let mut c = clock.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
-            match c.sample(s.t_s, Some(s.dt_s), gins_fusion::Vec3::zeros(), gins_fusion::Vec3::zeros()) {
-                Ok(_) => s,
-                Err(r) => {
-                    out.stats.refuse(r.reason());
-                    return Ok(());
-                }
-            }
-        }
-        Ok(ImuReading::Rates { t_s, dt_s, omega_ib_b, f_ib_b }) => {
-            let mut c = clock.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
-            match c.sample(t_s, dt_s, omega_ib_b, f_ib_b) {
-                Ok(s) => s,
-                Err(r) => {
-                    out.stats.refuse(r.reason());
-                    return Ok(());
-                }
-            }
-        }
+    let reading = match msg.reading() {
+        Ok(r) => r,
         Err(reason) => {
             out.stats.refuse(&format!("imu {reason}"));
+            return Ok(());
+        }
+    };
+    // Increments pass the clock too, so that time order and gaps are checked alike and a later
+    // rate reading measures its interval from here.
+    let mut c = clock.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+    let checked = match reading {
+        ImuReading::Increments(s) => c.sample(s.t_s, Some(s.dt_s), Vec3::zeros(), Vec3::zeros()).map(|_| s),
+        ImuReading::Rates { t_s, dt_s, omega_ib_b, f_ib_b } => c.sample(t_s, dt_s, omega_ib_b, f_ib_b),
+    };
+    drop(c);
+    let sample = match checked {
+        Ok(s) => s,
+        Err(r) => {
+            out.stats.refuse(r.reason());
             return Ok(());
         }
     };
