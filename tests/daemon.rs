@@ -261,6 +261,8 @@ async fn zenoh_inputs_feed_the_filter_and_bad_messages_are_counted() {
     let summary = daemon.await.unwrap().unwrap();
     let src = &summary.sources[0];
     assert_eq!(src.dropped_queue_full, 0);
+    // Stopped after the last sample was processed: nothing was left in the queue.
+    assert_eq!(summary.final_status.unprocessed_at_shutdown, Default::default());
     assert_eq!(count(src, "imu malformed json"), 2, "{src:?}");
     assert_eq!(count(src, "imu wrong schema"), 1, "{src:?}");
     assert_eq!(count(src, "imu needs gyro+accel rates or dtheta+dv increments"), 1, "{src:?}");
@@ -583,8 +585,15 @@ speed = 20.0
     // (those before the first IMU row included).
     let t_end = 243_261.854 - 0.125 + 70.01;
     let expected_fixes = fixes.iter().filter(|f| f.t_s <= t_end + 1e-6).count() as u64;
-    assert!((6999..=7001).contains(&src.imu), "{src:?}");
-    assert!(src.gnss.abs_diff(expected_fixes) <= 1, "{src:?}, {expected_fixes} fixes expected");
+    // The source runs ahead of the solver by up to a queue's length; what was still queued
+    // when the duration was reached is counted in the final status, so delivered = processed
+    // + unprocessed, and the solver processed exactly 70 s.
+    let left = summary.final_status.unprocessed_at_shutdown;
+    let nav = &summary.navigator;
+    assert!((6999..=7001).contains(&(nav.imu_samples + nav.imu_rejected)), "{nav:?}");
+    assert_eq!(src.imu, nav.imu_samples + nav.imu_rejected + left.imu, "{src:?} {nav:?} {left:?}");
+    let processed_fixes = src.gnss - left.gnss;
+    assert!(processed_fixes.abs_diff(expected_fixes) <= 1, "{src:?} {left:?}, {expected_fixes} fixes expected");
     assert!(src.rejected.is_empty(), "{src:?}");
     let states = states.lock().unwrap().clone();
     let first = states.first().expect("states once aligned");

@@ -149,10 +149,24 @@ pub struct Status {
     pub sources: Vec<SourceStatus>,
     /// Publications Zenoh refused (puts block when the network is slow, so none are dropped).
     pub failed_publications: u64,
+    /// Inputs sources had delivered that were still queued when the daemon stopped (a
+    /// shutdown or `duration_s` ends processing between two inputs); zero until the final
+    /// status.
+    pub unprocessed_at_shutdown: InputCounts,
     /// Time since the last fused GNSS fix (s).
     pub gnss_age_s: Option<f64>,
     /// 1σ horizontal position error now (m).
     pub sigma_horizontal_m: Option<f64>,
+}
+
+/// A count of inputs by kind.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InputCounts {
+    /// IMU samples.
+    pub imu: u64,
+    /// GNSS fixes.
+    pub gnss: u64,
 }
 
 /// One GNSS update attempt (`<prefix>/innovation`).

@@ -31,7 +31,7 @@ use config::{DaemonConfig, NavigatorSettings, SourceConfig};
 use gins_fusion::nav::{NavCounters, NavigatorConfig};
 use gins_fusion::Vec3;
 use input::{Input, InputSender, SourceStats};
-use messages::{unix_now_s, SourceStatus, Status, STATUS_SCHEMA};
+use messages::{unix_now_s, InputCounts, SourceStatus, Status, STATUS_SCHEMA};
 use solver::{Output, Solver};
 use std::future::Future;
 use std::sync::{Arc, Mutex};
@@ -269,18 +269,20 @@ pub async fn run(config: DaemonConfig, shutdown: impl Future<Output = ()>) -> an
 
     let mut solver = Solver::new(nav_config, config.publish.state_rate_hz, config.publish.innovations);
     let mut pending: Vec<Output> = Vec::with_capacity(4);
-    let status = |solver: &Solver, failed_publications: u64, final_status: bool| Status {
+    // `unprocessed_at_shutdown` is `Some` only for the final status.
+    let status = |solver: &Solver, failed_publications: u64, unprocessed_at_shutdown: Option<InputCounts>| Status {
         schema: STATUS_SCHEMA.into(),
         name: config.name.clone(),
         t_s: solver.last_t_s(),
         publish_unix_s: unix_now_s(),
         uptime_s: started.elapsed().as_secs_f64(),
         mode: solver.mode(),
-        final_status,
+        final_status: unprocessed_at_shutdown.is_some(),
         navigator: solver.counters(),
         refused: solver.refused().clone(),
         sources: stats.iter().map(|s| s.snapshot()).collect(),
         failed_publications,
+        unprocessed_at_shutdown: unprocessed_at_shutdown.unwrap_or_default(),
         gnss_age_s: solver.gnss_age_s(),
         sigma_horizontal_m: solver.state().map(|s| s.sigma_pos_n_m[0].hypot(s.sigma_pos_n_m[1])),
     };
@@ -295,7 +297,7 @@ pub async fn run(config: DaemonConfig, shutdown: impl Future<Output = ()>) -> an
                 break;
             }
             _ = tick.tick() => {
-                let s = status(&solver, outlets.failed, false);
+                let s = status(&solver, outlets.failed, None);
                 if config.publish.log_status {
                     log_status(&s, solver.state().as_ref());
                 }
@@ -328,7 +330,18 @@ pub async fn run(config: DaemonConfig, shutdown: impl Future<Output = ()>) -> an
     for w in watchers {
         let _ = w.await;
     }
-    let final_status = status(&solver, outlets.failed, true);
+    // What the sources delivered but the solver never saw is counted, not lost silently.
+    let mut unprocessed = InputCounts::default();
+    while let Ok(input) = rx.try_recv() {
+        match input {
+            Input::Imu(_) => unprocessed.imu += 1,
+            Input::Gnss(_) => unprocessed.gnss += 1,
+        }
+    }
+    if unprocessed != InputCounts::default() {
+        tracing::info!(imu = unprocessed.imu, gnss = unprocessed.gnss, "inputs left unprocessed in the queue at shutdown");
+    }
+    let final_status = status(&solver, outlets.failed, Some(unprocessed));
     log_status(&final_status, solver.state().as_ref());
     outlets.status(&final_status).await;
     if outlets.failed > 0 {
