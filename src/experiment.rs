@@ -371,6 +371,7 @@ pub fn default_navigator(sensor: &ImuSpec, vehicle: gins_fusion::sim::Vehicle) -
             window: 100,
             max_rate_rad_per_s: 0.05,
             max_accel_m_per_s2: 0.3,
+            max_nav_accel_m_per_s2: 0.3,
             every: 10,
             during_navigation: false,
         }),

@@ -19,7 +19,7 @@ use crate::imu_csv::{ImuCsvError, ImuCsvReader, Mounting};
 use anyhow::Context;
 use gins_fusion::earth::{curvilinear_difference_n, displaced, Geodetic};
 use gins_fusion::gnss_fix::{FixType, GnssFix};
-use gins_fusion::nav::{Mode, Navigator, NavigatorConfig, ZuptConfig};
+use gins_fusion::nav::{Mode, Navigator, NavigatorConfig};
 use gins_fusion::units;
 use gins_fusion::Vec3;
 use gins_gnss::outage::Window;
@@ -206,7 +206,10 @@ impl Dataset {
             c.noise.accel_white = vrw;
         }
         if mode == ReplayMode::Ground {
-            c.zupt = Some(ZuptConfig { during_navigation: true, ..c.zupt.unwrap_or(ZuptConfig { sigma_m_per_s: 0.02, window: 100, max_rate_rad_per_s: 0.05, max_accel_m_per_s2: 0.3, every: 10, during_navigation: true }) });
+            // The default detector (see `experiment::default_navigator`), also while navigating.
+            if let Some(z) = c.zupt.as_mut() {
+                z.during_navigation = true;
+            }
         }
         Ok(c)
     }

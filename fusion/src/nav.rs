@@ -101,6 +101,10 @@ pub struct ZuptConfig {
     pub max_rate_rad_per_s: f64,
     /// Mean ||f| − g| below this is "not accelerating" (m/s²).
     pub max_accel_m_per_s2: f64,
+    /// Once navigating, |mean of C_nb f_b + g_n| below this is "not accelerating" either (m/s²):
+    /// it catches a vehicle braking gently to a stop, which the magnitude test cannot see. The
+    /// tilt error enters as g·δθ (0.1 m/s² at 0.6°).
+    pub max_nav_accel_m_per_s2: f64,
     /// Apply at most every this many samples (the updates are correlated; 1 = every sample).
     pub every: u32,
     /// Also once navigating (ground vehicles that stop); otherwise only while waiting for the
@@ -153,27 +157,53 @@ impl Event {
     }
 }
 
-/// A stationarity detector: exponential moving averages of |ω| and ||f| − g| with a time
-/// constant of `window` samples (two numbers of state, so snapshots stay small).
+/// A stationarity detector: exponential moving averages, with a time constant of `window`
+/// samples, of |ω|, of ||f| − g| and — once navigating — of the navigation-frame acceleration
+/// vector a_n = C_nb f_b + g_n (a few numbers of state, so snapshots stay small).
+///
+/// The first two are the classic magnitude tests (Groves 2013 §15.3.3; Skog et al. 2010). They
+/// cannot see a vehicle coasting or braking gently to a stop: at 1 m/s² of deceleration |f|
+/// changes by a²/2g ≈ 0.05 m/s², below the engine's vibration. The mean of a_n shows the
+/// deceleration itself while the vibration, zero-mean, averages out of it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct StillDetector {
     rate: f64,
     accel: f64,
+    accel_n: Vec3,
     seen: u64,
+}
+
+/// The detector's outputs: the moving means.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Stillness {
+    /// Mean |ω| (rad/s).
+    rate: f64,
+    /// Mean ||f| − g| (m/s²).
+    accel: f64,
+    /// |mean a_n| (m/s²); zero before navigation starts.
+    accel_n: f64,
+}
+
+impl Stillness {
+    /// All three means below their thresholds.
+    fn is_still(&self, z: &ZuptConfig) -> bool {
+        self.rate < z.max_rate_rad_per_s && self.accel < z.max_accel_m_per_s2 && self.accel_n < z.max_nav_accel_m_per_s2
+    }
 }
 
 impl StillDetector {
     fn new() -> Self {
-        Self { rate: 0.0, accel: 0.0, seen: 0 }
+        Self { rate: 0.0, accel: 0.0, accel_n: Vec3::zeros(), seen: 0 }
     }
 
-    fn push(&mut self, rate: f64, accel: f64, window: usize) -> (f64, f64) {
+    fn push(&mut self, rate: f64, accel: f64, accel_n: Vec3, window: usize) -> Stillness {
         self.seen += 1;
         // Until the window has filled, a plain running mean.
         let alpha = 1.0 / (self.seen.min(window.max(1) as u64) as f64);
         self.rate += alpha * (rate - self.rate);
         self.accel += alpha * (accel - self.accel);
-        (self.rate, self.accel)
+        self.accel_n += alpha * (accel_n - self.accel_n);
+        Stillness { rate: self.rate, accel: self.accel, accel_n: self.accel_n.norm() }
     }
 }
 
@@ -423,13 +453,21 @@ impl Navigator {
         core.last_imu_t_s = Some(raw.t_s);
         core.samples += 1;
         // The stillness detector runs only when zero-velocity updates are configured.
-        let (rate, accel) = match self.config.zupt {
+        let still = match self.config.zupt {
             Some(z) => {
-                let p = core.position.unwrap_or(Geodetic { lat_rad: 0.0, lon_rad: 0.0, h_m: 0.0 });
+                let p = core.filter.as_ref().map(|f| f.nominal().nav.position).or(core.position).unwrap_or(Geodetic { lat_rad: 0.0, lon_rad: 0.0, h_m: 0.0 });
                 let g = LocalEarth::at(p.lat_rad, p.h_m).g_n.z;
-                core.still.push(raw.dtheta_b_rad.norm() / raw.dt_s, (raw.dv_b_m_per_s.norm() / raw.dt_s - g).abs(), z.window)
+                let f_b = raw.dv_b_m_per_s / raw.dt_s;
+                // a_n = C_nb f_b + g_n (Groves 2013 eq. 5.53 without the Coriolis terms, which
+                // are below 1 mm/s² at these speeds), with the estimated sensor errors removed and
+                // the attitude of the previous sample.
+                let accel_n = core.filter.as_ref().map_or_else(Vec3::zeros, |f| {
+                    let n = f.nominal();
+                    n.nav.q_nb * (n.correct(raw).dv_b_m_per_s / raw.dt_s) + Vec3::new(0.0, 0.0, g)
+                });
+                core.still.push(raw.dtheta_b_rad.norm() / raw.dt_s, (f_b.norm() - g).abs(), accel_n, z.window)
             }
-            None => (f64::INFINITY, f64::INFINITY),
+            None => Stillness { rate: f64::INFINITY, accel: f64::INFINITY, accel_n: f64::INFINITY },
         };
         if core.filter.is_none() {
             core.mode = Mode::Aligning;
@@ -462,7 +500,7 @@ impl Navigator {
         let filter = core.filter.as_mut().expect("navigating implies a filter");
         filter.propagate(raw)?;
         if let Some(z) = self.config.zupt {
-            if z.during_navigation && rate < z.max_rate_rad_per_s && accel < z.max_accel_m_per_s2 && core.samples.is_multiple_of(u64::from(z.every.max(1))) {
+            if z.during_navigation && still.is_still(&z) && core.samples.is_multiple_of(u64::from(z.every.max(1))) {
                 let m = ZeroVelocity { sigma_m_per_s: z.sigma_m_per_s }.linearize(filter.nominal());
                 if filter.update(&m, Some(self.gates[3])).is_some_and(|s| s.applied) {
                     self.counters.zupts += 1;
@@ -827,6 +865,31 @@ mod tests {
         }
         assert_eq!(outcome(&mut nav, fix(12.0, FixType::Fix3d, 10)), Outcome::Rejected(RejectReason::TooOld), "1 s behind the IMU");
         assert_eq!(nav.counters().gnss_rejected, 6);
+    }
+
+    /// A car braking gently (0.8 m/s²) passes the magnitude tests — |f| − g = a²/2g — but not
+    /// the navigation-frame one; at rest a strong 31 Hz vibration (±1 m/s², ±0.05 rad/s, as the
+    /// recorded car's engine) averages out of the mean and the car is still.
+    #[test]
+    fn braking_is_not_rest_and_vibration_at_rest_is() {
+        let z = ZuptConfig { sigma_m_per_s: 0.02, window: 100, max_rate_rad_per_s: 0.05, max_accel_m_per_s2: 0.3, max_nav_accel_m_per_s2: 0.3, every: 1, during_navigation: true };
+        let g = 9.81;
+        let (mut braking, mut resting) = (StillDetector::new(), StillDetector::new());
+        let (mut b, mut r) = (None, None);
+        for k in 0..300 {
+            let a = 0.8;
+            let f = Vec3::new(-a, 0.0, -g);
+            b = Some(braking.push(0.0, (f.norm() - g).abs(), Vec3::new(-a, 0.0, 0.0), z.window));
+            let phase = 2.0 * std::f64::consts::PI * 31.0 * k as f64 * 0.01 + 0.3;
+            let (vib_f, vib_w) = (1.0 * phase.sin(), 0.05 * phase.cos());
+            let f = Vec3::new(vib_f, 0.0, -g);
+            r = Some(resting.push(vib_w.abs(), (f.norm() - g).abs(), Vec3::new(vib_f, 0.0, 0.0), z.window));
+        }
+        let (b, r) = (b.unwrap(), r.unwrap());
+        assert!(b.rate < z.max_rate_rad_per_s && b.accel < z.max_accel_m_per_s2, "the magnitude tests alone would call braking rest: {b:?}");
+        assert!(!b.is_still(&z), "{b:?}");
+        assert!((b.accel_n - 0.8).abs() < 1e-9, "{b:?}");
+        assert!(r.is_still(&z), "{r:?}");
     }
 
     /// With a navigation-grade gyro (bias 0.01 °/h) gyrocompassing finds the heading; the
