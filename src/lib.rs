@@ -14,6 +14,7 @@
 //! - [`bus`]: Zenoh session configuration and the key layout.
 //! - [`imu_csv`]: the generic IMU CSV, read as a stream, and the IMU's mounting.
 //! - [`replay`]: recorded data through the navigator, scored against RTK in outage windows.
+//! - [`solution`]: the navigation solution at IMU rate as CSV.
 
 pub mod bus;
 pub mod cli;
@@ -25,3 +26,4 @@ pub mod imu_csv;
 pub mod plot;
 pub mod replay;
 pub mod report;
+pub mod solution;

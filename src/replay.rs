@@ -16,10 +16,12 @@
 
 use crate::config::{parse_toml, ConfigError, Origin};
 use crate::imu_csv::{ImuCsvError, ImuCsvReader, Mounting};
+use crate::solution::SolutionWriter;
 use anyhow::Context;
 use gins_fusion::earth::{curvilinear_difference_n, displaced, Geodetic};
 use gins_fusion::gnss_fix::{FixType, GnssFix};
 use gins_fusion::nav::{Mode, Navigator, NavigatorConfig};
+use gins_fusion::eskf::state::POS;
 use gins_fusion::units;
 use gins_fusion::Vec3;
 use gins_gnss::outage::Window;
@@ -68,6 +70,10 @@ pub struct Dataset {
     /// Multiplies the receiver's σ.
     #[serde(default = "one")]
     pub sigma_scale: f64,
+    /// Propagate the covariance every this many IMU samples (the navigator's default if
+    /// absent; the strapdown runs at every sample regardless).
+    #[serde(default)]
+    pub covariance_every: Option<u32>,
     /// Static alignment (s).
     #[serde(default = "default_static")]
     pub static_s: f64,
@@ -178,6 +184,10 @@ impl Dataset {
         };
         let mut c = crate::experiment::default_navigator(&sensor, vehicle);
         c.alignment.static_s = self.static_s;
+        if let Some(k) = self.covariance_every {
+            anyhow::ensure!(k >= 1, "covariance_every must be at least 1");
+            c.covariance_every = k;
+        }
         if let Some(h) = self.heading {
             c.alignment.heading = h;
         }
@@ -223,11 +233,36 @@ impl Dataset {
 /// The GNSS file's fixes in time order, its format detected from its first bytes; records the
 /// readers refuse are logged with their count.
 pub fn read_fixes(path: &Path) -> anyhow::Result<Vec<GnssFix>> {
-    let bytes = std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
-    let format = gins_gnss::reader::detect(&bytes).with_context(|| format!("{}: not a GNSS format gins reads (RTKLIB .pos, UBX, NMEA)", path.display()))?;
-    let (mut fixes, errors, _) = gins_gnss::reader::read_all(&bytes, format);
-    if let Some(e) = errors.first() {
-        tracing::warn!(file = %path.display(), refused = errors.len(), first = %e, "GNSS records refused");
+    use std::io::Read;
+    // Streamed in 64 kB chunks: only the fixes are held, never the file's bytes.
+    let mut file = std::fs::File::open(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let mut chunk = vec![0u8; 1 << 16];
+    let mut first = 0;
+    while first < chunk.len() {
+        let n = file.read(&mut chunk[first..]).with_context(|| format!("cannot read {}", path.display()))?;
+        if n == 0 {
+            break;
+        }
+        first += n;
+    }
+    let format = gins_gnss::reader::detect(&chunk[..first]).with_context(|| format!("{}: not a GNSS format gins reads (RTKLIB .pos, UBX, NMEA)", path.display()))?;
+    let mut reader = gins_gnss::reader::AnyReader::new(format);
+    let (mut fixes, mut refused, mut first_error) = (Vec::new(), 0usize, None);
+    let mut sink = |x: Result<GnssFix, gins_gnss::reader::ReadError>| match x {
+        Ok(f) => fixes.push(f),
+        Err(e) => {
+            refused += 1;
+            first_error.get_or_insert(e);
+        }
+    };
+    let mut n = first;
+    while n > 0 {
+        reader.push(&chunk[..n], &mut sink);
+        n = file.read(&mut chunk).with_context(|| format!("cannot read {}", path.display()))?;
+    }
+    reader.finish(&mut sink);
+    if let Some(e) = first_error {
+        tracing::warn!(file = %path.display(), refused, first = %e, "GNSS records refused");
     }
     fixes.sort_by(|a, b| a.t_s.total_cmp(&b.t_s));
     anyhow::ensure!(!fixes.is_empty(), "{}: no usable fixes", path.display());
@@ -298,7 +333,16 @@ struct Acc {
 }
 
 /// Replay the data once with `windows` withheld.
-pub fn pass(d: &Dataset, nav: NavigatorConfig, fixes: &[GnssFix], windows: &[Window], mut progress: impl FnMut(f64)) -> anyhow::Result<Pass> {
+///
+/// With `solution`, every IMU sample once navigating is written there ([`crate::solution`]).
+pub fn pass(
+    d: &Dataset,
+    nav: NavigatorConfig,
+    fixes: &[GnssFix],
+    windows: &[Window],
+    mut solution: Option<&mut SolutionWriter<Box<dyn std::io::Write>>>,
+    mut progress: impl FnMut(f64),
+) -> anyhow::Result<Pass> {
     let mounting = d.mounting()?;
     let lever = Vec3::from(d.lever_arm_b_m);
     let mut navigator = Navigator::new(nav);
@@ -307,7 +351,7 @@ pub fn pass(d: &Dataset, nav: NavigatorConfig, fixes: &[GnssFix], windows: &[Win
     let mut next_ref = 0usize;
     let mut acc = vec![Acc::default(); windows.len()];
     let (mut sq_with, mut n_with) = (0.0, 0usize);
-    let mut previous: Option<(f64, Geodetic)> = None;
+    let mut previous: Option<(f64, Geodetic, gins_fusion::Quat)> = None;
     let (mut samples, mut refused) = (0u64, 0u64);
     let mut trace = Vec::new();
     let mut last_err = f64::NAN;
@@ -335,21 +379,28 @@ pub fn pass(d: &Dataset, nav: NavigatorConfig, fixes: &[GnssFix], windows: &[Win
             }
         }
         navigator.drain_diagnostics().for_each(drop);
-        let Some(solution) = navigator.solution() else { continue };
-        let n = &solution.nominal.nav;
-        let antenna = displaced(&n.position, &(n.q_nb * lever));
-        let sigma_h = solution.sigma_pos_n_m.xy().norm();
-        if let Some((t0, p0)) = previous {
+        if let (Some(w), Some(f)) = (solution.as_deref_mut(), navigator.filter()) {
+            w.write(f).context("cannot write the solution")?;
+        }
+        let Some(filter) = navigator.filter() else { continue };
+        let n = &filter.nominal().nav;
+        // The antenna and σ are worked out only where they are used: at the (4 Hz) reference
+        // epochs between the previous sample and this one, and on the 1 Hz trace.
+        let antenna_at = |p: &Geodetic, q: &gins_fusion::Quat| displaced(p, &(q * lever));
+        let sigma_h = || filter.sigma(POS.start).hypot(filter.sigma(POS.start + 1));
+        if let Some((t0, p0, q0)) = previous {
+            let mut here: Option<(Geodetic, Geodetic)> = None;
             while let Some(r) = reference.get(next_ref).filter(|r| r.t_s <= n.t_s) {
                 next_ref += 1;
                 if r.t_s <= t0 {
                     continue;
                 }
+                let (a0, a1) = *here.get_or_insert_with(|| (antenna_at(&p0, &q0), antenna_at(&n.position, &n.q_nb)));
                 let w = (r.t_s - t0) / (n.t_s - t0);
                 let at = Geodetic {
-                    lat_rad: p0.lat_rad + w * (antenna.lat_rad - p0.lat_rad),
-                    lon_rad: p0.lon_rad + w * (antenna.lon_rad - p0.lon_rad),
-                    h_m: p0.h_m + w * (antenna.h_m - p0.h_m),
+                    lat_rad: a0.lat_rad + w * (a1.lat_rad - a0.lat_rad),
+                    lon_rad: a0.lon_rad + w * (a1.lon_rad - a0.lon_rad),
+                    h_m: a0.h_m + w * (a1.h_m - a0.h_m),
                 };
                 let e = curvilinear_difference_n(&at, &r.position).xy().norm();
                 last_err = e;
@@ -359,9 +410,9 @@ pub fn pass(d: &Dataset, nav: NavigatorConfig, fixes: &[GnssFix], windows: &[Win
                         a.max = a.max.max(e);
                         a.sum_sq += e * e;
                         a.n += 1;
-                        a.sigma_end = sigma_h;
+                        a.sigma_end = sigma_h();
                     }
-                    None if solution.mode == Mode::Navigating => {
+                    None if navigator.mode() == Mode::Navigating => {
                         sq_with += e * e;
                         n_with += 1;
                     }
@@ -369,10 +420,10 @@ pub fn pass(d: &Dataset, nav: NavigatorConfig, fixes: &[GnssFix], windows: &[Win
                 }
             }
         }
-        previous = Some((n.t_s, antenna));
+        previous = Some((n.t_s, n.position, n.q_nb));
         if n.t_s >= next_trace_s {
             next_trace_s = n.t_s + 1.0;
-            trace.push((n.t_s, last_err, sigma_h, windows.iter().any(|w| w.contains(n.t_s))));
+            trace.push((n.t_s, last_err, sigma_h(), windows.iter().any(|w| w.contains(n.t_s))));
             progress(((n.t_s - t_first) / (t_last - t_first)).clamp(0.0, 1.0));
         }
     }

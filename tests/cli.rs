@@ -225,3 +225,41 @@ fn replay_of_the_drive_scores_against_rtk() {
     assert!(v["rms_horizontal_m_with_gnss"].as_f64().unwrap() < 0.09);
     assert!(v["imu_samples"].as_u64().unwrap() > 4 * 54_000 && v["wall_s"].as_f64().unwrap() > 0.0);
 }
+
+/// `gins replay --outages none --solution FILE`: one pass, one line per IMU sample once
+/// navigating, every line with the header's columns, numbers that parse, the walk's position
+/// (Boulder, ~40.0° N 105.1° W per its RTK file) and positive σ.
+#[test]
+fn replay_writes_the_solution_at_imu_rate() {
+    let dir = std::env::temp_dir().join(format!("gins-solution-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("walk.csv");
+    let out = Command::new(env!("CARGO_BIN_EXE_gins"))
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .args(["replay", "--config", "config/datasets/rtklib-walk.toml", "--outages", "none", "--json", "--solution"])
+        .arg(&file)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!(v["outages"].as_array().unwrap().is_empty());
+    let single = &v["pass_without_outages"];
+    let samples = single["imu_samples"].as_u64().unwrap();
+    let written = single["solution_lines"].as_u64().unwrap();
+    let text = std::fs::read_to_string(&file).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    assert_eq!(header.len(), 43, "t, 9 navigation, 12 sensor-error and 21 σ columns");
+    let rows: Vec<Vec<f64>> = lines.map(|l| l.split(',').map(|x| x.parse::<f64>().unwrap()).collect()).collect();
+    assert_eq!(rows.len() as u64, written);
+    // All but the alignment's rest period (its length is set in the dataset file).
+    assert!(written > samples / 2 && written < samples, "{written} of {samples}");
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    for r in &rows {
+        assert_eq!(r.len(), header.len());
+        assert!((r[col("lat_deg")] - 40.0).abs() < 0.2 && (r[col("lon_deg")] + 105.1).abs() < 0.2, "{r:?}");
+        assert!(header.iter().zip(r).filter(|(h, _)| h.starts_with("sigma_")).all(|(_, s)| *s > 0.0), "{r:?}");
+    }
+    assert!(rows.windows(2).all(|w| w[1][0] > w[0][0]), "time increases");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -3,6 +3,7 @@
 
 use crate::replay::{pass, read_fixes, windows, Dataset, ReplayMode, WindowScore};
 use crate::report::{sig, Table};
+use crate::solution::SolutionWriter;
 use anyhow::Context;
 use gins_gnss::outage::{OutageSchedule, Window};
 use std::io::Write;
@@ -32,6 +33,10 @@ pub struct Args {
     /// Print the report as one JSON object.
     #[arg(long)]
     pub json: bool,
+    /// Write the navigation solution of the pass without outages at every IMU sample to this
+    /// CSV file (position, velocity, attitude, sensor errors, σ of all 21 states).
+    #[arg(long, value_name = "FILE")]
+    pub solution: Option<PathBuf>,
 }
 
 /// Per window length.
@@ -62,6 +67,30 @@ pub struct ReplayReport {
     pub imu_samples: u64,
     /// Wall time of all passes (s).
     pub wall_s: f64,
+    /// The pass without outages alone (the one that writes `--solution`).
+    pub pass_without_outages: PassFigures,
+    /// Peak resident memory of the process (kB; Linux `VmHWM`), if known.
+    pub peak_rss_kb: Option<u64>,
+}
+
+/// Throughput of one pass.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct PassFigures {
+    /// IMU samples processed.
+    pub imu_samples: u64,
+    /// Wall time (s).
+    pub wall_s: f64,
+    /// Samples per second of wall time.
+    pub samples_per_s: f64,
+    /// Solution lines written (`--solution`).
+    pub solution_lines: Option<u64>,
+}
+
+/// The process's peak resident set (kB) from `/proc/self/status`, where there is one.
+pub fn peak_rss_kb() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    line.split_whitespace().nth(1)?.parse().ok()
 }
 
 /// Run the replay and report.
@@ -109,12 +138,30 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             }
         }
     };
-    let clean = pass(&d, nav, &fixes, &[], progress(0))?;
+    let mut writer = match &args.solution {
+        Some(path) => {
+            let file = std::fs::File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
+            let sink: Box<dyn Write> = Box::new(std::io::BufWriter::with_capacity(1 << 16, file));
+            Some(SolutionWriter::new(sink).with_context(|| format!("cannot write {}", path.display()))?)
+        }
+        None => None,
+    };
+    let clean_started = std::time::Instant::now();
+    let clean = pass(&d, nav, &fixes, &[], writer.as_mut(), progress(0))?;
+    let solution_lines = match writer {
+        Some(w) => {
+            let lines = w.lines();
+            w.finish().context("cannot write the solution")?;
+            Some(lines)
+        }
+        None => None,
+    };
+    let clean_wall_s = clean_started.elapsed().as_secs_f64();
     let mut samples = clean.imu_samples;
     let mut outages = Vec::new();
     let mut traces = Vec::new();
     for (k, (l, w)) in groups.iter().enumerate() {
-        let p = pass(&d, nav, &fixes, w, progress(k + 1))?;
+        let p = pass(&d, nav, &fixes, w, None, progress(k + 1))?;
         samples += p.imu_samples;
         let n = p.windows.len().max(1) as f64;
         outages.push(OutageReport {
@@ -135,6 +182,13 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         rms_horizontal_m_with_gnss: clean.rms_with_gnss_m,
         imu_samples: samples,
         wall_s: started.elapsed().as_secs_f64(),
+        pass_without_outages: PassFigures {
+            imu_samples: clean.imu_samples,
+            wall_s: clean_wall_s,
+            samples_per_s: clean.imu_samples as f64 / clean_wall_s,
+            solution_lines,
+        },
+        peak_rss_kb: peak_rss_kb(),
     };
     if let Some(dir) = &args.out {
         std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
@@ -172,6 +226,10 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         return Ok(());
     }
     println!("{} — {:?} mode, {} IMU samples in {:.2} s ({:.0} samples/s over all passes)", d.name, mode, report.imu_samples, report.wall_s, report.imu_samples as f64 / report.wall_s);
+    let single = &report.pass_without_outages;
+    let written = single.solution_lines.map_or_else(String::new, |n| format!(", {n} solution lines written"));
+    let rss = report.peak_rss_kb.map_or_else(String::new, |kb| format!("; peak memory {:.1} MB", kb as f64 / 1024.0));
+    println!("pass without outages: {} samples in {:.3} s ({:.0} samples/s{written}){rss}", single.imu_samples, single.wall_s, single.samples_per_s);
     if d.white_noise_from_rest {
         let (arw, vrw) = d.rest_white_noise()?;
         println!("white noise from the rest period: ARW {:.2} °/√h, VRW {:.3} m/s/√h", arw / gins_fusion::units::DEG_PER_SQRT_H, vrw / gins_fusion::units::M_PER_S_PER_SQRT_H);
