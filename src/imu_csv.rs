@@ -1,12 +1,19 @@
-//! The generic IMU CSV (../shared/data/README.md): one sample per line,
-//! `t_s, accel_x, accel_y, accel_z (m/s²), gyro_x, gyro_y, gyro_z (rad/s)`, body axes FRD;
-//! `#` starts a comment line. Read as a stream, one sample at a time, so a file of any length
-//! is read in constant memory.
+//! Recorded IMU text files, read as a stream, one sample at a time, so a file of any length is
+//! read in constant memory. One sample per line, comma- or whitespace-separated, `#` starts a
+//! comment line, a line starting with a letter is a header. Two layouts ([`ImuLayout`]):
 //!
-//! Each row is a rate-type reading; it becomes an increment over the interval since the
-//! previous row ([`gins_fusion::imu::ImuSample::from_rates`]), so the first row only starts
-//! the clock. Rows whose time does not increase, or that follow a gap of more than
-//! [`MAX_INTERVAL_S`], start the clock again and are reported, not integrated across.
+//! - **rates** (the generic CSV of ../shared/data/README.md):
+//!   `t, accel_x, accel_y, accel_z, gyro_x, gyro_y, gyro_z` — in m/s² and rad/s, or in the
+//!   file's own units (g, °/s, LSB counts, ms) with the factors of [`ImuUnits`]. Each row is a
+//!   rate-type reading; it becomes an increment over the interval since the previous row
+//!   ([`gins_fusion::imu::ImuSample::from_rates`]).
+//! - **increments** (the KF-GINS / i2Nav text format): `t, dθ_x, dθ_y, dθ_z (rad), dv_x, dv_y,
+//!   dv_z (m/s)`, each over the interval ending at t — used as they are, exact for coning and
+//!   sculling compensation downstream.
+//!
+//! Either way the first row only starts the clock. Rows whose time does not increase, or that
+//! follow a gap of more than [`MAX_INTERVAL_S`], start the clock again and are reported, not
+//! integrated across. Axes are the sensor's; [`Mounting`] rotates them into the body frame.
 
 use gins_fusion::imu::ImuSample;
 use gins_fusion::{Mat3, Vec3};
@@ -41,7 +48,54 @@ pub enum ImuCsvError {
     },
 }
 
-/// A streaming reader of the generic IMU CSV (module docs). Yields samples and row errors in
+/// What the columns of an IMU file hold (module docs).
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ImuLayout {
+    /// `t, accel xyz, gyro xyz`: rate-type readings.
+    #[default]
+    Rates,
+    /// `t, dθ xyz (rad), dv xyz (m/s)`: increments over the interval ending at t (KF-GINS).
+    Increments,
+}
+
+/// Factors from a file's units to SI: value_SI = value_file × factor (e.g. g → m/s²:
+/// 9.80665; °/s → rad/s: π/180; an LSB count: the datasheet's sensitivity; ms → s: 0.001).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ImuUnits {
+    /// Time column → s.
+    #[serde(default = "one")]
+    pub time_to_s: f64,
+    /// Accelerometer columns → m/s² (rates) or m/s (increments).
+    #[serde(default = "one")]
+    pub accel_to_si: f64,
+    /// Gyro columns → rad/s (rates) or rad (increments).
+    #[serde(default = "one")]
+    pub gyro_to_si: f64,
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+impl Default for ImuUnits {
+    fn default() -> Self {
+        Self { time_to_s: 1.0, accel_to_si: 1.0, gyro_to_si: 1.0 }
+    }
+}
+
+impl ImuUnits {
+    /// Every factor finite and non-zero.
+    pub fn validate(&self) -> anyhow::Result<()> {
+        for (name, v) in [("time_to_s", self.time_to_s), ("accel_to_si", self.accel_to_si), ("gyro_to_si", self.gyro_to_si)] {
+            anyhow::ensure!(v.is_finite() && v != 0.0, "imu_units.{name} = {v}: must be a finite, non-zero factor");
+        }
+        Ok(())
+    }
+}
+
+/// A streaming reader of recorded IMU files (module docs). Yields samples and row errors in
 /// file order; an error ends nothing, the next row is read as usual.
 pub struct ImuCsvReader<R> {
     input: R,
@@ -49,6 +103,8 @@ pub struct ImuCsvReader<R> {
     line: usize,
     text: String,
     last_t_s: Option<f64>,
+    layout: ImuLayout,
+    units: ImuUnits,
 }
 
 impl ImuCsvReader<std::io::BufReader<std::fs::File>> {
@@ -62,7 +118,14 @@ impl ImuCsvReader<std::io::BufReader<std::fs::File>> {
 impl<R: BufRead> ImuCsvReader<R> {
     /// Read from any buffered input; `path` names it in errors.
     pub fn new(input: R, path: &Path) -> Self {
-        Self { input, path: path.to_path_buf(), line: 0, text: String::new(), last_t_s: None }
+        Self { input, path: path.to_path_buf(), line: 0, text: String::new(), last_t_s: None, layout: ImuLayout::Rates, units: ImuUnits::default() }
+    }
+
+    /// Read `layout` in `units` (default: rates in SI).
+    pub fn with_format(mut self, layout: ImuLayout, units: ImuUnits) -> Self {
+        self.layout = layout;
+        self.units = units;
+        self
     }
 
     fn row_error(&self, reason: &'static str, message: String) -> ImuCsvError {
@@ -73,7 +136,8 @@ impl<R: BufRead> ImuCsvReader<R> {
     fn parse_row(&self, row: &str) -> Result<[f64; 7], ImuCsvError> {
         let mut v = [0.0; 7];
         let mut n = 0;
-        for field in row.split(',') {
+        let separators = |c: char| c == ',' || c.is_ascii_whitespace();
+        for field in row.split(separators).filter(|f| !f.is_empty()) {
             if n == 7 {
                 // Extra columns (temperature, counters) are allowed and ignored.
                 break;
@@ -82,7 +146,11 @@ impl<R: BufRead> ImuCsvReader<R> {
             n += 1;
         }
         if n < 7 {
-            return Err(self.row_error("too few columns", format!("{n} columns, 7 expected (t, accel xyz, gyro xyz)")));
+            let expected = match self.layout {
+                ImuLayout::Rates => "t, accel xyz, gyro xyz",
+                ImuLayout::Increments => "t, dtheta xyz, dv xyz",
+            };
+            return Err(self.row_error("too few columns", format!("{n} columns, 7 expected ({expected})")));
         }
         if v.iter().any(|x| !x.is_finite()) {
             return Err(self.row_error("non-finite value", "non-finite value".into()));
@@ -108,10 +176,19 @@ impl<R: BufRead> Iterator for ImuCsvReader<R> {
                 // Blank, comment, or a header line.
                 continue;
             }
-            let v = match self.parse_row(row) {
+            let mut v = match self.parse_row(row) {
                 Ok(v) => v,
                 Err(e) => return Some(Err(e)),
             };
+            let u = self.units;
+            v[0] *= u.time_to_s;
+            let (first, second) = match self.layout {
+                // Rates: accel then gyro; increments: Δθ then Δv.
+                ImuLayout::Rates => (u.accel_to_si, u.gyro_to_si),
+                ImuLayout::Increments => (u.gyro_to_si, u.accel_to_si),
+            };
+            v[1..4].iter_mut().for_each(|x| *x *= first);
+            v[4..7].iter_mut().for_each(|x| *x *= second);
             let previous = self.last_t_s.replace(v[0]);
             let Some(previous) = previous else { continue };
             let dt = v[0] - previous;
@@ -121,7 +198,10 @@ impl<R: BufRead> Iterator for ImuCsvReader<R> {
             if dt > MAX_INTERVAL_S {
                 return Some(Err(self.row_error("gap", format!("gap of {dt:.3} s before this row: not integrated across"))));
             }
-            return Some(Ok(ImuSample::from_rates(v[0], dt, Vec3::new(v[4], v[5], v[6]), Vec3::new(v[1], v[2], v[3]))));
+            return Some(Ok(match self.layout {
+                ImuLayout::Rates => ImuSample::from_rates(v[0], dt, Vec3::new(v[4], v[5], v[6]), Vec3::new(v[1], v[2], v[3])),
+                ImuLayout::Increments => ImuSample { t_s: v[0], dt_s: dt, dtheta_b_rad: Vec3::new(v[1], v[2], v[3]), dv_b_m_per_s: Vec3::new(v[4], v[5], v[6]) },
+            }));
         }
     }
 }
@@ -184,6 +264,38 @@ mod tests {
         assert!((s.dt_s - 0.01).abs() < 1e-12 && s.t_s == 0.01);
         assert!((s.dv_b_m_per_s - Vec3::new(0.01, 0.0, -0.098)).norm() < 1e-12);
         assert!((s.dtheta_b_rad.x - 0.002).abs() < 1e-12);
+    }
+
+    /// The same motion in the three forms — SI rates; rates in g, °/s and milliseconds,
+    /// whitespace-separated; KF-GINS increments (Δθ before Δv) — gives the same samples.
+    #[test]
+    fn raw_units_and_increments_read_as_the_si_rates() {
+        let si = read("0.00,0,0,-9.8,0.1,0,0\n0.01,1,0,-9.8,0.2,0,-0.3\n0.02,0.5,0.25,-9.7,0.0,0.1,0\n");
+        let (g, deg) = (9.80665, std::f64::consts::PI / 180.0);
+        let raw_text: String = [(0.0, [0.0, 0.0, -9.8], [0.1, 0.0, 0.0]), (10.0, [1.0, 0.0, -9.8], [0.2, 0.0, -0.3]), (20.0, [0.5, 0.25, -9.7], [0.0, 0.1, 0.0])]
+            .iter()
+            .map(|(t_ms, f, w)| format!("{t_ms} {} {} {}  {} {} {}\n", f[0] / g, f[1] / g, f[2] / g, w[0] / deg, w[1] / deg, w[2] / deg))
+            .collect();
+        let raw: Vec<_> = ImuCsvReader::new(raw_text.as_bytes(), Path::new("raw.txt"))
+            .with_format(ImuLayout::Rates, ImuUnits { time_to_s: 1e-3, accel_to_si: g, gyro_to_si: deg })
+            .collect();
+        let inc_text: String = si
+            .iter()
+            .map(|s| s.as_ref().unwrap())
+            .map(|s| format!("{},{},{},{},{},{},{}\n", s.t_s, s.dtheta_b_rad.x, s.dtheta_b_rad.y, s.dtheta_b_rad.z, s.dv_b_m_per_s.x, s.dv_b_m_per_s.y, s.dv_b_m_per_s.z))
+            .collect();
+        // The first increment row only starts the clock, as the first rate row does.
+        let inc: Vec<_> = ImuCsvReader::new(format!("0.00,0,0,0,0,0,0\n{inc_text}").as_bytes(), Path::new("kf-gins.txt")).with_format(ImuLayout::Increments, ImuUnits::default()).collect();
+        assert_eq!(si.len(), 2);
+        for other in [&raw, &inc] {
+            assert_eq!(other.len(), si.len());
+            for (a, b) in si.iter().zip(other.iter()) {
+                let (a, b) = (a.as_ref().unwrap(), b.as_ref().unwrap());
+                assert!((a.t_s - b.t_s).abs() < 1e-12 && (a.dt_s - b.dt_s).abs() < 1e-12, "{a:?} {b:?}");
+                assert!((a.dtheta_b_rad - b.dtheta_b_rad).norm() < 1e-12 && (a.dv_b_m_per_s - b.dv_b_m_per_s).norm() < 1e-12, "{a:?} {b:?}");
+            }
+        }
+        assert!(ImuUnits { time_to_s: 1.0, accel_to_si: 0.0, gyro_to_si: 1.0 }.validate().is_err());
     }
 
     #[test]

@@ -15,7 +15,7 @@
 //! inputs of any length.
 
 use crate::config::{parse_toml, ConfigError, Origin};
-use crate::imu_csv::{ImuCsvError, ImuCsvReader, Mounting};
+use crate::imu_csv::{ImuCsvError, ImuCsvReader, ImuLayout, ImuUnits, Mounting};
 use crate::solution::SolutionWriter;
 use anyhow::Context;
 use gins_fusion::earth::{curvilinear_difference_n, displaced, Geodetic};
@@ -41,6 +41,13 @@ pub struct Dataset {
     pub imu: PathBuf,
     /// The GNSS file (RTKLIB .pos, UBX, NMEA).
     pub gnss: PathBuf,
+    /// `rates` (t, accel, gyro; the default) or `increments` (t, Δθ, Δv: KF-GINS).
+    #[serde(default)]
+    pub imu_layout: ImuLayout,
+    /// Factors from the IMU file's units to SI (default: already SI), e.g.
+    /// `{ accel_to_si = 9.80665, gyro_to_si = 0.017453292519943295 }` for g and °/s.
+    #[serde(default)]
+    pub imu_units: ImuUnits,
     /// Sensor frame → body FRD, rows of C_bs.
     #[serde(default)]
     pub sensor_to_body: Option<[[f64; 3]; 3]>,
@@ -153,7 +160,7 @@ impl Dataset {
         let mounting = self.mounting()?;
         let (mut n, mut sum_w, mut sum_w2, mut sum_f, mut sum_f2, mut sum_dt) = (0usize, Vec3::zeros(), Vec3::zeros(), Vec3::zeros(), Vec3::zeros(), 0.0);
         let mut start = None;
-        for row in ImuCsvReader::open(&self.imu)? {
+        for row in self.imu_reader()? {
             let Ok(raw) = row else { continue };
             let s = mounting.apply(&raw);
             let t0 = *start.get_or_insert(s.t_s);
@@ -222,6 +229,12 @@ impl Dataset {
             }
         }
         Ok(c)
+    }
+
+    /// The IMU file, opened in its layout and units.
+    pub fn imu_reader(&self) -> anyhow::Result<ImuCsvReader<std::io::BufReader<std::fs::File>>> {
+        self.imu_units.validate()?;
+        Ok(ImuCsvReader::open(&self.imu)?.with_format(self.imu_layout, self.imu_units))
     }
 
     /// The mounting of the IMU.
@@ -358,7 +371,7 @@ pub fn pass(
     let mut next_trace_s = f64::NEG_INFINITY;
     let t_first = fixes.first().map_or(0.0, |f| f.t_s);
     let t_last = fixes.last().map_or(1.0, |f| f.t_s);
-    for row in ImuCsvReader::open(&d.imu)? {
+    for row in d.imu_reader()? {
         let sample = match row {
             Ok(s) => mounting.apply(&s),
             Err(e @ ImuCsvError::Io { .. }) => return Err(e.into()),

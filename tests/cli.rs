@@ -263,3 +263,53 @@ fn replay_writes_the_solution_at_imu_rate() {
     assert!(rows.windows(2).all(|w| w[1][0] > w[0][0]), "time increases");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// The walk's IMU file rewritten as KF-GINS increments (Δθ, Δv) and as raw rates in g, °/s and
+/// milliseconds (whitespace-separated): `gins replay` reads each through its dataset keys
+/// (`imu_layout`, `imu_units`) and scores exactly what it scores from the SI rates.
+#[test]
+fn replay_reads_increments_and_raw_units_as_the_si_rates() {
+    let root = env!("CARGO_MANIFEST_DIR");
+    let dir = std::env::temp_dir().join(format!("gins-formats-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let si = std::fs::read_to_string(format!("{root}/../shared/data/rtklib-walk/imu_1730_gpst_si.csv")).unwrap();
+    let rows: Vec<Vec<f64>> = si
+        .lines()
+        .filter(|l| !l.starts_with('#') && !l.trim().is_empty())
+        .filter_map(|l| l.split(',').map(|x| x.trim().parse::<f64>().ok()).collect::<Option<Vec<f64>>>())
+        .filter(|r| r.len() == 7)
+        .collect();
+    let (g, deg) = (9.80665, std::f64::consts::PI / 180.0);
+    let mut raw = String::from("# t_ms ax_g ay_g az_g gx_dps gy_dps gz_dps\n");
+    let mut inc = String::from("# t_s dtheta_xyz_rad dv_xyz_m_per_s\n");
+    for (k, r) in rows.iter().enumerate() {
+        raw += &format!("{} {} {} {} {} {} {}\n", r[0] * 1e3, r[1] / g, r[2] / g, r[3] / g, r[4] / deg, r[5] / deg, r[6] / deg);
+        // The rate of row k held over (t_{k-1}, t_k], as the rates reader integrates it.
+        let dt = if k == 0 { 0.0 } else { r[0] - rows[k - 1][0] };
+        inc += &format!("{},{},{},{},{},{},{}\n", r[0], r[4] * dt, r[5] * dt, r[6] * dt, r[1] * dt, r[2] * dt, r[3] * dt);
+    }
+    std::fs::write(dir.join("raw.txt"), raw).unwrap();
+    std::fs::write(dir.join("inc.txt"), inc).unwrap();
+    let base = std::fs::read_to_string(format!("{root}/config/datasets/rtklib-walk.toml")).unwrap();
+    let run = |imu_line: String| {
+        let text = base.replace("imu = \"../shared/data/rtklib-walk/imu_1730_gpst_si.csv\"", &imu_line);
+        let config = dir.join(format!("walk-{}.toml", imu_line.len()));
+        std::fs::write(&config, text).unwrap();
+        let out = Command::new(env!("CARGO_BIN_EXE_gins")).current_dir(root).args(["replay", "--json", "--config"]).arg(&config).output().unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        let figures: Vec<f64> = v["outages"].as_array().unwrap().iter().map(|o| o["mean_max_horizontal_m"].as_f64().unwrap()).collect();
+        (figures, v["rms_horizontal_m_with_gnss"].as_f64().unwrap(), v["imu_samples"].as_u64().unwrap())
+    };
+    let reference = run(format!("imu = \"{root}/../shared/data/rtklib-walk/imu_1730_gpst_si.csv\""));
+    let increments = run(format!("imu = \"{}\"\nimu_layout = \"increments\"", dir.join("inc.txt").display()));
+    let raw = run(format!("imu = \"{}\"\nimu_units = {{ time_to_s = 0.001, accel_to_si = {g}, gyro_to_si = {deg} }}", dir.join("raw.txt").display()));
+    assert!(!reference.0.is_empty() && reference.2 > 10_000, "{reference:?}");
+    for other in [&increments, &raw] {
+        assert_eq!(other.2, reference.2, "same samples");
+        for (a, b) in other.0.iter().zip(&reference.0).chain([(&other.1, &reference.1)]) {
+            assert!((a - b).abs() < 1e-3 * b.abs().max(0.01), "{other:?} against {reference:?}");
+        }
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -4,6 +4,7 @@
 //! anything starts.
 
 use crate::config::{parse_toml, ConfigError, Origin};
+use crate::imu_csv::{ImuLayout, ImuUnits};
 use gins_fusion::nav::HeadingSource;
 use gins_fusion::sim::Vehicle;
 use serde::Deserialize;
@@ -197,7 +198,8 @@ pub enum SourceConfig {
         #[serde(default = "real_time")]
         speed: Speed,
     },
-    /// Recorded files: the generic IMU CSV and a GNSS file (RTKLIB .pos, UBX, NMEA).
+    /// Recorded files: an IMU text file ([`crate::imu_csv`]) and a GNSS file (RTKLIB .pos,
+    /// UBX, NMEA).
     Replay {
         /// IMU file.
         imu: PathBuf,
@@ -210,6 +212,12 @@ pub enum SourceConfig {
         /// Added to the IMU time stamps to put them on the GNSS time base (s).
         #[serde(default)]
         imu_time_offset_s: f64,
+        /// `rates` (t, accel, gyro) or `increments` (t, Δθ, Δv: KF-GINS).
+        #[serde(default)]
+        imu_layout: ImuLayout,
+        /// Factors from the file's units to SI (default: already SI).
+        #[serde(default)]
+        imu_units: ImuUnits,
         /// Pace.
         #[serde(default = "real_time")]
         speed: Speed,

@@ -1,11 +1,11 @@
-//! The replay source: a recorded IMU file (the generic CSV, read as a stream) and a GNSS file
+//! The replay source: a recorded IMU file (rates or increments, read as a stream) and a GNSS file
 //! (RTKLIB .pos, UBX or NMEA, detected from its first bytes), merged in time order: a fix is
 //! delivered once the IMU stream has reached its time of validity.
 
 use super::Pacer;
 use crate::daemon::config::Speed;
 use crate::daemon::input::{Input, InputSender};
-use crate::imu_csv::{ImuCsvError, ImuCsvReader, Mounting};
+use crate::imu_csv::{ImuCsvError, ImuCsvReader, ImuLayout, ImuUnits, Mounting};
 use gins_fusion::gnss_fix::GnssFix;
 use std::path::PathBuf;
 
@@ -20,6 +20,8 @@ pub struct ReplaySource {
     pub mounting: Mounting,
     /// Pace.
     pub speed: Speed,
+    /// The IMU file's layout and units.
+    pub format: (ImuLayout, ImuUnits),
 }
 
 impl ReplaySource {
@@ -29,14 +31,20 @@ impl ReplaySource {
         let mounting = Mounting::new(sensor_to_body, imu_time_offset_s)?;
         ImuCsvReader::open(&imu)?;
         let fixes = crate::replay::read_fixes(&gnss)?;
-        Ok(Self { imu, fixes, mounting, speed })
+        Ok(Self { imu, fixes, mounting, speed, format: (ImuLayout::Rates, ImuUnits::default()) })
+    }
+
+    /// Read the IMU file as `layout` in `units`.
+    pub fn with_format(mut self, layout: ImuLayout, units: ImuUnits) -> Self {
+        self.format = (layout, units);
+        self
     }
 
     /// Play the files into the queue.
     pub async fn run(self, out: InputSender) -> anyhow::Result<()> {
         let mut pacer = Pacer::new(self.speed);
         let mut fixes = self.fixes.into_iter().peekable();
-        for row in ImuCsvReader::open(&self.imu)? {
+        for row in ImuCsvReader::open(&self.imu)?.with_format(self.format.0, self.format.1) {
             let sample = match row {
                 Ok(s) => self.mounting.apply(&s),
                 Err(e @ ImuCsvError::Io { .. }) => return Err(e.into()),
