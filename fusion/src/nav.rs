@@ -502,7 +502,8 @@ impl Navigator {
         if let Some(z) = self.config.zupt {
             if z.during_navigation && still.is_still(&z) && core.samples.is_multiple_of(u64::from(z.every.max(1))) {
                 let m = ZeroVelocity { sigma_m_per_s: z.sigma_m_per_s }.linearize(filter.nominal());
-                if filter.update(&m, Some(self.gates[3])).is_some_and(|s| s.applied) {
+                // Counted once: a rewind re-applies the updates of the samples it re-runs.
+                if filter.update(&m, Some(self.gates[3])).is_some_and(|s| s.applied) && !self.replaying {
                     self.counters.zupts += 1;
                 }
             }
@@ -890,6 +891,40 @@ mod tests {
         assert!(!b.is_still(&z), "{b:?}");
         assert!((b.accel_n - 0.8).abs() < 1e-9, "{b:?}");
         assert!(r.is_still(&z), "{r:?}");
+    }
+
+    /// Fixes that arrive late rewind the navigator and re-run the samples after them; the
+    /// zero-velocity updates of those samples are applied again but counted once.
+    #[test]
+    fn a_rewind_does_not_count_zero_velocity_updates_twice() {
+        let run = |late_fixes: bool| {
+            let mut cfg = config(HeadingSource::Fixed { yaw_deg: 0.0, sigma_deg: 1.0 });
+            cfg.zupt = Some(ZuptConfig { sigma_m_per_s: 0.02, window: 100, max_rate_rad_per_s: 0.05, max_accel_m_per_s2: 0.3, max_nav_accel_m_per_s2: 0.3, every: 1, during_navigation: true });
+            let mut nav = Navigator::new(cfg);
+            for k in 1..=1600 {
+                nav.push_imu(&at_rest(0.0, k)).unwrap();
+                if late_fixes && k > 1100 && k % 25 == 0 {
+                    // Valid 5 samples ago: the navigator rewinds to the snapshot before that.
+                    let t_s = (k - 5) as f64 * 0.01 - 0.001;
+                    nav.push_gnss(&GnssFix {
+                        t_s,
+                        week: None,
+                        position: Geodetic::from_deg(54.2, 37.6, 200.0),
+                        sigma_pos_n_m: Vec3::repeat(1.0),
+                        velocity: None,
+                        fix: FixType::Fix3d,
+                        satellites: Some(10),
+                        geoid_height_m: None,
+                        reported: ReportedAccuracy::default(),
+                    });
+                }
+            }
+            nav.counters()
+        };
+        let (plain, rewound) = (run(false), run(true));
+        assert!(rewound.delayed_fused >= 15, "{rewound:?}");
+        assert!(plain.zupts > 500, "{plain:?}");
+        assert_eq!(rewound.zupts, plain.zupts);
     }
 
     /// With a navigation-grade gyro (bias 0.01 °/h) gyrocompassing finds the heading; the
