@@ -380,17 +380,21 @@ pub fn pass(
                 continue;
             }
         };
-        if navigator.push_imu(&sample).is_err() {
-            refused += 1;
-            continue;
-        }
-        samples += 1;
-        while let Some(f) = fixes.get(next_fix).filter(|f| f.t_s <= sample.t_s) {
+        // Fixes valid before this sample go in first: the state is then less than one IMU
+        // interval before them and they are fused directly (the navigator moves its prediction
+        // by v·Δt). Pushed after the sample they would each rewind the navigator to a snapshot
+        // and re-run up to 8 samples — the path for fixes that really arrive late.
+        while let Some(f) = fixes.get(next_fix).filter(|f| f.t_s < sample.t_s) {
             next_fix += 1;
             if !windows.iter().any(|w| w.contains(f.t_s)) {
                 navigator.push_gnss(f);
             }
         }
+        if navigator.push_imu(&sample).is_err() {
+            refused += 1;
+            continue;
+        }
+        samples += 1;
         navigator.drain_diagnostics().for_each(drop);
         if let (Some(w), Some(f)) = (solution.as_deref_mut(), navigator.filter()) {
             w.write(f).context("cannot write the solution")?;
