@@ -377,6 +377,7 @@ pub fn default_navigator(sensor: &ImuSpec, vehicle: gins_fusion::sim::Vehicle) -
         }),
         nhc_sigma_m_per_s: matches!(vehicle, gins_fusion::sim::Vehicle::Ground).then_some(0.1),
         nhc_every: 10,
+        nhc_mounting_sigma_rad: 0.0,
         coast_after_s: 2.0,
     }
 }

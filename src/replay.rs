@@ -77,6 +77,11 @@ pub struct Dataset {
     /// Multiplies the receiver's σ.
     #[serde(default = "one")]
     pub sigma_scale: f64,
+    /// σ of the IMU's mounting angles relative to the vehicle (°), for the ground mode's
+    /// non-holonomic constraint: a recorded installation's rotation is known only to a degree
+    /// or two, which at speed V lets the body-frame lateral velocity be V·δ.
+    #[serde(default = "default_mounting_sigma")]
+    pub nhc_mounting_sigma_deg: f64,
     /// Propagate the covariance every this many IMU samples (the navigator's default if
     /// absent; the strapdown runs at every sample regardless).
     #[serde(default)]
@@ -97,6 +102,12 @@ fn default_min_fix() -> FixType {
 
 fn one() -> f64 {
     1.0
+}
+
+/// 2°: a mounting rotation measured separately (the drive's comes from its source
+/// repository's configuration), not estimated with the vehicle.
+fn default_mounting_sigma() -> f64 {
+    2.0
 }
 
 fn default_static() -> f64 {
@@ -223,6 +234,12 @@ impl Dataset {
             c.noise.accel_white = vrw;
         }
         if mode == ReplayMode::Ground {
+            anyhow::ensure!(
+                self.nhc_mounting_sigma_deg.is_finite() && self.nhc_mounting_sigma_deg >= 0.0,
+                "nhc_mounting_sigma_deg = {}: must be finite and not negative",
+                self.nhc_mounting_sigma_deg
+            );
+            c.nhc_mounting_sigma_rad = self.nhc_mounting_sigma_deg.to_radians();
             // The default detector (see `experiment::default_navigator`), also while navigating.
             if let Some(z) = c.zupt.as_mut() {
                 z.during_navigation = true;

@@ -313,3 +313,24 @@ fn replay_reads_increments_and_raw_units_as_the_si_rates() {
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// The ground mode on the recorded drive holds what was measured when the braking-aware ZUPT
+/// detector and the mounting allowance of the non-holonomic constraint went in (1.3, 6.5 and
+/// 22.5 m mean max at 10, 30, 60 s): far better than the general mode, and better than the
+/// peer filter everywhere. Without the mounting allowance the 60 s figure was 37.9 m.
+#[test]
+fn ground_mode_on_the_drive_bridges_better_than_general() {
+    let run = |mode: &str| {
+        let out = Command::new(env!("CARGO_BIN_EXE_gins"))
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .args(["replay", "--config", "config/datasets/rtklib-drive.toml", "--json", "--mode", mode])
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        v["outages"].as_array().unwrap().iter().map(|o| o["mean_max_horizontal_m"].as_f64().unwrap()).collect::<Vec<f64>>()
+    };
+    let (ground, general) = (run("ground"), run("general"));
+    assert!(ground[0] < 2.0 && ground[1] < 10.0 && ground[2] < 30.0, "{ground:?}");
+    assert!(ground.iter().zip(&general).all(|(a, b)| a < b), "{ground:?} vs {general:?}");
+}

@@ -132,6 +132,10 @@ pub struct NavigatorConfig {
     pub nhc_sigma_m_per_s: Option<f64>,
     /// Apply the non-holonomic constraint every this many samples.
     pub nhc_every: u32,
+    /// σ of the IMU-to-vehicle mounting angles (rad): the constraint's σ grows to
+    /// √(σ² + (V·δ)²) with speed V (Groves 2013 §15.4.1 on the misalignment the constraint
+    /// must allow for).
+    pub nhc_mounting_sigma_rad: f64,
     /// Without a fused fix for this long, the mode is `coasting` (s).
     pub coast_after_s: f64,
 }
@@ -510,7 +514,10 @@ impl Navigator {
         }
         if let Some(sigma) = self.config.nhc_sigma_m_per_s {
             if core.samples.is_multiple_of(u64::from(self.config.nhc_every.max(1))) && filter.nominal().nav.v_eb_n.norm() > 1.0 {
-                let m = NonHolonomic { sigma_m_per_s: sigma }.linearize(filter.nominal());
+                // The IMU's axes are aligned with the vehicle's only to within the mounting
+                // uncertainty δ: the body-frame lateral and vertical velocity is then V·δ.
+                let misaligned = filter.nominal().nav.v_eb_n.norm() * self.config.nhc_mounting_sigma_rad;
+                let m = NonHolonomic { sigma_m_per_s: sigma.hypot(misaligned) }.linearize(filter.nominal());
                 filter.update(&m, Some(self.gates[2]));
             }
         }
@@ -801,6 +808,7 @@ mod tests {
             zupt: None,
             nhc_sigma_m_per_s: None,
             nhc_every: 1,
+            nhc_mounting_sigma_rad: 0.0,
             coast_after_s: 2.0,
         }
     }
