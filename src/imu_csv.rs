@@ -105,6 +105,7 @@ pub struct ImuCsvReader<R> {
     last_t_s: Option<f64>,
     layout: ImuLayout,
     units: ImuUnits,
+    bytes: u64,
 }
 
 impl ImuCsvReader<std::io::BufReader<std::fs::File>> {
@@ -118,7 +119,7 @@ impl ImuCsvReader<std::io::BufReader<std::fs::File>> {
 impl<R: BufRead> ImuCsvReader<R> {
     /// Read from any buffered input; `path` names it in errors.
     pub fn new(input: R, path: &Path) -> Self {
-        Self { input, path: path.to_path_buf(), line: 0, text: String::new(), last_t_s: None, layout: ImuLayout::Rates, units: ImuUnits::default() }
+        Self { input, path: path.to_path_buf(), line: 0, text: String::new(), last_t_s: None, layout: ImuLayout::Rates, units: ImuUnits::default(), bytes: 0 }
     }
 
     /// Read `layout` in `units` (default: rates in SI).
@@ -126,6 +127,11 @@ impl<R: BufRead> ImuCsvReader<R> {
         self.layout = layout;
         self.units = units;
         self
+    }
+
+    /// Bytes read so far (for progress).
+    pub fn bytes_read(&self) -> u64 {
+        self.bytes
     }
 
     fn row_error(&self, reason: &'static str, message: String) -> ImuCsvError {
@@ -167,7 +173,7 @@ impl<R: BufRead> Iterator for ImuCsvReader<R> {
             self.text.clear();
             match self.input.read_line(&mut self.text) {
                 Ok(0) => return None,
-                Ok(_) => {}
+                Ok(n) => self.bytes += n as u64,
                 Err(source) => return Some(Err(ImuCsvError::Io { path: self.path.clone(), source })),
             }
             self.line += 1;

@@ -260,39 +260,104 @@ impl Dataset {
     }
 }
 
-/// The GNSS file's fixes in time order, its format detected from its first bytes; records the
-/// readers refuse are logged with their count.
-pub fn read_fixes(path: &Path) -> anyhow::Result<Vec<GnssFix>> {
-    use std::io::Read;
-    // Streamed in 64 kB chunks: only the fixes are held, never the file's bytes.
-    let mut file = std::fs::File::open(path).with_context(|| format!("cannot read {}", path.display()))?;
-    let mut chunk = vec![0u8; 1 << 16];
-    let mut first = 0;
-    while first < chunk.len() {
-        let n = file.read(&mut chunk[first..]).with_context(|| format!("cannot read {}", path.display()))?;
+/// A GNSS file read as a stream of fixes in file order, its format detected from its first
+/// bytes: 64 kB at a time, so only one chunk's fixes are ever held. Records the readers refuse
+/// are counted (the first is kept for the log).
+pub struct GnssStream {
+    file: std::fs::File,
+    path: PathBuf,
+    reader: gins_gnss::reader::AnyReader,
+    chunk: Vec<u8>,
+    ready: std::collections::VecDeque<GnssFix>,
+    ended: bool,
+    /// Records refused so far.
+    pub refused: usize,
+    /// The first refusal.
+    pub first_refusal: Option<gins_gnss::reader::ReadError>,
+}
+
+impl GnssStream {
+    /// Open `path` and detect its format.
+    pub fn open(path: &Path) -> anyhow::Result<Self> {
+        use std::io::Read;
+        let mut file = std::fs::File::open(path).with_context(|| format!("cannot read {}", path.display()))?;
+        let mut chunk = vec![0u8; 1 << 16];
+        let mut filled = 0;
+        while filled < chunk.len() {
+            let n = file.read(&mut chunk[filled..]).with_context(|| format!("cannot read {}", path.display()))?;
+            if n == 0 {
+                break;
+            }
+            filled += n;
+        }
+        let format = gins_gnss::reader::detect(&chunk[..filled]).with_context(|| format!("{}: not a GNSS format gins reads (RTKLIB .pos, UBX, NMEA)", path.display()))?;
+        let mut stream = Self {
+            file,
+            path: path.to_path_buf(),
+            reader: gins_gnss::reader::AnyReader::new(format),
+            chunk,
+            ready: std::collections::VecDeque::new(),
+            ended: false,
+            refused: 0,
+            first_refusal: None,
+        };
+        stream.feed(filled);
+        Ok(stream)
+    }
+
+    fn feed(&mut self, n: usize) {
+        let Self { reader, chunk, ready, refused, first_refusal, .. } = self;
+        let mut sink = |x: Result<GnssFix, gins_gnss::reader::ReadError>| match x {
+            Ok(f) => ready.push_back(f),
+            Err(e) => {
+                *refused += 1;
+                first_refusal.get_or_insert(e);
+            }
+        };
         if n == 0 {
-            break;
+            reader.finish(&mut sink);
+        } else {
+            reader.push(&chunk[..n], &mut sink);
         }
-        first += n;
     }
-    let format = gins_gnss::reader::detect(&chunk[..first]).with_context(|| format!("{}: not a GNSS format gins reads (RTKLIB .pos, UBX, NMEA)", path.display()))?;
-    let mut reader = gins_gnss::reader::AnyReader::new(format);
-    let (mut fixes, mut refused, mut first_error) = (Vec::new(), 0usize, None);
-    let mut sink = |x: Result<GnssFix, gins_gnss::reader::ReadError>| match x {
-        Ok(f) => fixes.push(f),
-        Err(e) => {
-            refused += 1;
-            first_error.get_or_insert(e);
+
+    /// The next fix without taking it.
+    pub fn peek(&mut self) -> anyhow::Result<Option<&GnssFix>> {
+        use std::io::Read;
+        while self.ready.is_empty() && !self.ended {
+            let n = self.file.read(&mut self.chunk).with_context(|| format!("cannot read {}", self.path.display()))?;
+            self.ended = n == 0;
+            self.feed(n);
         }
-    };
-    let mut n = first;
-    while n > 0 {
-        reader.push(&chunk[..n], &mut sink);
-        n = file.read(&mut chunk).with_context(|| format!("cannot read {}", path.display()))?;
+        Ok(self.ready.front())
     }
-    reader.finish(&mut sink);
-    if let Some(e) = first_error {
-        tracing::warn!(file = %path.display(), refused, first = %e, "GNSS records refused");
+
+    /// The next fix.
+    pub fn next_fix(&mut self) -> anyhow::Result<Option<GnssFix>> {
+        self.peek()?;
+        Ok(self.ready.pop_front())
+    }
+}
+
+/// What a pass finds in the GNSS file: the first fix's time and the last RTK-fixed epoch's.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GnssSpan {
+    /// Time of the first fix (s).
+    pub first_s: f64,
+    /// Time of the last RTK-fixed fix (s); −∞ if there is none.
+    pub last_rtk_s: f64,
+}
+
+/// The GNSS file's fixes in time order (the daemon's replay source holds them all); records
+/// the readers refuse are logged with their count.
+pub fn read_fixes(path: &Path) -> anyhow::Result<Vec<GnssFix>> {
+    let mut stream = GnssStream::open(path)?;
+    let mut fixes = Vec::new();
+    while let Some(f) = stream.next_fix()? {
+        fixes.push(f);
+    }
+    if let Some(e) = &stream.first_refusal {
+        tracing::warn!(file = %path.display(), refused = stream.refused, first = %e, "GNSS records refused");
     }
     fixes.sort_by(|a, b| a.t_s.total_cmp(&b.t_s));
     anyhow::ensure!(!fixes.is_empty(), "{}: no usable fixes", path.display());
@@ -337,11 +402,32 @@ pub struct Pass {
     pub counters: gins_fusion::nav::NavCounters,
     /// 1 Hz trace: (t, horizontal error to the latest RTK epoch or NaN, predicted σ_h, in window).
     pub trace: Vec<(f64, f64, f64, bool)>,
+    /// The GNSS file's span.
+    pub span: GnssSpan,
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Streamed in 64 kB chunks, the drive's RTKLIB file and the walk's UBX log give exactly
+    /// the fixes a whole-buffer read gives, in the same order.
+    #[test]
+    fn a_streamed_gnss_file_gives_the_fixes_of_a_whole_read() {
+        for file in ["rtklib-drive/gnss_1934_sf.pos", "rtklib-walk/gnss_1730.ubx"] {
+            let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data").join(file);
+            let bytes = std::fs::read(&path).unwrap();
+            let (whole, _, _) = gins_gnss::reader::read_all(&bytes, gins_gnss::reader::detect(&bytes).unwrap());
+            let mut stream = GnssStream::open(&path).unwrap();
+            let mut streamed = Vec::new();
+            while let Some(f) = stream.next_fix().unwrap() {
+                streamed.push(f);
+            }
+            assert!(bytes.len() > 1 << 16, "{file}: more than one chunk");
+            assert!(!whole.is_empty());
+            assert_eq!(streamed, whole, "{file}");
+        }
+    }
 
     #[test]
     fn the_drive_schedule_has_six_six_and_five_windows() {
@@ -368,7 +454,6 @@ struct Acc {
 pub fn pass(
     d: &Dataset,
     nav: NavigatorConfig,
-    fixes: &[GnssFix],
     windows: &[Window],
     mut solution: Option<&mut SolutionWriter<Box<dyn std::io::Write>>>,
     mut progress: impl FnMut(f64),
@@ -376,9 +461,11 @@ pub fn pass(
     let mounting = d.mounting()?;
     let lever = Vec3::from(d.lever_arm_b_m);
     let mut navigator = Navigator::new(nav);
-    let mut next_fix = 0usize;
-    let reference: Vec<&GnssFix> = fixes.iter().filter(|f| f.fix == FixType::RtkFixed).collect();
-    let mut next_ref = 0usize;
+    // The GNSS file streamed once: each fix is fused (unless withheld) and, if RTK-fixed, kept
+    // until the solution has passed its time to be scored. Memory stays flat whatever the
+    // file's length.
+    let mut fixes = GnssStream::open(&d.gnss)?;
+    let mut reference: std::collections::VecDeque<GnssFix> = std::collections::VecDeque::new();
     let mut acc = vec![Acc::default(); windows.len()];
     let (mut sq_with, mut n_with) = (0.0, 0usize);
     let mut previous: Option<(f64, Geodetic, gins_fusion::Quat)> = None;
@@ -386,9 +473,11 @@ pub fn pass(
     let mut trace = Vec::new();
     let mut last_err = f64::NAN;
     let mut next_trace_s = f64::NEG_INFINITY;
-    let t_first = fixes.first().map_or(0.0, |f| f.t_s);
-    let t_last = fixes.last().map_or(1.0, |f| f.t_s);
-    for row in d.imu_reader()? {
+    let mut span = GnssSpan { first_s: f64::NAN, last_rtk_s: f64::NEG_INFINITY };
+    let imu_bytes = std::fs::metadata(&d.imu).map_or(0, |m| m.len()).max(1) as f64;
+    let mut imu = d.imu_reader()?;
+    #[allow(clippy::while_let_on_iterator, reason = "the reader is asked for its position inside the loop")]
+    while let Some(row) = imu.next() {
         let sample = match row {
             Ok(s) => mounting.apply(&s),
             Err(e @ ImuCsvError::Io { .. }) => return Err(e.into()),
@@ -401,10 +490,17 @@ pub fn pass(
         // interval before them and they are fused directly (the navigator moves its prediction
         // by v·Δt). Pushed after the sample they would each rewind the navigator to a snapshot
         // and re-run up to 8 samples — the path for fixes that really arrive late.
-        while let Some(f) = fixes.get(next_fix).filter(|f| f.t_s < sample.t_s) {
-            next_fix += 1;
+        while fixes.peek()?.is_some_and(|f| f.t_s < sample.t_s) {
+            let f = fixes.next_fix()?.expect("peeked");
             if !windows.iter().any(|w| w.contains(f.t_s)) {
-                navigator.push_gnss(f);
+                navigator.push_gnss(&f);
+            }
+            if span.first_s.is_nan() {
+                span.first_s = f.t_s;
+            }
+            if f.fix == FixType::RtkFixed {
+                span.last_rtk_s = span.last_rtk_s.max(f.t_s);
+                reference.push_back(f);
             }
         }
         if navigator.push_imu(&sample).is_err() {
@@ -422,11 +518,13 @@ pub fn pass(
         // epochs between the previous sample and this one, and on the 1 Hz trace.
         let antenna_at = |p: &Geodetic, q: &gins_fusion::Quat| displaced(p, &(q * lever));
         let sigma_h = || filter.sigma(POS.start).hypot(filter.sigma(POS.start + 1));
+        // The reference epochs taken so far are all before this sample: each is scored once,
+        // between the previous sample and this one (one at the previous sample's very time
+        // has w = 0).
         if let Some((t0, p0, q0)) = previous {
             let mut here: Option<(Geodetic, Geodetic)> = None;
-            while let Some(r) = reference.get(next_ref).filter(|r| r.t_s <= n.t_s) {
-                next_ref += 1;
-                if r.t_s <= t0 {
+            while let Some(r) = reference.pop_front() {
+                if r.t_s < t0 {
                     continue;
                 }
                 let (a0, a1) = *here.get_or_insert_with(|| (antenna_at(&p0, &q0), antenna_at(&n.position, &n.q_nb)));
@@ -454,14 +552,32 @@ pub fn pass(
                 }
             }
         }
+        if previous.is_none() {
+            // Not yet navigating at those epochs: nothing to score.
+            reference.clear();
+        }
         previous = Some((n.t_s, n.position, n.q_nb));
         if n.t_s >= next_trace_s {
             next_trace_s = n.t_s + 1.0;
             trace.push((n.t_s, last_err, sigma_h(), windows.iter().any(|w| w.contains(n.t_s))));
-            progress(((n.t_s - t_first) / (t_last - t_first)).clamp(0.0, 1.0));
+            progress((imu.bytes_read() as f64 / imu_bytes).clamp(0.0, 1.0));
         }
     }
+    // Fixes after the last IMU row are not fused, but they belong to the file's span.
+    while let Some(f) = fixes.next_fix()? {
+        if span.first_s.is_nan() {
+            span.first_s = f.t_s;
+        }
+        if f.fix == FixType::RtkFixed {
+            span.last_rtk_s = span.last_rtk_s.max(f.t_s);
+        }
+    }
+    if let Some(e) = &fixes.first_refusal {
+        tracing::warn!(file = %d.gnss.display(), refused = fixes.refused, first = %e, "GNSS records refused");
+    }
+    anyhow::ensure!(span.first_s.is_finite(), "{}: no usable fixes", d.gnss.display());
     Ok(Pass {
+        span,
         windows: windows
             .iter()
             .zip(&acc)

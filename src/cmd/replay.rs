@@ -1,7 +1,7 @@
 //! `gins replay`: recorded IMU + GNSS through the navigator, outage bridging scored against
 //! RTK on the schedule of the dataset configuration ([`crate::replay`]).
 
-use crate::replay::{pass, read_fixes, windows, Dataset, ReplayMode, WindowScore};
+use crate::replay::{pass, windows, Dataset, ReplayMode, WindowScore};
 use crate::report::{sig, Table};
 use crate::solution::SolutionWriter;
 use anyhow::Context;
@@ -109,32 +109,20 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     };
     let nav = d.navigator(mode)?;
     let started = std::time::Instant::now();
-    let fixes = read_fixes(&d.gnss)?;
-    let last_rtk = fixes.iter().filter(|f| f.fix == gins_fusion::gnss_fix::FixType::RtkFixed).map(|f| f.t_s).fold(f64::NEG_INFINITY, f64::max);
-    anyhow::ensure!(last_rtk.is_finite(), "{}: no RTK-fixed epochs to score against", d.gnss.display());
-    // The groups of windows to score: the dataset's schedule, or the one given.
-    let groups: Vec<(f64, Vec<Window>)> = match &args.outages {
-        Some(spec) => {
-            let schedule: OutageSchedule = spec.parse()?;
-            schedule.validate()?;
-            let set = schedule.windows(fixes[0].t_s, last_rtk);
-            let mut lengths: Vec<f64> = set.iter().map(|w| w.duration_s).collect();
-            lengths.sort_by(f64::total_cmp);
-            lengths.dedup_by(|a, b| (*a - *b).abs() < 1e-9);
-            lengths.iter().map(|&l| (l, set.iter().filter(|w| (w.duration_s - l).abs() < 1e-9).copied().collect())).collect()
-        }
-        None => d.outages.durations_s.iter().map(|&l| (l, windows(&d.outages, l, last_rtk))).collect(),
-    };
+    // A given schedule is checked before anything runs.
+    let schedule: Option<OutageSchedule> = args.outages.as_deref().map(str::parse).transpose()?;
+    if let Some(s) = &schedule {
+        s.validate()?;
+    }
     let show = !args.json;
-    let total = groups.len() + 1;
     // Progress on stderr, a line rewritten at each whole percent.
-    let progress = |k: usize| {
+    let progress = |label: String| {
         let mut shown = -1i64;
         move |f: f64| {
             let percent = (100.0 * f).floor() as i64;
             if show && percent != shown {
                 shown = percent;
-                eprint!("\rpass {}/{total} {percent:>3} %", k + 1);
+                eprint!("\r{label} {percent:>3} %");
             }
         }
     };
@@ -146,8 +134,10 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         }
         None => None,
     };
+    // The pass without outages comes first: it also finds the GNSS file's span, which the
+    // windows are laid on (both files are streamed; nothing is read ahead).
     let clean_started = std::time::Instant::now();
-    let clean = pass(&d, nav, &fixes, &[], writer.as_mut(), progress(0))?;
+    let clean = pass(&d, nav, &[], writer.as_mut(), progress("pass without outages".into()))?;
     let solution_lines = match writer {
         Some(w) => {
             let lines = w.lines();
@@ -157,11 +147,24 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         None => None,
     };
     let clean_wall_s = clean_started.elapsed().as_secs_f64();
+    let last_rtk = clean.span.last_rtk_s;
+    anyhow::ensure!(last_rtk.is_finite(), "{}: no RTK-fixed epochs to score against", d.gnss.display());
+    // The groups of windows to score: the dataset's schedule, or the one given.
+    let groups: Vec<(f64, Vec<Window>)> = match &schedule {
+        Some(schedule) => {
+            let set = schedule.windows(clean.span.first_s, last_rtk);
+            let mut lengths: Vec<f64> = set.iter().map(|w| w.duration_s).collect();
+            lengths.sort_by(f64::total_cmp);
+            lengths.dedup_by(|a, b| (*a - *b).abs() < 1e-9);
+            lengths.iter().map(|&l| (l, set.iter().filter(|w| (w.duration_s - l).abs() < 1e-9).copied().collect())).collect()
+        }
+        None => d.outages.durations_s.iter().map(|&l| (l, windows(&d.outages, l, last_rtk))).collect(),
+    };
     let mut samples = clean.imu_samples;
     let mut outages = Vec::new();
     let mut traces = Vec::new();
     for (k, (l, w)) in groups.iter().enumerate() {
-        let p = pass(&d, nav, &fixes, w, None, progress(k + 1))?;
+        let p = pass(&d, nav, w, None, progress(format!("{l} s outages ({}/{})", k + 1, groups.len())))?;
         samples += p.imu_samples;
         let n = p.windows.len().max(1) as f64;
         outages.push(OutageReport {
