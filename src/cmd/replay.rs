@@ -114,7 +114,8 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     if let Some(s) = &schedule {
         s.validate()?;
     }
-    let show = !args.json;
+    // Progress only where someone watches: on a terminal, not into a log file.
+    let show = !args.json && std::io::IsTerminal::is_terminal(&std::io::stderr());
     // Progress on stderr, a line rewritten at each whole percent.
     let progress = |label: String| {
         let mut shown = -1i64;
@@ -234,7 +235,8 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let rss = report.peak_rss_kb.map_or_else(String::new, |kb| format!("; peak memory {:.1} MB", kb as f64 / 1024.0));
     println!("pass without outages: {} samples in {:.3} s ({:.0} samples/s{written}){rss}", single.imu_samples, single.wall_s, single.samples_per_s);
     if d.white_noise_from_rest {
-        let (arw, vrw) = d.rest_white_noise()?;
+        // The values the navigator uses (measured once, in `Dataset::navigator`).
+        let (arw, vrw) = (nav.noise.gyro_white, nav.noise.accel_white);
         println!("white noise from the rest period: ARW {:.2} °/√h, VRW {:.3} m/s/√h", arw / gins_fusion::units::DEG_PER_SQRT_H, vrw / gins_fusion::units::M_PER_S_PER_SQRT_H);
     }
     println!();
