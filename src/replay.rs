@@ -337,6 +337,12 @@ impl GnssStream {
         self.peek()?;
         Ok(self.ready.pop_front())
     }
+    /// Log the refused records, if any, with their count and the first.
+    pub fn log_refusals(&self) {
+        if let Some(e) = &self.first_refusal {
+            tracing::warn!(file = %self.path.display(), refused = self.refused, first = %e, "GNSS records refused");
+        }
+    }
 }
 
 /// What a pass finds in the GNSS file: the first fix's time and the last RTK-fixed epoch's.
@@ -348,6 +354,25 @@ pub struct GnssSpan {
     pub last_rtk_s: f64,
 }
 
+impl Default for GnssSpan {
+    /// Nothing seen yet.
+    fn default() -> Self {
+        Self { first_s: f64::NAN, last_rtk_s: f64::NEG_INFINITY }
+    }
+}
+
+impl GnssSpan {
+    /// Widen the span to take in `f`.
+    pub fn include(&mut self, f: &GnssFix) {
+        if self.first_s.is_nan() {
+            self.first_s = f.t_s;
+        }
+        if f.fix == FixType::RtkFixed {
+            self.last_rtk_s = self.last_rtk_s.max(f.t_s);
+        }
+    }
+}
+
 /// The GNSS file's fixes in time order (the daemon's replay source holds them all); records
 /// the readers refuse are logged with their count.
 pub fn read_fixes(path: &Path) -> anyhow::Result<Vec<GnssFix>> {
@@ -356,9 +381,7 @@ pub fn read_fixes(path: &Path) -> anyhow::Result<Vec<GnssFix>> {
     while let Some(f) = stream.next_fix()? {
         fixes.push(f);
     }
-    if let Some(e) = &stream.first_refusal {
-        tracing::warn!(file = %path.display(), refused = stream.refused, first = %e, "GNSS records refused");
-    }
+    stream.log_refusals();
     fixes.sort_by(|a, b| a.t_s.total_cmp(&b.t_s));
     anyhow::ensure!(!fixes.is_empty(), "{}: no usable fixes", path.display());
     Ok(fixes)
@@ -473,7 +496,7 @@ pub fn pass(
     let mut trace = Vec::new();
     let mut last_err = f64::NAN;
     let mut next_trace_s = f64::NEG_INFINITY;
-    let mut span = GnssSpan { first_s: f64::NAN, last_rtk_s: f64::NEG_INFINITY };
+    let mut span = GnssSpan::default();
     let imu_bytes = std::fs::metadata(&d.imu).map_or(0, |m| m.len()).max(1) as f64;
     let mut imu = d.imu_reader()?;
     #[allow(clippy::while_let_on_iterator, reason = "the reader is asked for its position inside the loop")]
@@ -495,11 +518,8 @@ pub fn pass(
             if !windows.iter().any(|w| w.contains(f.t_s)) {
                 navigator.push_gnss(&f);
             }
-            if span.first_s.is_nan() {
-                span.first_s = f.t_s;
-            }
+            span.include(&f);
             if f.fix == FixType::RtkFixed {
-                span.last_rtk_s = span.last_rtk_s.max(f.t_s);
                 reference.push_back(f);
             }
         }
@@ -565,16 +585,9 @@ pub fn pass(
     }
     // Fixes after the last IMU row are not fused, but they belong to the file's span.
     while let Some(f) = fixes.next_fix()? {
-        if span.first_s.is_nan() {
-            span.first_s = f.t_s;
-        }
-        if f.fix == FixType::RtkFixed {
-            span.last_rtk_s = span.last_rtk_s.max(f.t_s);
-        }
+        span.include(&f);
     }
-    if let Some(e) = &fixes.first_refusal {
-        tracing::warn!(file = %d.gnss.display(), refused = fixes.refused, first = %e, "GNSS records refused");
-    }
+    fixes.log_refusals();
     anyhow::ensure!(span.first_s.is_finite(), "{}: no usable fixes", d.gnss.display());
     Ok(Pass {
         span,
