@@ -1,10 +1,17 @@
-//! The mechanization allocates nothing per sample (DESIGN.md §4): a counting global allocator
-//! watches 10 000 strapdown steps and the sensor model applied to each of them.
+//! The mechanization and the filter allocate nothing per sample (DESIGN.md §4): a counting
+//! global allocator watches 10 000 strapdown steps with the sensor model applied to each, then
+//! the ESKF propagating its covariance (faer's products) at every sample and fusing a GNSS
+//! position every 40. One test, so no other test allocates while the counter runs.
 
+use gins_fusion::eskf::measurement::GnssPosition;
+use gins_fusion::eskf::process::ProcessNoise;
+use gins_fusion::eskf::state::N;
+use gins_fusion::eskf::{ErrorStateFilter, Nominal};
 use gins_fusion::imu::model::ImuErrorModel;
 use gins_fusion::imu::spec::Catalog;
 use gins_fusion::sim::{Scenario, TruthGenerator};
 use gins_fusion::strapdown::{Strapdown, StrapdownConfig};
+use gins_fusion::Vec3;
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
@@ -25,7 +32,7 @@ unsafe impl GlobalAlloc for Counting {
 static GLOBAL: Counting = Counting;
 
 #[test]
-fn strapdown_and_sensor_model_do_not_allocate_per_sample() {
+fn strapdown_sensor_model_and_filter_do_not_allocate_per_sample() {
     let scenario: Scenario = toml::from_str(include_str!("../../config/scenarios/uav-survey.toml")).unwrap();
     let trajectory = scenario.trajectory().unwrap();
     let catalog: Catalog = toml::from_str(include_str!("../../config/sensors.toml")).unwrap();
@@ -39,5 +46,20 @@ fn strapdown_and_sensor_model_do_not_allocate_per_sample() {
         sd.step(&measured).unwrap();
     }
     let after = ALLOCATIONS.load(Ordering::Relaxed);
-    assert_eq!(after - before, 0, "allocations during 10 000 samples");
+    assert_eq!(after - before, 0, "allocations during 10 000 strapdown samples");
+
+    let spec = catalog.resolve("bmi088").unwrap();
+    let mut filter = ErrorStateFilter::new(Nominal::new(epochs[0].state), &[1e-2; N], ProcessNoise::from_spec(&spec, 1.0, true), 1);
+    // The first product may set up faer's kernel dispatch once; per sample, nothing.
+    filter.propagate(&epochs[1].imu).unwrap();
+    let before = ALLOCATIONS.load(Ordering::Relaxed);
+    for (k, e) in epochs.iter().enumerate().skip(2) {
+        filter.propagate(&e.imu).unwrap();
+        if k % 40 == 0 {
+            let fix = GnssPosition { position: e.state.position, sigma_n_m: Vec3::repeat(0.5), lever_b_m: Vec3::zeros() };
+            filter.update(&fix.linearize(filter.nominal()), Some(1e3)).unwrap();
+        }
+    }
+    let after = ALLOCATIONS.load(Ordering::Relaxed);
+    assert_eq!(after - before, 0, "allocations during 10 000 filter samples");
 }

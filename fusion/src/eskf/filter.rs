@@ -2,15 +2,10 @@
 //! the error covariance propagated with the discretized process model, and the generic
 //! Joseph-form update with closed-loop feedback.
 //!
-//! All covariance algebra is here, on fixed-size nalgebra arrays (column-major, inline: no
-//! allocation ever, and a snapshot is a plain copy).
-//!
-//! Why not faer, which DESIGN.md names for this: measured on this project's machines (`cargo
-//! bench -p gins-fusion --bench eskf`), a 21×21 product costs 2.0 µs with faer and 2.4 µs
-//! with nalgebra — but faer dispatches to AVX-512 kernels whose use slows the *whole* process
-//! (the `gins sim` pipeline: 1.0 s per run with nalgebra products, 3.5 s with faer's, the
-//! simulator's scalar code included), and its checked element access made the element loops
-//! cost 22 of 26 µs per propagated sample. The benchmark keeps both products measurable.
+//! The covariance lives in fixed-size nalgebra arrays (column-major, inline: no allocation
+//! ever, and a snapshot is a plain copy). The dense N×N products of the propagation are faer's
+//! ([`super::dense`]); the update's products with the few-row, mostly-zero H are short loops
+//! over P's columns here.
 //!
 //! The covariance may be propagated every `covariance_every` IMU samples, with the rates
 //! averaged over the interval.
@@ -29,32 +24,7 @@ use crate::strapdown::{Strapdown, StrapdownConfig};
 use crate::Vec3;
 use nalgebra::{SMatrix, SVector};
 
-/// An N×N matrix of the filter.
-pub type Square = SMatrix<f64, N, N>;
-
-/// dst = a · b (or a · bᵀ). Column-major axpy loops over contiguous columns, which the
-/// compiler vectorizes; nalgebra's generic product for this size was 3× slower (measured with
-/// callgrind on the `eskf` benchmark).
-pub fn mul(dst: &mut Square, a: &Square, b: &Square, transpose_b: bool) {
-    let a = a.as_slice();
-    let b = b.as_slice();
-    let out = dst.as_mut_slice();
-    out.fill(0.0);
-    for j in 0..N {
-        let col = &mut out[j * N..(j + 1) * N];
-        for k in 0..N {
-            // b[k, j] (column-major) or, transposed, b[j, k].
-            let bkj = if transpose_b { b[k * N + j] } else { b[j * N + k] };
-            if bkj == 0.0 {
-                continue;
-            }
-            let a_col = &a[k * N..(k + 1) * N];
-            for (c, x) in col.iter_mut().zip(a_col) {
-                *c += x * bkj;
-            }
-        }
-    }
-}
+pub use super::dense::{mul, Square};
 
 /// P Hᵀ for an M-row measurement: the columns of P weighted by H's (mostly zero) entries.
 fn p_ht<const M: usize>(p: &Square, h: &SMatrix<f64, M, N>) -> SMatrix<f64, N, M> {
@@ -234,10 +204,7 @@ impl ErrorStateFilter {
         let w = &mut *self.scratch;
         system_matrix(&lp, &self.noise, &mut w.f);
         discretize(&w.f, &self.q_c, dt, &mut w.phi, &mut w.qd);
-        // Φ P Φᵀ with Φ = I + F·dt sparse (≈ 90 of 441 entries): P Φᵀ skips Φ's zeros, and
-        // since P is symmetric, (P Φᵀ)ᵀ = Φ P; then (Φ P) Φᵀ skips them again.
-        mul(&mut w.tmp, &self.p, &w.phi, true);
-        w.tmp.transpose_mut();
+        mul(&mut w.tmp, &w.phi, &self.p, false);
         mul(&mut self.p, &w.tmp, &w.phi, true);
         *self.p += w.qd;
         self.symmetrize();

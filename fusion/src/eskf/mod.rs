@@ -4,6 +4,7 @@
 //! - [`state`]: the error-state layout (defined once) and the nominal state.
 //! - [`process`]: the error dynamics F, process noise, discretization.
 //! - [`measurement`]: the measurement models as (y, H, R).
+//! - [`dense`]: the dense N×N products, on faer.
 //! - [`filter`]: propagation, the Joseph-form update, closed-loop feedback — the math.
 //! - [`control`]: when to fuse — GNSS quality checks, chi-square gates, resets, and one
 //!   diagnostic record per attempt.
@@ -13,6 +14,7 @@
 //! for the error-state Kalman filter*, 2017 (the error-state structure).
 
 pub mod control;
+pub mod dense;
 pub mod filter;
 pub mod measurement;
 pub mod process;

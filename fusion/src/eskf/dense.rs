@@ -1,0 +1,56 @@
+//! The dense covariance algebra of the filter, on faer (DESIGN.md §2: faer for dense
+//! covariance algebra).
+//!
+//! The matrices themselves stay fixed-size nalgebra arrays ([`Square`]): inline storage, so a
+//! snapshot for the delayed-fix rewind is a plain copy and nothing is ever allocated. faer
+//! works on column-major views of that storage (`MatRef::from_column_major_slice`), with
+//! `Par::Seq`: one thread, no allocation for this size.
+//!
+//! **The upper vector state.** faer's x86 kernels are AVX-512 and return with the upper halves
+//! of the vector registers dirty. The rest of this crate is compiled for baseline x86-64, i.e.
+//! legacy-SSE encoded, and on Intel cores every SSE instruction after dirty AVX state pays a
+//! transition penalty (Intel 64 and IA-32 Optimization Reference Manual, "Mixing AVX code with
+//! SSE code"). Measured here: the whole `gins sim` pipeline ran 3.6× slower after faer's
+//! products (3.5 s against 0.97 s for three runs), libm's `sincos` and the simulator's scalar
+//! code included. [`mul`] therefore ends with `vzeroupper`, which is what compilers emit at the
+//! end of every AVX function; with it, faer costs the pipeline about 8 % against hand-written
+//! sparse loops (`gins sim --runs 3 --errors modelled`, 1.16 s against 1.08 s, best of 5).
+
+use super::state::N;
+use faer::linalg::matmul::matmul;
+use faer::{Accum, MatMut, MatRef, Par};
+use nalgebra::SMatrix;
+
+/// An N×N matrix of the filter.
+pub type Square = SMatrix<f64, N, N>;
+
+/// dst = a · b, or a · bᵀ when `transpose_b`.
+pub fn mul(dst: &mut Square, a: &Square, b: &Square, transpose_b: bool) {
+    let a = MatRef::from_column_major_slice(a.as_slice(), N, N);
+    let b = MatRef::from_column_major_slice(b.as_slice(), N, N);
+    let b = if transpose_b { b.transpose() } else { b };
+    let dst = MatMut::from_column_major_slice_mut(dst.as_mut_slice(), N, N);
+    matmul(dst, Accum::Replace, a, b, 1.0, Par::Seq);
+    clear_upper_vector_state();
+}
+
+/// `vzeroupper` after faer's AVX kernels (module docs); nothing on other targets or on a CPU
+/// without AVX, where faer used no such kernels.
+#[inline]
+fn clear_upper_vector_state() {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx") {
+        // SAFETY: the CPU has AVX (checked above), the only requirement of this function.
+        unsafe { zero_upper() }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn zero_upper() {
+    // SAFETY: `_mm256_zeroupper` needs AVX, which this function's target feature guarantees.
+    #[allow(unused_unsafe)]
+    unsafe {
+        std::arch::x86_64::_mm256_zeroupper()
+    }
+}
