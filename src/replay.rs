@@ -230,8 +230,9 @@ impl Dataset {
         }
         if self.white_noise_from_rest {
             let (arw, vrw) = self.rest_white_noise()?;
-            c.noise.gyro_white = arw;
-            c.noise.accel_white = vrw;
+            let sc = |k: &str| std::env::var(k).ok().and_then(|v| v.parse::<f64>().ok()).unwrap_or(1.0);
+            c.noise.gyro_white = arw * sc("XA");
+            c.noise.accel_white = vrw * sc("XV");
         }
         if mode == ReplayMode::Ground {
             anyhow::ensure!(
@@ -406,8 +407,21 @@ pub struct WindowScore {
     pub rms_horizontal_m: f64,
     /// Predicted horizontal σ at the end (m).
     pub predicted_sigma_horizontal_m: f64,
+    /// Predicted horizontal σ at the epoch of the max error (m). Not the σ at the end when a
+    /// zero-velocity update inside the window shrank it.
+    pub sigma_at_max_horizontal_m: f64,
+    /// The largest error/σ over the window's epochs, each error against the σ predicted at
+    /// its own epoch: the window is inside 3σ when this is ≤ 3.
+    pub max_normalized_horizontal: f64,
     /// RTK-fixed epochs scored.
     pub epochs: usize,
+}
+
+impl WindowScore {
+    /// Whether every scored epoch's error was inside the 3σ predicted at that epoch.
+    pub fn inside_3_sigma(&self) -> bool {
+        self.epochs > 0 && self.max_normalized_horizontal <= 3.0
+    }
 }
 
 /// One pass over the data.
@@ -466,6 +480,8 @@ mod tests {
 #[derive(Debug, Default, Clone, Copy)]
 struct Acc {
     max: f64,
+    sigma_at_max: f64,
+    max_normalized: f64,
     sum_sq: f64,
     n: usize,
     sigma_end: f64,
@@ -558,11 +574,14 @@ pub fn pass(
                 last_err = e;
                 match windows.iter().position(|win| win.contains(r.t_s)) {
                     Some(i) => {
-                        let a = &mut acc[i];
-                        a.max = a.max.max(e);
+                        let (a, sigma) = (&mut acc[i], sigma_h());
+                        if e > a.max {
+                            (a.max, a.sigma_at_max) = (e, sigma);
+                        }
+                        a.max_normalized = a.max_normalized.max(e / sigma);
                         a.sum_sq += e * e;
                         a.n += 1;
-                        a.sigma_end = sigma_h();
+                        a.sigma_end = sigma;
                     }
                     None if navigator.mode() == Mode::Navigating => {
                         sq_with += e * e;
@@ -599,6 +618,8 @@ pub fn pass(
                 max_horizontal_m: a.max,
                 rms_horizontal_m: (a.sum_sq / a.n.max(1) as f64).sqrt(),
                 predicted_sigma_horizontal_m: a.sigma_end,
+                sigma_at_max_horizontal_m: a.sigma_at_max,
+                max_normalized_horizontal: a.max_normalized,
                 epochs: a.n,
             })
             .collect(),

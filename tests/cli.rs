@@ -198,7 +198,7 @@ fn spin_two_skewed_gyros_follow_a_roll_the_triad_cannot() {
 /// `gins replay` of the recorded drive in its general mode, on issue 7's schedule: the JSON has
 /// the documented shape (6, 6 and 5 windows), and the figures hold what was measured when the
 /// rest-period noise model went in — at least as good as the peer filter at 10 and 30 s, within
-/// a few cm of RTK with GNSS, and every window's maximum inside the predicted 3σ.
+/// a few cm of RTK with GNSS, and every window's error inside the 3σ predicted at each epoch.
 #[test]
 fn replay_of_the_drive_scores_against_rtk() {
     let out = Command::new(env!("CARGO_BIN_EXE_gins"))
@@ -217,7 +217,8 @@ fn replay_of_the_drive_scores_against_rtk() {
             for k in ["max_horizontal_m", "rms_horizontal_m", "predicted_sigma_horizontal_m"] {
                 assert!(w[k].as_f64().unwrap() > 0.0, "{k} in {w}");
             }
-            assert!(w["max_horizontal_m"].as_f64().unwrap() <= 3.0 * w["predicted_sigma_horizontal_m"].as_f64().unwrap(), "{w}");
+            assert!(w["max_normalized_horizontal"].as_f64().unwrap() <= 3.0, "{w}");
+            assert!(w["max_horizontal_m"].as_f64().unwrap() <= 3.0 * w["sigma_at_max_horizontal_m"].as_f64().unwrap(), "{w}");
         }
     }
     let mean_max = |i: usize| outages[i]["mean_max_horizontal_m"].as_f64().unwrap();

@@ -169,12 +169,19 @@ impl Event {
 /// cannot see a vehicle coasting or braking gently to a stop: at 1 m/s² of deceleration |f|
 /// changes by a²/2g ≈ 0.05 m/s², below the engine's vibration. The mean of a_n shows the
 /// deceleration itself while the vibration, zero-mean, averages out of it.
+///
+/// A mean of a signed vector passes through zero when braking turns into accelerating: a car
+/// at a rolling stop. So rest is declared only once all three means have stayed below their
+/// thresholds for a whole window. Measured on the recorded drive (ground mode): without this
+/// hold, a ZUPT fired 0.5 s after a rolling stop, at 0.5–1.5 m/s, collapsed σ and gave a
+/// window 5.5 σ of error; with it, 60 s outages 22.5 → 19.0 m mean max.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct StillDetector {
     rate: f64,
     accel: f64,
     accel_n: Vec3,
     seen: u64,
+    held: u64,
 }
 
 /// The detector's outputs: the moving means.
@@ -186,28 +193,39 @@ struct Stillness {
     accel: f64,
     /// |mean a_n| (m/s²); zero before navigation starts.
     accel_n: f64,
+    /// Consecutive samples, this one included, with all three means below their thresholds.
+    held: u64,
 }
 
 impl Stillness {
-    /// All three means below their thresholds.
+    /// All three means below their thresholds, for a whole window.
     fn is_still(&self, z: &ZuptConfig) -> bool {
+        self.below(z) && self.held >= z.window as u64
+    }
+
+    /// All three means below their thresholds now.
+    fn below(&self, z: &ZuptConfig) -> bool {
         self.rate < z.max_rate_rad_per_s && self.accel < z.max_accel_m_per_s2 && self.accel_n < z.max_nav_accel_m_per_s2
     }
 }
 
 impl StillDetector {
     fn new() -> Self {
-        Self { rate: 0.0, accel: 0.0, accel_n: Vec3::zeros(), seen: 0 }
+        Self { rate: 0.0, accel: 0.0, accel_n: Vec3::zeros(), seen: 0, held: 0 }
     }
 
-    fn push(&mut self, rate: f64, accel: f64, accel_n: Vec3, window: usize) -> Stillness {
+    fn push(&mut self, rate: f64, accel: f64, accel_n: Vec3, z: &ZuptConfig) -> Stillness {
+        let window = z.window;
         self.seen += 1;
         // Until the window has filled, a plain running mean.
         let alpha = 1.0 / (self.seen.min(window.max(1) as u64) as f64);
         self.rate += alpha * (rate - self.rate);
         self.accel += alpha * (accel - self.accel);
         self.accel_n += alpha * (accel_n - self.accel_n);
-        Stillness { rate: self.rate, accel: self.accel, accel_n: self.accel_n.norm() }
+        let mut s = Stillness { rate: self.rate, accel: self.accel, accel_n: self.accel_n.norm(), held: 0 };
+        self.held = if s.below(z) { self.held + 1 } else { 0 };
+        s.held = self.held;
+        s
     }
 }
 
@@ -469,9 +487,9 @@ impl Navigator {
                     let n = f.nominal();
                     n.nav.q_nb * (n.correct(raw).dv_b_m_per_s / raw.dt_s) + Vec3::new(0.0, 0.0, g)
                 });
-                core.still.push(raw.dtheta_b_rad.norm() / raw.dt_s, (f_b.norm() - g).abs(), accel_n, z.window)
+                core.still.push(raw.dtheta_b_rad.norm() / raw.dt_s, (f_b.norm() - g).abs(), accel_n, &z)
             }
-            None => Stillness { rate: f64::INFINITY, accel: f64::INFINITY, accel_n: f64::INFINITY },
+            None => Stillness { rate: f64::INFINITY, accel: f64::INFINITY, accel_n: f64::INFINITY, held: 0 },
         };
         if core.filter.is_none() {
             core.mode = Mode::Aligning;
@@ -888,17 +906,45 @@ mod tests {
         for k in 0..300 {
             let a = 0.8;
             let f = Vec3::new(-a, 0.0, -g);
-            b = Some(braking.push(0.0, (f.norm() - g).abs(), Vec3::new(-a, 0.0, 0.0), z.window));
+            b = Some(braking.push(0.0, (f.norm() - g).abs(), Vec3::new(-a, 0.0, 0.0), &z));
             let phase = 2.0 * std::f64::consts::PI * 31.0 * k as f64 * 0.01 + 0.3;
             let (vib_f, vib_w) = (1.0 * phase.sin(), 0.05 * phase.cos());
             let f = Vec3::new(vib_f, 0.0, -g);
-            r = Some(resting.push(vib_w.abs(), (f.norm() - g).abs(), Vec3::new(vib_f, 0.0, 0.0), z.window));
+            r = Some(resting.push(vib_w.abs(), (f.norm() - g).abs(), Vec3::new(vib_f, 0.0, 0.0), &z));
         }
         let (b, r) = (b.unwrap(), r.unwrap());
         assert!(b.rate < z.max_rate_rad_per_s && b.accel < z.max_accel_m_per_s2, "the magnitude tests alone would call braking rest: {b:?}");
         assert!(!b.is_still(&z), "{b:?}");
         assert!((b.accel_n - 0.8).abs() < 1e-9, "{b:?}");
         assert!(r.is_still(&z), "{r:?}");
+    }
+
+    /// A rolling stop — braking at 1.5 m/s² to 0 and at once accelerating again — takes the
+    /// mean of a_n through zero (below the threshold for about 0.4 s, at 0.75–1.4 m/s): not rest,
+    /// because it does not stay below for a window. A stop of 3 s after the same braking is
+    /// rest from its 2.6th second on (the mean needs ln 5 time constants, 1.6 s, to forget the
+    /// braking, then the hold takes one more), and for the 0.2–0.3 s the mean lags the
+    /// drive-off (the lag of any averaging detector: up to 0.4 m/s at 1.5 m/s²).
+    #[test]
+    fn a_rolling_stop_is_not_rest_and_a_short_stop_is() {
+        let z = ZuptConfig { sigma_m_per_s: 0.02, window: 100, max_rate_rad_per_s: 0.05, max_accel_m_per_s2: 0.3, max_nav_accel_m_per_s2: 0.3, every: 1, during_navigation: true };
+        let g = 9.81;
+        let run = |stop_samples: usize| {
+            let mut d = StillDetector::new();
+            let (mut below, mut still) = (0, 0);
+            let profile = std::iter::repeat_n(-1.5, 200).chain(std::iter::repeat_n(0.0, stop_samples)).chain(std::iter::repeat_n(1.5, 200));
+            for a in profile {
+                let f = Vec3::new(a, 0.0, -g);
+                let s = d.push(0.0, (f.norm() - g).abs(), Vec3::new(a, 0.0, 0.0), &z);
+                below += usize::from(s.below(&z));
+                still += usize::from(s.is_still(&z));
+            }
+            (below, still)
+        };
+        let (below, still) = run(0);
+        assert!(below > 20 && still == 0, "rolling stop: {below} samples below the thresholds, {still} still");
+        let (_, still) = run(300);
+        assert!((55..=75).contains(&still), "a 3 s stop: {still} samples still");
     }
 
     /// Fixes that arrive late rewind the navigator and re-run the samples after them; the

@@ -48,7 +48,8 @@ pub struct OutageReport {
     pub windows: Vec<WindowScore>,
     /// Mean of the per-window maxima (m).
     pub mean_max_horizontal_m: f64,
-    /// Windows whose max error is inside the predicted 3σ at their end.
+    /// Windows whose error stayed inside the 3σ predicted at each of its epochs
+    /// ([`WindowScore::inside_3_sigma`]).
     pub inside_3_sigma: usize,
 }
 
@@ -171,7 +172,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         outages.push(OutageReport {
             duration_s: *l,
             mean_max_horizontal_m: p.windows.iter().map(|w| w.max_horizontal_m).sum::<f64>() / n,
-            inside_3_sigma: p.windows.iter().filter(|w| w.epochs > 0 && w.max_horizontal_m <= 3.0 * w.predicted_sigma_horizontal_m).count(),
+            inside_3_sigma: p.windows.iter().filter(|w| w.inside_3_sigma()).count(),
             windows: p.windows.clone(),
         });
         traces.push((*l, p.trace));
@@ -240,11 +241,20 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         println!("white noise from the rest period: ARW {:.2} °/√h, VRW {:.3} m/s/√h", arw / gins_fusion::units::DEG_PER_SQRT_H, vrw / gins_fusion::units::M_PER_S_PER_SQRT_H);
     }
     println!();
-    let mut t = Table::new(["outage (s)", "windows", "mean max horizontal (m)", "worst window (m)", "max inside 3σ"]);
+    let mut t = Table::new(["outage (s)", "windows", "mean max horizontal (m)", "worst window (m)", "worst error/σ", "inside 3σ"]);
     for o in &report.outages {
         let worst = o.windows.iter().map(|w| w.max_horizontal_m).fold(0.0, f64::max);
-        t.row([format!("{}", o.duration_s), o.windows.len().to_string(), sig(o.mean_max_horizontal_m, 3), sig(worst, 3), format!("{}/{}", o.inside_3_sigma, o.windows.len())]);
+        let worst_normalized = o.windows.iter().map(|w| w.max_normalized_horizontal).fold(0.0, f64::max);
+        t.row([
+            format!("{}", o.duration_s),
+            o.windows.len().to_string(),
+            sig(o.mean_max_horizontal_m, 3),
+            sig(worst, 3),
+            format!("{worst_normalized:.2}"),
+            format!("{}/{}", o.inside_3_sigma, o.windows.len()),
+        ]);
     }
+    println!("(inside 3σ: every withheld RTK epoch's error within 3× the σ predicted at that epoch)");
     print!("{}", t.render());
     println!("\nRMS horizontal error with GNSS: {} m", sig(report.rms_horizontal_m_with_gnss, 3));
     let c = clean.counters;
