@@ -193,6 +193,33 @@ impl Dataset {
         Ok((std(sum_w, sum_w2) * dt.sqrt(), std(sum_f, sum_f2) * dt.sqrt()))
     }
 
+    /// The IMU clock's offset from GNSS time, estimated from the turn rates of the recording
+    /// ([`gins_fusion::time_offset`]): the body z rate after the mounting rotation against the
+    /// course rate of the fixes of quality `min_fix` or better, moving faster than 2 m/s;
+    /// searched over ±1 s. Ignores the configured `imu_time_offset_s`.
+    pub fn estimate_time_offset(&self) -> anyhow::Result<gins_fusion::time_offset::TimeOffsetEstimate> {
+        // Slower, the course of even RTK positions is noisy (2 cm over the 1 m between the
+        // neighbours of a 4 Hz epoch: 0.02 rad); the estimate's σ says what is left.
+        const MIN_SPEED_M_PER_S: f64 = 2.0;
+        let rotation = Mounting::new(self.sensor_to_body, 0.0)?;
+        let mut imu = Vec::new();
+        for row in self.imu_reader()? {
+            let Ok(raw) = row else { continue };
+            let s = rotation.apply(&raw);
+            imu.push((s.t_s, s.dtheta_b_rad.z / s.dt_s));
+        }
+        let mut fixes = GnssStream::open(&self.gnss)?;
+        let mut gnss = Vec::new();
+        let mut origin = None;
+        while let Some(f) = fixes.next_fix()? {
+            if f.fix >= self.min_fix {
+                let o = *origin.get_or_insert(f.position);
+                gnss.push((f.t_s, gins_fusion::earth::curvilinear_difference_n(&f.position, &o)));
+            }
+        }
+        Ok(gins_fusion::time_offset::estimate(&imu, &gnss, 1.0, MIN_SPEED_M_PER_S)?)
+    }
+
     /// The navigator settings for a mode.
     pub fn navigator(&self, mode: ReplayMode) -> anyhow::Result<NavigatorConfig> {
         let sensor = crate::config::load_catalog(None)?.resolve(&self.sensor)?;

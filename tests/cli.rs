@@ -227,6 +227,24 @@ fn replay_of_the_drive_scores_against_rtk() {
     assert!(v["imu_samples"].as_u64().unwrap() > 4 * 54_000 && v["wall_s"].as_f64().unwrap() > 0.0);
 }
 
+/// `gins replay --estimate-time-offset` dates the drive's IMU from its turn rates: about
+/// −0.2 s (the data README: −0.2…−0.25 fits better than the source's −0.125), to a few ms,
+/// and the dataset file's `imu_time_offset_s` agrees with it within 2σ.
+#[test]
+fn replay_dates_the_drive_imu_from_its_turn_rates() {
+    let out = Command::new(env!("CARGO_BIN_EXE_gins"))
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .args(["replay", "--config", "config/datasets/rtklib-drive.toml", "--estimate-time-offset", "--json"])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let (offset, sigma, configured) = (v["offset_s"].as_f64().unwrap(), v["sigma_s"].as_f64().unwrap(), v["configured_offset_s"].as_f64().unwrap());
+    assert!((-0.25..=-0.15).contains(&offset) && sigma < 0.01, "{v}");
+    assert!((configured - offset).abs() < 2.0 * sigma, "{v}");
+    assert!(v["rms_turn_rate_difference_rad_per_s"].as_f64().unwrap() < v["rms_turn_rate_difference_at_zero_rad_per_s"].as_f64().unwrap(), "{v}");
+}
+
 /// `gins replay --outages none --solution FILE`: one pass, one line per IMU sample once
 /// navigating, every line with the header's columns, numbers that parse, the walk's position
 /// (Boulder, ~40.0° N 105.1° W per its RTK file) and positive σ.
@@ -315,10 +333,11 @@ fn replay_reads_increments_and_raw_units_as_the_si_rates() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-/// The ground mode on the recorded drive holds what was measured when the braking-aware ZUPT
-/// detector and the mounting allowance of the non-holonomic constraint went in (1.3, 6.5 and
-/// 22.5 m mean max at 10, 30, 60 s): far better than the general mode, and better than the
-/// peer filter everywhere. Without the mounting allowance the 60 s figure was 37.9 m.
+/// The ground mode on the recorded drive holds what was measured when the ZUPT detector learnt
+/// to wait out rolling stops and the IMU time offset was measured from the turn rates (0.90,
+/// 4.99 and 18.9 m mean max at 10, 30, 60 s; every window inside 3σ at each epoch): far better
+/// than the general mode, 60 s outages under issue 7's 20 m, and at least 90 % of the windows
+/// honest. (Before: 22.5 m at 60 s and 14 of 17 windows.)
 #[test]
 fn ground_mode_on_the_drive_bridges_better_than_general() {
     let run = |mode: &str| {
@@ -329,9 +348,13 @@ fn ground_mode_on_the_drive_bridges_better_than_general() {
             .unwrap();
         assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
         let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-        v["outages"].as_array().unwrap().iter().map(|o| o["mean_max_horizontal_m"].as_f64().unwrap()).collect::<Vec<f64>>()
+        let outages = v["outages"].as_array().unwrap().clone();
+        let inside: u64 = outages.iter().map(|o| o["inside_3_sigma"].as_u64().unwrap()).sum();
+        let windows: usize = outages.iter().map(|o| o["windows"].as_array().unwrap().len()).sum();
+        (outages.iter().map(|o| o["mean_max_horizontal_m"].as_f64().unwrap()).collect::<Vec<f64>>(), inside, windows)
     };
-    let (ground, general) = (run("ground"), run("general"));
-    assert!(ground[0] < 2.0 && ground[1] < 10.0 && ground[2] < 30.0, "{ground:?}");
+    let ((ground, inside, windows), (general, _, _)) = (run("ground"), run("general"));
+    assert!(ground[0] < 1.5 && ground[1] < 7.0 && ground[2] < 20.0, "{ground:?}");
+    assert!(inside as f64 >= 0.9 * windows as f64, "{inside} of {windows} windows inside 3σ");
     assert!(ground.iter().zip(&general).all(|(a, b)| a < b), "{ground:?} vs {general:?}");
 }

@@ -51,6 +51,7 @@
 //! - [`eskf`] the error-state Kalman filter.
 //! - [`nav`] alignment, modes, delayed fixes, pseudo-measurements around the filter.
 //! - [`stats`] normal and chi-square quantiles.
+//! - [`time_offset`] the IMU clock's offset from GNSS time, from turn rates.
 //!
 //! ## References
 //! - Groves, P. D. *Principles of GNSS, Inertial, and Multisensor Integrated Navigation
@@ -75,6 +76,7 @@ pub mod nav;
 pub mod rolling;
 pub mod sim;
 pub mod stats;
+pub mod time_offset;
 pub mod strapdown;
 pub mod units;
 

@@ -37,6 +37,10 @@ pub struct Args {
     /// CSV file (position, velocity, attitude, sensor errors, σ of all 21 states).
     #[arg(long, value_name = "FILE")]
     pub solution: Option<PathBuf>,
+    /// Only estimate the IMU clock's offset from GNSS time from the turn rates (gyro z against
+    /// the GNSS course rate), print it beside the configured `imu_time_offset_s`, and exit.
+    #[arg(long)]
+    pub estimate_time_offset: bool,
 }
 
 /// Per window length.
@@ -102,6 +106,31 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     }
     if let Some(p) = &args.gnss {
         d.gnss = p.clone();
+    }
+    if args.estimate_time_offset {
+        let e = d.estimate_time_offset().with_context(|| format!("{}: cannot estimate the IMU time offset", args.config.display()))?;
+        if args.json {
+            let v = serde_json::json!({
+                "offset_s": e.offset_s,
+                "sigma_s": e.sigma_s,
+                "epochs": e.epochs,
+                "rms_turn_rate_difference_rad_per_s": e.rms_rad_per_s,
+                "rms_turn_rate_difference_at_zero_rad_per_s": e.rms_at_zero_rad_per_s,
+                "configured_offset_s": d.imu_time_offset_s,
+            });
+            println!("{v}");
+        } else {
+            println!(
+                "IMU time offset from turn rates: {:+.3} ± {:.3} s over {} GNSS epochs (RMS turn-rate difference {:.2} °/s, {:.2} °/s at 0); configured: {:+.3} s",
+                e.offset_s,
+                e.sigma_s,
+                e.epochs,
+                e.rms_rad_per_s.to_degrees(),
+                e.rms_at_zero_rad_per_s.to_degrees(),
+                d.imu_time_offset_s
+            );
+        }
+        return Ok(());
     }
     let mode = match args.mode.as_str() {
         "general" => ReplayMode::General,
