@@ -229,10 +229,13 @@ mod tests {
     use rand::SeedableRng;
     use rand_distr::{Distribution, Normal};
 
+    /// Gyro z samples and GNSS positions, as [`estimate`] takes them.
+    type Recording = (Vec<(f64, f64)>, Vec<(f64, Vec3)>);
+
     /// A car at 10 m/s weaving (yaw rate 0.3 sin(2πt/20) + 0.2 sin(2πt/7.3) rad/s) for 300 s;
     /// GNSS at 4 Hz with 2 cm of noise; the gyro at 100 Hz on a clock `offset_s` behind GNSS
     /// time, with a 0.003 rad/s bias and 0.02 rad/s of white noise.
-    fn drive(offset_s: f64, weaving: f64) -> (Vec<(f64, f64)>, Vec<(f64, Vec3)>) {
+    fn drive(offset_s: f64, weaving: f64) -> Recording {
         let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(7);
         let yaw_rate = |t: f64| weaving * (0.3 * (std::f64::consts::TAU * t / 20.0).sin() + 0.2 * (std::f64::consts::TAU * t / 7.3).sin());
         let (dt, speed) = (0.001, 10.0);
