@@ -155,6 +155,9 @@ pub enum ReplayMode {
     General,
     /// Ground vehicle: zero-velocity updates at stops and the non-holonomic constraint.
     Ground,
+    /// On foot (a handheld or body-worn IMU): zero-velocity updates where the walker stops,
+    /// no non-holonomic constraint (the IMU does not point along the walk).
+    Pedestrian,
 }
 
 impl Dataset {
@@ -224,7 +227,7 @@ impl Dataset {
     pub fn navigator(&self, mode: ReplayMode) -> anyhow::Result<NavigatorConfig> {
         let sensor = crate::config::load_catalog(None)?.resolve(&self.sensor)?;
         let vehicle = match mode {
-            ReplayMode::General => gins_fusion::sim::Vehicle::Aircraft,
+            ReplayMode::General | ReplayMode::Pedestrian => gins_fusion::sim::Vehicle::Aircraft,
             ReplayMode::Ground => gins_fusion::sim::Vehicle::Ground,
         };
         let mut c = crate::experiment::default_navigator(&sensor, vehicle);
@@ -257,9 +260,8 @@ impl Dataset {
         }
         if self.white_noise_from_rest {
             let (arw, vrw) = self.rest_white_noise()?;
-            let sc = |k: &str| std::env::var(k).ok().and_then(|v| v.parse::<f64>().ok()).unwrap_or(1.0);
-            c.noise.gyro_white = arw * sc("XA");
-            c.noise.accel_white = vrw * sc("XV");
+            c.noise.gyro_white = arw;
+            c.noise.accel_white = vrw;
         }
         if mode == ReplayMode::Ground {
             anyhow::ensure!(
@@ -268,6 +270,8 @@ impl Dataset {
                 self.nhc_mounting_sigma_deg
             );
             c.nhc_mounting_sigma_rad = self.nhc_mounting_sigma_deg.to_radians();
+        }
+        if matches!(mode, ReplayMode::Ground | ReplayMode::Pedestrian) {
             // The default detector (see `experiment::default_navigator`), also while navigating.
             if let Some(z) = c.zupt.as_mut() {
                 z.during_navigation = true;

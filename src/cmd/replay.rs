@@ -15,7 +15,8 @@ pub struct Args {
     /// Dataset configuration (e.g. config/datasets/rtklib-drive.toml).
     #[arg(long, value_name = "FILE")]
     pub config: PathBuf,
-    /// `general` (no vehicle constraints) or `ground` (ZUPT at stops, non-holonomic constraint).
+    /// `general` (no vehicle constraints), `ground` (ZUPT at stops, non-holonomic constraint)
+    /// or `pedestrian` (ZUPT where the walker stops, no non-holonomic constraint).
     #[arg(long, default_value = "general")]
     pub mode: String,
     /// Replace the dataset's outage schedule (gins sim --outages syntax, GNSS time base).
@@ -135,7 +136,8 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let mode = match args.mode.as_str() {
         "general" => ReplayMode::General,
         "ground" => ReplayMode::Ground,
-        other => anyhow::bail!("--mode {other}: expected general or ground"),
+        "pedestrian" => ReplayMode::Pedestrian,
+        other => anyhow::bail!("--mode {other}: expected general, ground or pedestrian"),
     };
     let nav = d.navigator(mode)?;
     let started = std::time::Instant::now();
