@@ -101,7 +101,7 @@ pub struct ImuCsvReader<R> {
     input: R,
     path: PathBuf,
     line: usize,
-    text: String,
+    text: Vec<u8>,
     last_t_s: Option<f64>,
     layout: ImuLayout,
     units: ImuUnits,
@@ -119,7 +119,7 @@ impl ImuCsvReader<std::io::BufReader<std::fs::File>> {
 impl<R: BufRead> ImuCsvReader<R> {
     /// Read from any buffered input; `path` names it in errors.
     pub fn new(input: R, path: &Path) -> Self {
-        Self { input, path: path.to_path_buf(), line: 0, text: String::new(), last_t_s: None, layout: ImuLayout::Rates, units: ImuUnits::default(), bytes: 0 }
+        Self { input, path: path.to_path_buf(), line: 0, text: Vec::new(), last_t_s: None, layout: ImuLayout::Rates, units: ImuUnits::default(), bytes: 0 }
     }
 
     /// Read `layout` in `units` (default: rates in SI).
@@ -139,16 +139,19 @@ impl<R: BufRead> ImuCsvReader<R> {
     }
 
     /// Parse one row into (t, accel, gyro) without allocating.
-    fn parse_row(&self, row: &str) -> Result<[f64; 7], ImuCsvError> {
+    fn parse_row(&self, row: &[u8]) -> Result<[f64; 7], ImuCsvError> {
         let mut v = [0.0; 7];
         let mut n = 0;
-        let separators = |c: char| c == ',' || c.is_ascii_whitespace();
-        for field in row.split(separators).filter(|f| !f.is_empty()) {
+        for field in row.split(|&c| c == b',' || c.is_ascii_whitespace()).filter(|f| !f.is_empty()) {
             if n == 7 {
                 // Extra columns (temperature, counters) are allowed and ignored.
                 break;
             }
-            v[n] = field.trim().parse::<f64>().map_err(|_| self.row_error("not a number", format!("column {}: not a number: {:?}", n + 1, field.trim())))?;
+            let text = || String::from_utf8_lossy(field);
+            v[n] = match plain_decimal(field) {
+                Some(x) => x,
+                None => text().parse::<f64>().map_err(|_| self.row_error("not a number", format!("column {}: not a number: {:?}", n + 1, text())))?,
+            };
             n += 1;
         }
         if n < 7 {
@@ -165,20 +168,58 @@ impl<R: BufRead> ImuCsvReader<R> {
     }
 }
 
+/// A plain decimal — an optional sign, then digits with at most one point, nothing else, at
+/// most 15 significant digits: the form IMU logs are written in — read exactly as
+/// `str::parse` would: the digits make an integer m < 2^53 and m / 10^k (k ≤ 22) is one
+/// correctly rounded division of two exactly represented numbers (Clinger's fast path,
+/// Clinger 1990, "How to read floating point numbers accurately"). `None` for anything else,
+/// which the caller hands to `str::parse`.
+fn plain_decimal(field: &[u8]) -> Option<f64> {
+    const POW10: [f64; 23] = [1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15, 1e16, 1e17, 1e18, 1e19, 1e20, 1e21, 1e22];
+    let (negative, digits) = match field.split_first()? {
+        (b'-', rest) => (true, rest),
+        (b'+', rest) => (false, rest),
+        _ => (false, field),
+    };
+    let (mut m, mut significant, mut fraction_digits, mut point, mut any) = (0u64, 0usize, 0usize, false, false);
+    for &c in digits {
+        match c {
+            b'0'..=b'9' => {
+                any = true;
+                if m != 0 || c != b'0' {
+                    significant += 1;
+                }
+                m = m * 10 + u64::from(c - b'0');
+                fraction_digits += usize::from(point);
+                if significant > 15 {
+                    return None;
+                }
+            }
+            b'.' if !point => point = true,
+            _ => return None,
+        }
+    }
+    if !any || fraction_digits >= POW10.len() {
+        return None;
+    }
+    let x = m as f64 / POW10[fraction_digits];
+    Some(if negative { -x } else { x })
+}
+
 impl<R: BufRead> Iterator for ImuCsvReader<R> {
     type Item = Result<ImuSample, ImuCsvError>;
 
     fn next(&mut self) -> Option<Self::Item> {
         loop {
             self.text.clear();
-            match self.input.read_line(&mut self.text) {
+            match self.input.read_until(b'\n', &mut self.text) {
                 Ok(0) => return None,
                 Ok(n) => self.bytes += n as u64,
                 Err(source) => return Some(Err(ImuCsvError::Io { path: self.path.clone(), source })),
             }
             self.line += 1;
-            let row = self.text.trim();
-            if row.is_empty() || row.starts_with('#') || row.starts_with(|c: char| c.is_ascii_alphabetic()) {
+            let row = self.text.trim_ascii();
+            if row.first().is_none_or(|c| *c == b'#' || c.is_ascii_alphabetic()) {
                 // Blank, comment, or a header line.
                 continue;
             }
@@ -247,6 +288,29 @@ impl Mounting {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The fast path reads every plain decimal exactly as `str::parse` does, and leaves the
+    /// rest (exponents, 16+ significant digits, words, stray characters) to it.
+    #[test]
+    fn plain_decimals_read_as_str_parse_does() {
+        for s in ["0", "-0", "1.137571", "-0.006266", "243261.8540", "+9.80665", "123456789012345", "0.000000000000000000001", ".5", "5.", "-.25", "1e3", "1234567890123456", "nan", "inf", "1.2.3", "-", ".", "", "12a", "0x10"] {
+            match plain_decimal(s.as_bytes()) {
+                Some(x) => assert_eq!(x.to_bits(), s.parse::<f64>().unwrap().to_bits(), "{s}"),
+                None => assert!(["1e3", "1234567890123456", "nan", "inf", "1.2.3", "-", ".", "", "12a", "0x10"].contains(&s), "{s} fell back"),
+            }
+        }
+    }
+
+    proptest::proptest! {
+        /// Any value printed with 0–9 decimals reads back bit for bit as `str::parse` reads it.
+        #[test]
+        fn printed_values_read_back_as_str_parse_does(x in -1e6f64..1e6, decimals in 0usize..10) {
+            let s = format!("{x:.decimals$}");
+            if let Some(v) = plain_decimal(s.as_bytes()) {
+                proptest::prop_assert_eq!(v.to_bits(), s.parse::<f64>().unwrap().to_bits(), "{}", s);
+            }
+        }
+    }
 
     fn read(text: &str) -> Vec<Result<ImuSample, ImuCsvError>> {
         ImuCsvReader::new(text.as_bytes(), Path::new("t.csv")).collect()
