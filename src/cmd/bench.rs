@@ -54,7 +54,7 @@ async fn relay(endpoint: String) -> anyhow::Result<()> {
     let settings = crate::daemon::config::ZenohSettings { listen: Some(vec![endpoint]), ..Default::default() };
     let session = bus::open(&settings).await?;
     let keys = Keys::new("gins/bench");
-    let publisher = session.declare_publisher(keys.state.clone()).express(true).await.map_err(|e| anyhow::anyhow!("{e}"))?;
+    let publisher = session.declare_publisher(keys.state.clone()).express(true).congestion_control(zenoh::qos::CongestionControl::Block).await.map_err(|e| anyhow::anyhow!("{e}"))?;
     let _sub = session
         .declare_subscriber(&keys.in_imu)
         .callback(move |sample| {
@@ -164,8 +164,11 @@ async fn measure(rate_hz: f64, seconds: f64, baseline: bool, transport: &str) ->
         })
         .await
         .map_err(|e| anyhow::anyhow!("{e}"))?;
-    let imu = session.declare_publisher(keys.in_imu.clone()).express(true).await.map_err(|e| anyhow::anyhow!("{e}"))?;
-    let gnss = session.declare_publisher(keys.in_gnss.clone()).await.map_err(|e| anyhow::anyhow!("{e}"))?;
+    // Block, as the daemon publishes: Zenoh's default for puts (Drop) loses a message now and
+    // then on a loaded machine, which would show as "missing" without being the daemon's.
+    let block = zenoh::qos::CongestionControl::Block;
+    let imu = session.declare_publisher(keys.in_imu.clone()).express(true).congestion_control(block).await.map_err(|e| anyhow::anyhow!("{e}"))?;
+    let gnss = session.declare_publisher(keys.in_gnss.clone()).congestion_control(block).await.map_err(|e| anyhow::anyhow!("{e}"))?;
 
     let p = Geodetic::from_deg(54.2, 37.6, 200.0);
     let earth = LocalEarth::at(p.lat_rad, p.h_m);
