@@ -7,7 +7,7 @@ use crate::solution::SolutionWriter;
 use anyhow::Context;
 use gins_gnss::outage::{OutageSchedule, Window};
 use std::io::Write;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// Arguments of `gins replay`.
 #[derive(Debug, clap::Args)]
@@ -99,6 +99,33 @@ pub fn peak_rss_kb() -> Option<u64> {
     line.split_whitespace().nth(1)?.parse().ok()
 }
 
+/// `--estimate-time-offset`: the IMU clock's offset from the turn rates, beside the dataset's.
+fn print_time_offset(d: &Dataset, config: &Path, json: bool) -> anyhow::Result<()> {
+    let e = d.estimate_time_offset().with_context(|| format!("{}: cannot estimate the IMU time offset", config.display()))?;
+    if json {
+        let v = serde_json::json!({
+            "offset_s": e.offset_s,
+            "sigma_s": e.sigma_s,
+            "epochs": e.epochs,
+            "rms_turn_rate_difference_rad_per_s": e.rms_rad_per_s,
+            "rms_turn_rate_difference_at_zero_rad_per_s": e.rms_at_zero_rad_per_s,
+            "configured_offset_s": d.imu_time_offset_s,
+        });
+        println!("{v}");
+    } else {
+        println!(
+            "IMU time offset from turn rates: {:+.3} ± {:.3} s over {} GNSS epochs (RMS turn-rate difference {:.2} °/s, {:.2} °/s at 0); configured: {:+.3} s",
+            e.offset_s,
+            e.sigma_s,
+            e.epochs,
+            e.rms_rad_per_s.to_degrees(),
+            e.rms_at_zero_rad_per_s.to_degrees(),
+            d.imu_time_offset_s
+        );
+    }
+    Ok(())
+}
+
 /// Run the replay and report.
 pub fn run(args: &Args) -> anyhow::Result<()> {
     let mut d = Dataset::load(&args.config)?;
@@ -109,29 +136,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         d.gnss = p.clone();
     }
     if args.estimate_time_offset {
-        let e = d.estimate_time_offset().with_context(|| format!("{}: cannot estimate the IMU time offset", args.config.display()))?;
-        if args.json {
-            let v = serde_json::json!({
-                "offset_s": e.offset_s,
-                "sigma_s": e.sigma_s,
-                "epochs": e.epochs,
-                "rms_turn_rate_difference_rad_per_s": e.rms_rad_per_s,
-                "rms_turn_rate_difference_at_zero_rad_per_s": e.rms_at_zero_rad_per_s,
-                "configured_offset_s": d.imu_time_offset_s,
-            });
-            println!("{v}");
-        } else {
-            println!(
-                "IMU time offset from turn rates: {:+.3} ± {:.3} s over {} GNSS epochs (RMS turn-rate difference {:.2} °/s, {:.2} °/s at 0); configured: {:+.3} s",
-                e.offset_s,
-                e.sigma_s,
-                e.epochs,
-                e.rms_rad_per_s.to_degrees(),
-                e.rms_at_zero_rad_per_s.to_degrees(),
-                d.imu_time_offset_s
-            );
-        }
-        return Ok(());
+        return print_time_offset(&d, &args.config, args.json);
     }
     let mode = match args.mode.as_str() {
         "general" => ReplayMode::General,
