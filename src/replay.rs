@@ -405,20 +405,6 @@ impl GnssSpan {
     }
 }
 
-/// The GNSS file's fixes in time order (the daemon's replay source holds them all); records
-/// the readers refuse are logged with their count.
-pub fn read_fixes(path: &Path) -> anyhow::Result<Vec<GnssFix>> {
-    let mut stream = GnssStream::open(path)?;
-    let mut fixes = Vec::new();
-    while let Some(f) = stream.next_fix()? {
-        fixes.push(f);
-    }
-    stream.log_refusals();
-    fixes.sort_by(|a, b| a.t_s.total_cmp(&b.t_s));
-    anyhow::ensure!(!fixes.is_empty(), "{}: no usable fixes", path.display());
-    Ok(fixes)
-}
-
 /// The windows of one length under the schedule.
 pub fn windows(s: &OutageScoring, duration_s: f64, last_rtk_s: f64) -> Vec<Window> {
     (0..)

@@ -615,3 +615,45 @@ speed = 20.0
     }
     assert!(compared > 20, "{compared} states compared");
 }
+
+/// A GNSS file with unreadable records, replayed through the daemon: each one is counted in the
+/// source's status under `gnss record unreadable`, and the good fixes around them all arrive.
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn replayed_gnss_records_that_cannot_be_read_are_counted() {
+    let data = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/rtklib-drive");
+    let text = std::fs::read_to_string(format!("{data}/gnss_1934_sf.pos")).unwrap();
+    let (header, body): (Vec<&str>, Vec<&str>) = text.lines().partition(|l| l.starts_with('%'));
+    // The first 200 epochs (50 s), with three lines of garbage among them.
+    let mut lines: Vec<String> = header.iter().map(|l| l.to_string()).collect();
+    for (k, l) in body.iter().take(200).enumerate() {
+        if k % 60 == 30 {
+            lines.push("2025/07/08 19:35:00.000 not a position at all".to_string());
+        }
+        lines.push(l.to_string());
+    }
+    let dir = std::env::temp_dir().join(format!("gins-replay-garbage-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let gnss = dir.join("garbled.pos");
+    std::fs::write(&gnss, lines.join("\n") + "\n").unwrap();
+    let port = free_tcp_port();
+    let body_toml = format!(
+        r#"
+[navigator]
+sensor = "ism330dhcx"
+[[source]]
+kind = "replay"
+imu = "{data}/imu_1934_gpst_si.csv"
+gnss = "{}"
+speed = "max"
+"#,
+        gnss.display()
+    );
+    let mut cfg = config("garbled", &listening(port), &body_toml);
+    cfg.duration_s = Some(60.0);
+    let (_stop, daemon) = start(cfg);
+    let summary = daemon.await.unwrap().unwrap();
+    std::fs::remove_dir_all(&dir).ok();
+    let src = &summary.sources[0];
+    assert_eq!(src.rejected.get("gnss record unreadable"), Some(&3), "{src:?}");
+    assert_eq!(src.gnss, 200, "{src:?}");
+}

@@ -1,12 +1,15 @@
-//! The replay source: a recorded IMU file (rates or increments, read as a stream) and a GNSS file
-//! (RTKLIB .pos, UBX or NMEA, detected from its first bytes), merged in time order: a fix is
-//! delivered once the IMU stream has reached its time of validity.
+//! The replay source: a recorded IMU file (rates or increments) and a GNSS file (RTKLIB .pos,
+//! UBX or NMEA, detected from its first bytes), both read as streams so memory stays flat on a
+//! recording of any length, and merged: a fix is delivered once the IMU stream has reached its
+//! time of validity. Fixes come in file order; one out of order is the navigator's to refuse
+//! (and count), as from a live receiver. GNSS records the readers cannot decode are counted
+//! in this source's status as `gnss record unreadable`.
 
 use super::Pacer;
 use crate::daemon::config::Speed;
 use crate::daemon::input::{Input, InputSender};
 use crate::imu_csv::{ImuCsvError, ImuCsvReader, ImuLayout, ImuUnits, Mounting};
-use gins_fusion::gnss_fix::GnssFix;
+use crate::replay::GnssStream;
 use std::path::PathBuf;
 
 /// Recorded files to play.
@@ -14,8 +17,8 @@ use std::path::PathBuf;
 pub struct ReplaySource {
     /// The IMU CSV.
     pub imu: PathBuf,
-    /// The GNSS fixes, in time order.
-    pub fixes: Vec<GnssFix>,
+    /// The GNSS file.
+    pub gnss: PathBuf,
     /// How the IMU sits in the vehicle.
     pub mounting: Mounting,
     /// Pace.
@@ -25,13 +28,13 @@ pub struct ReplaySource {
 }
 
 impl ReplaySource {
-    /// Open and decode the GNSS file, check the IMU file opens and the rotation is one (before
-    /// anything starts).
+    /// Check, before anything starts, that the IMU file opens, the rotation is one and the GNSS
+    /// file is in a format gins reads, with at least one fix.
     pub fn new(imu: PathBuf, gnss: PathBuf, sensor_to_body: Option<[[f64; 3]; 3]>, imu_time_offset_s: f64, speed: Speed) -> anyhow::Result<Self> {
         let mounting = Mounting::new(sensor_to_body, imu_time_offset_s)?;
         ImuCsvReader::open(&imu)?;
-        let fixes = crate::replay::read_fixes(&gnss)?;
-        Ok(Self { imu, fixes, mounting, speed, format: (ImuLayout::Rates, ImuUnits::default()) })
+        anyhow::ensure!(GnssStream::open(&gnss)?.peek()?.is_some(), "{}: no usable fixes", gnss.display());
+        Ok(Self { imu, gnss, mounting, speed, format: (ImuLayout::Rates, ImuUnits::default()) })
     }
 
     /// Read the IMU file as `layout` in `units`.
@@ -43,7 +46,8 @@ impl ReplaySource {
     /// Play the files into the queue.
     pub async fn run(self, out: InputSender) -> anyhow::Result<()> {
         let mut pacer = Pacer::new(self.speed);
-        let mut fixes = self.fixes.into_iter().peekable();
+        let mut fixes = GnssStream::open(&self.gnss)?;
+        let mut refusals_counted = 0;
         for row in ImuCsvReader::open(&self.imu)?.with_format(self.format.0, self.format.1) {
             let sample = match row {
                 Ok(s) => self.mounting.apply(&s),
@@ -57,12 +61,18 @@ impl ReplaySource {
             if out.send(Input::Imu(sample)).await.is_err() {
                 return Ok(());
             }
-            while let Some(f) = fixes.next_if(|f| f.t_s <= sample.t_s) {
+            while fixes.peek()?.is_some_and(|f| f.t_s <= sample.t_s) {
+                let Some(f) = fixes.next_fix()? else { break };
                 if out.send(Input::Gnss(f)).await.is_err() {
                     return Ok(());
                 }
             }
+            for _ in refusals_counted..fixes.refused {
+                out.stats.refuse("gnss record unreadable");
+            }
+            refusals_counted = fixes.refused;
         }
+        fixes.log_refusals();
         Ok(())
     }
 }
