@@ -189,7 +189,11 @@ fn course_rates(gnss: &[(f64, Vec3)], min_speed: f64) -> Vec<CourseRate> {
         let course = |v: Vec3| v.y.atan2(v.x);
         let change = wrap(course(v2) - course(v0));
         let (t_before_s, t_after_s) = (gnss[k - 1].0, gnss[k + 1].0);
-        out.push(CourseRate { t_before_s, t_after_s, rate_rad_per_s: change / (t_after_s - t_before_s) });
+        let rate_rad_per_s = change / (t_after_s - t_before_s);
+        // A non-finite position or time makes a non-finite rate: that epoch is left out.
+        if rate_rad_per_s.is_finite() {
+            out.push(CourseRate { t_before_s, t_after_s, rate_rad_per_s });
+        }
     }
     out
 }
@@ -283,5 +287,16 @@ mod tests {
         let (imu, gnss) = drive(-0.8, 1.0);
         assert!(matches!(estimate(&imu, &gnss, 0.5, 3.0), Err(TimeOffsetError::AtTheEdge { .. })));
         assert!(matches!(estimate(&imu[..100], &gnss, 0.5, 3.0), Err(TimeOffsetError::TooFewEpochs { .. })));
+    }
+
+    /// Non-finite samples and positions cost only the epochs around them.
+    #[test]
+    fn non_finite_input_costs_only_its_epochs() {
+        let (mut imu, mut gnss) = drive(-0.17, 1.0);
+        imu[5000].1 = f64::NAN;
+        gnss[300].1.x = f64::NAN;
+        gnss[600].0 = f64::INFINITY;
+        let e = estimate(&imu, &gnss, 0.5, 3.0).unwrap();
+        assert!((e.offset_s + 0.17).abs() < 3.0 * e.sigma_s && e.epochs > 1000, "{e:?}");
     }
 }
