@@ -84,6 +84,11 @@ fn line_column(text: &str, offset: usize) -> (usize, usize) {
     (line, column)
 }
 
+/// The serde default of a factor or margin that is 1 unless given.
+pub(crate) fn one() -> f64 {
+    1.0
+}
+
 /// Parse TOML into `T`, turning parser errors into [`ConfigError::Parse`] with file and line.
 pub fn parse_toml<T: DeserializeOwned>(text: &str, origin: &Origin) -> Result<T, ConfigError> {
     toml::from_str(text).map_err(|e| {

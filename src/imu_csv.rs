@@ -65,18 +65,14 @@ pub enum ImuLayout {
 #[serde(deny_unknown_fields)]
 pub struct ImuUnits {
     /// Time column → s.
-    #[serde(default = "one")]
+    #[serde(default = "crate::config::one")]
     pub time_to_s: f64,
     /// Accelerometer columns → m/s² (rates) or m/s (increments).
-    #[serde(default = "one")]
+    #[serde(default = "crate::config::one")]
     pub accel_to_si: f64,
     /// Gyro columns → rad/s (rates) or rad (increments).
-    #[serde(default = "one")]
+    #[serde(default = "crate::config::one")]
     pub gyro_to_si: f64,
-}
-
-fn one() -> f64 {
-    1.0
 }
 
 impl Default for ImuUnits {

@@ -75,7 +75,7 @@ pub struct Dataset {
     #[serde(default)]
     pub fuse_velocity: bool,
     /// Multiplies the receiver's σ.
-    #[serde(default = "one")]
+    #[serde(default = "crate::config::one")]
     pub sigma_scale: f64,
     /// σ of the IMU's mounting angles relative to the vehicle (°), for the ground mode's
     /// non-holonomic constraint: a recorded installation's rotation is known only to a degree
@@ -98,10 +98,6 @@ pub struct Dataset {
 
 fn default_min_fix() -> FixType {
     FixType::Fix3d
-}
-
-fn one() -> f64 {
-    1.0
 }
 
 /// 2°: a mounting rotation measured separately (the drive's comes from its source
@@ -143,7 +139,7 @@ pub struct OutageScoring {
     /// Window lengths scored (s).
     pub durations_s: Vec<f64>,
     /// A window must end this long before the last RTK epoch (s).
-    #[serde(default = "one")]
+    #[serde(default = "crate::config::one")]
     pub end_margin_s: f64,
 }
 

@@ -87,7 +87,7 @@ pub fn estimate(imu: &[(f64, f64)], gnss: &[(f64, Vec3)], search_s: f64, min_spe
     let heading = integrate(imu);
     let rates = course_rates(gnss, min_speed_m_per_s);
     let cost = |tau: f64| rms_difference(&heading, &rates, tau);
-    let (_, n_all) = cost(0.0);
+    let (rms_at_zero_rad_per_s, n_all) = cost(0.0);
     let steps = (search_s / STEP_S).round() as i64;
     let grid: Vec<(f64, f64, usize)> = (-steps..=steps)
         .map(|i| {
@@ -126,7 +126,7 @@ pub fn estimate(imu: &[(f64, f64)], gnss: &[(f64, Vec3)], search_s: f64, min_spe
     if sigma_s > MAX_SIGMA_S {
         return Err(TimeOffsetError::TooLittleTurning { sigma_s });
     }
-    Ok(TimeOffsetEstimate { offset_s, sigma_s, rms_rad_per_s: rms, rms_at_zero_rad_per_s: cost(0.0).0, epochs: n })
+    Ok(TimeOffsetEstimate { offset_s, sigma_s, rms_rad_per_s: rms, rms_at_zero_rad_per_s, epochs: n })
 }
 
 /// The gyro heading Ψ(t) = ∫ω dt (trapezoid) at the IMU times; samples not after the previous
