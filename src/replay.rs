@@ -507,7 +507,7 @@ pub fn pass(
     d: &Dataset,
     nav: NavigatorConfig,
     windows: &[Window],
-    mut solution: Option<&mut SolutionWriter<Box<dyn std::io::Write>>>,
+    mut solution: Option<&mut SolutionWriter<Box<dyn std::io::Write + Send>>>,
     mut progress: impl FnMut(f64),
 ) -> anyhow::Result<Pass> {
     let mounting = d.mounting()?;

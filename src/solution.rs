@@ -10,10 +10,10 @@
 
 use gins_fusion::attitude::Euler;
 use gins_fusion::eskf::state::{ATT, BA, BG, POS, SA, SG, VEL};
-use std::ops::Range;
 use gins_fusion::eskf::ErrorStateFilter;
 use gins_fusion::units;
 use std::io::{self, Write};
+use std::sync::mpsc;
 
 /// The header line (column names carry frames and units).
 pub const HEADER: &str = "t_s,lat_deg,lon_deg,h_m,v_n_m_per_s,v_e_m_per_s,v_d_m_per_s,roll_deg,pitch_deg,yaw_deg,\
@@ -29,54 +29,88 @@ const MGAL: f64 = 1e-5;
 
 const RAD_TO_DEG: f64 = 180.0 / std::f64::consts::PI;
 
-/// Writes solution lines to `W` (buffer it: one `write_all` per line).
+/// Columns of a line, as in [`HEADER`].
+const COLUMNS: usize = 43;
+
+/// One line's values in the header's order and units.
+type Record = [f64; COLUMNS];
+
+/// Records per hand-over to the formatting thread, and the batches in circulation: memory is
+/// fixed (4 × 256 × 43 × 8 B ≈ 350 kB) whatever the length of the recording.
+const BATCH: usize = 256;
+const BATCHES: usize = 4;
+
+/// Writes solution lines to `W`, formatting on a thread of its own.
+///
+/// The filter's thread only copies the 43 values of each line ([`record`]); a second thread
+/// turns them into text and writes them, so on two cores the text costs the filter nothing
+/// (the digits are a third of a replay's instructions). Batches of [`BATCH`] records go over a
+/// bounded channel and come back empty: a slow disk slows the filter instead of filling memory.
 #[derive(Debug)]
-pub struct SolutionWriter<W: Write> {
-    out: W,
-    line: Line,
+pub struct SolutionWriter<W: Write + Send + 'static> {
+    batch: Vec<Record>,
+    full: Option<mpsc::SyncSender<Vec<Record>>>,
+    empty: mpsc::Receiver<Vec<Record>>,
+    thread: Option<std::thread::JoinHandle<io::Result<W>>>,
     lines: u64,
 }
 
-impl<W: Write> SolutionWriter<W> {
+impl<W: Write + Send + 'static> SolutionWriter<W> {
     /// A writer that has written the header.
     pub fn new(mut out: W) -> io::Result<Self> {
         out.write_all(HEADER.as_bytes())?;
         out.write_all(b"\n")?;
-        Ok(Self { out, line: Line::new(), lines: 0 })
+        let (full, filled) = mpsc::sync_channel::<Vec<Record>>(BATCHES);
+        let (emptied, empty) = mpsc::sync_channel::<Vec<Record>>(BATCHES);
+        for _ in 1..BATCHES {
+            emptied.send(Vec::with_capacity(BATCH)).expect("the receiver is here");
+        }
+        let thread = std::thread::Builder::new().name("solution".into()).spawn(move || {
+            let mut line = Line::new();
+            for mut batch in filled {
+                for r in &batch {
+                    line.format(r);
+                    out.write_all(line.as_bytes())?;
+                }
+                batch.clear();
+                // The filter's side may have gone (an error there): nothing to return to.
+                let _ = emptied.send(batch);
+            }
+            Ok(out)
+        })?;
+        Ok(Self { batch: Vec::with_capacity(BATCH), full: Some(full), empty, thread: Some(thread), lines: 0 })
     }
 
     /// One line for the filter's current state. The σ are those of the last covariance
     /// propagation (every `covariance_every` samples).
     pub fn write(&mut self, filter: &ErrorStateFilter) -> io::Result<()> {
-        let x = filter.nominal();
-        let nav = &x.nav;
-        let e = Euler::from_q_nb(&nav.q_nb);
-        let l = &mut self.line;
-        l.len = 0;
-        l.fixed::<4>(nav.t_s);
-        l.comma_fixed::<9>(nav.position.lat_rad.to_degrees());
-        l.comma_fixed::<9>(nav.position.lon_rad.to_degrees());
-        l.comma_fixed::<4>(nav.position.h_m);
-        // Each block with its unit and decimals (constants, so the digit arithmetic divides
-        // by constants: a variable divisor costs a hardware division per number).
-        let s = |b: Range<usize>| [filter.sigma(b.start), filter.sigma(b.start + 1), filter.sigma(b.start + 2)];
-        l.block::<4>(nav.v_eb_n.into(), 1.0);
-        l.block::<5>([e.roll_rad, e.pitch_rad, e.yaw_rad], RAD_TO_DEG);
-        l.block::<3>(x.gyro_bias_rad_per_s.into(), 1.0 / units::DEG_PER_H);
-        l.block::<1>(x.accel_bias_m_per_s2.into(), 1.0 / MGAL);
-        l.block::<1>(x.gyro_scale.into(), 1e6);
-        l.block::<1>(x.accel_scale.into(), 1e6);
-        l.block::<4>(s(POS), 1.0);
-        l.block::<5>(s(VEL), 1.0);
-        l.block::<5>(s(ATT), RAD_TO_DEG);
-        l.block::<3>(s(BG), 1.0 / units::DEG_PER_H);
-        l.block::<1>(s(BA), 1.0 / MGAL);
-        l.block::<1>(s(SG), 1e6);
-        l.block::<1>(s(SA), 1e6);
-        l.push(b'\n');
-        self.out.write_all(l.as_bytes())?;
+        self.batch.push(record(filter));
         self.lines += 1;
+        if self.batch.len() == BATCH {
+            self.hand_over()?;
+            // An empty batch comes back unless the thread has ended, which only an error does.
+            self.batch = match self.empty.recv() {
+                Ok(b) => b,
+                Err(_) => return Err(self.join().err().unwrap_or_else(|| io::Error::other("the solution thread ended"))),
+            };
+        }
         Ok(())
+    }
+
+    fn hand_over(&mut self) -> io::Result<()> {
+        let batch = std::mem::take(&mut self.batch);
+        let sent = self.full.as_ref().map(|f| f.send(batch));
+        match sent {
+            Some(Ok(())) => Ok(()),
+            _ => Err(self.join().err().unwrap_or_else(|| io::Error::other("the solution thread ended"))),
+        }
+    }
+
+    /// Wait for the formatting thread; its sink, or the error that stopped it.
+    fn join(&mut self) -> io::Result<W> {
+        self.full = None;
+        let thread = self.thread.take().ok_or_else(|| io::Error::other("the solution thread has already ended"))?;
+        thread.join().map_err(|_| io::Error::other("the solution thread panicked"))?
     }
 
     /// Lines written (header excluded).
@@ -84,16 +118,50 @@ impl<W: Write> SolutionWriter<W> {
         self.lines
     }
 
-    /// Flush and return the sink.
+    /// Write what is left, flush and return the sink.
     pub fn finish(mut self) -> io::Result<W> {
-        self.out.flush()?;
-        Ok(self.out)
+        if !self.batch.is_empty() {
+            self.hand_over()?;
+        }
+        let mut out = self.join()?;
+        out.flush()?;
+        Ok(out)
     }
+}
+
+/// The values of one line for the filter's current state, in the header's units.
+fn record(filter: &ErrorStateFilter) -> Record {
+    let x = filter.nominal();
+    let nav = &x.nav;
+    let e = Euler::from_q_nb(&nav.q_nb);
+    let mut r = [0.0; COLUMNS];
+    let (lat, lon) = (nav.position.lat_rad * RAD_TO_DEG, nav.position.lon_rad * RAD_TO_DEG);
+    let v = &nav.v_eb_n;
+    let attitude = [e.roll_rad, e.pitch_rad, e.yaw_rad].map(|a| a * RAD_TO_DEG);
+    r[..10].copy_from_slice(&[nav.t_s, lat, lon, nav.position.h_m, v.x, v.y, v.z, attitude[0], attitude[1], attitude[2]]);
+    let errors = [
+        (x.gyro_bias_rad_per_s, 1.0 / units::DEG_PER_H),
+        (x.accel_bias_m_per_s2, 1.0 / MGAL),
+        (x.gyro_scale, 1e6),
+        (x.accel_scale, 1e6),
+    ];
+    for (k, (value, scale)) in errors.iter().enumerate() {
+        for i in 0..3 {
+            r[10 + 3 * k + i] = value[i] * scale;
+        }
+    }
+    let sigmas = [(POS, 1.0), (VEL, 1.0), (ATT, RAD_TO_DEG), (BG, 1.0 / units::DEG_PER_H), (BA, 1.0 / MGAL), (SG, 1e6), (SA, 1e6)];
+    for (k, (block, scale)) in sigmas.into_iter().enumerate() {
+        for i in 0..3 {
+            r[22 + 3 * k + i] = filter.sigma(block.start + i) * scale;
+        }
+    }
+    r
 }
 
 /// Longest line: 43 numbers of at most 32 bytes (19 digits, point, sign; or the exponent
 /// form), commas and the newline, and 32 bytes of slack for the last number's copy.
-const LINE_BYTES: usize = 43 * 33 + 1 + 32;
+const LINE_BYTES: usize = COLUMNS * 33 + 1 + 32;
 
 /// One line being built, in a fixed buffer that the digits are written into directly (a
 /// `Vec` append per number cost a libc `memcpy` call each: measured, half the writer's time).
@@ -122,10 +190,30 @@ impl Line {
         self.fixed::<D>(x);
     }
 
-    /// Three values times `scale`, each after a comma.
-    fn block<const D: usize>(&mut self, v: [f64; 3], scale: f64) {
-        for x in v {
-            self.comma_fixed::<D>(x * scale);
+    /// `r` as one line, newline included. Each group with its decimals, below its unit's
+    /// resolution (constants, so the digit arithmetic divides by constants: a variable divisor
+    /// costs a hardware division per number).
+    fn format(&mut self, r: &Record) {
+        self.len = 0;
+        self.fixed::<4>(r[0]);
+        self.comma_fixed::<9>(r[1]);
+        self.comma_fixed::<9>(r[2]);
+        self.comma_fixed::<4>(r[3]);
+        self.group::<4>(&r[4..7]); // velocity, m/s
+        self.group::<5>(&r[7..10]); // roll, pitch, yaw, °
+        self.group::<3>(&r[10..13]); // gyro bias, °/h
+        self.group::<1>(&r[13..22]); // accel bias mGal, scale factors ppm
+        self.group::<4>(&r[22..25]); // σ position, m
+        self.group::<5>(&r[25..31]); // σ velocity m/s, attitude °
+        self.group::<3>(&r[31..34]); // σ gyro bias, °/h
+        self.group::<1>(&r[34..43]); // σ accel bias mGal, scale factors ppm
+        self.push(b'\n');
+    }
+
+    /// Values, each after a comma, with `D` decimals.
+    fn group<const D: usize>(&mut self, values: &[f64]) {
+        for &x in values {
+            self.comma_fixed::<D>(x);
         }
     }
 
@@ -241,6 +329,77 @@ fn fixed_into<const D: usize>(out: &mut [u8; 32], x: f64) -> usize {
 mod tests {
     use super::*;
     use proptest::prelude::*;
+
+    /// A filter whose state has time `t_s`.
+    fn filter_at(t_s: f64) -> ErrorStateFilter {
+        use gins_fusion::eskf::process::ProcessNoise;
+        use gins_fusion::eskf::state::N;
+        use gins_fusion::eskf::Nominal;
+        use gins_fusion::strapdown::NavState;
+        let catalog: gins_fusion::imu::spec::Catalog = toml::from_str(include_str!("../config/sensors.toml")).unwrap();
+        let noise = ProcessNoise::from_spec(&catalog.resolve("icm42688p").unwrap(), 1.0, true);
+        let nav = NavState {
+            t_s,
+            position: gins_fusion::earth::Geodetic::from_deg(54.2, 37.6, 300.0),
+            v_eb_n: gins_fusion::Vec3::new(20.0, 5.0, -1.0),
+            q_nb: Euler::from_deg(30.0, 2.0, 10.0).to_q_nb(),
+        };
+        ErrorStateFilter::new(Nominal::new(nav), &[1e-2; N], noise, 1)
+    }
+
+    #[test]
+    fn the_writer_thread_writes_every_line_in_order_across_batches() {
+        let lines = 2 * BATCH + 17;
+        let filters: Vec<_> = (0..lines).map(|k| filter_at(k as f64 * 0.01)).collect();
+        let mut w = SolutionWriter::new(Vec::new()).unwrap();
+        for f in &filters {
+            w.write(f).unwrap();
+        }
+        assert_eq!(w.lines(), lines as u64);
+        let text = String::from_utf8(w.finish().unwrap()).unwrap();
+        let mut expected = format!("{HEADER}\n");
+        let mut line = Line::new();
+        for f in &filters {
+            line.format(&record(f));
+            expected.push_str(std::str::from_utf8(line.as_bytes()).unwrap());
+        }
+        assert_eq!(text, expected);
+        let last = text.lines().last().unwrap();
+        assert_eq!(last.split(',').count(), COLUMNS);
+        assert!(last.starts_with(&format!("{:.4},", (lines - 1) as f64 * 0.01)), "{last}");
+    }
+
+    /// A sink that takes `room` bytes, then fails.
+    #[derive(Debug)]
+    struct Full {
+        room: usize,
+    }
+
+    impl Write for Full {
+        fn write(&mut self, b: &[u8]) -> io::Result<usize> {
+            if self.room < b.len() {
+                return Err(io::Error::new(io::ErrorKind::StorageFull, "disk full"));
+            }
+            self.room -= b.len();
+            Ok(b.len())
+        }
+        fn flush(&mut self) -> io::Result<()> {
+            Ok(())
+        }
+    }
+
+    #[test]
+    fn a_failing_sink_is_reported_not_lost() {
+        let f = filter_at(0.0);
+        let mut w = SolutionWriter::new(Full { room: HEADER.len() + 1 + 10_000 }).unwrap();
+        // Past the sink's room by many batches: the error must come back from write or finish.
+        let written = (0..20 * BATCH).try_for_each(|_| w.write(&f));
+        let error = match written {
+            Err(e) => e,
+            Ok(()) => w.finish().expect_err("finish must report the sink's error"),
+        };
+        assert_eq!(error.kind(), io::ErrorKind::StorageFull, "{error}");
+    }
 
     fn show(x: f64, d: u32) -> String {
         let mut v = Vec::new();

@@ -167,7 +167,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let mut writer = match &args.solution {
         Some(path) => {
             let file = std::fs::File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
-            let sink: Box<dyn Write> = Box::new(std::io::BufWriter::with_capacity(1 << 16, file));
+            let sink: Box<dyn Write + Send> = Box::new(std::io::BufWriter::with_capacity(1 << 16, file));
             Some(SolutionWriter::new(sink).with_context(|| format!("cannot write {}", path.display()))?)
         }
         None => None,
