@@ -4,8 +4,8 @@
 //! same three groups: navigation result, IMU errors, standard deviations).
 //!
 //! At 100 Hz a long recording makes millions of lines, so numbers are written in fixed point
-//! ([`fixed`]: integer digits, no float-to-decimal search): the writer costs less than the
-//! filter step it records. Each column's decimals are chosen below its meaning's
+//! ([`fixed`]: integer digits, no float-to-decimal search), on a thread of their own
+//! ([`SolutionWriter`]): the filter's thread only copies each line's values. Each column's decimals are chosen below its meaning's
 //! resolution (0.1 mm in latitude and longitude, 0.1 mm/s, 10⁻⁵ °).
 
 use gins_fusion::attitude::Euler;
