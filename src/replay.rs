@@ -77,6 +77,10 @@ pub struct Dataset {
     /// Multiplies the receiver's σ.
     #[serde(default = "crate::config::one")]
     pub sigma_scale: f64,
+    /// The innovation gate's probability (the navigator's default if absent); 1 turns the gate
+    /// off, as in filters that fuse every fix (KF-GINS).
+    #[serde(default)]
+    pub gate_probability: Option<f64>,
     /// σ of the IMU's mounting angles relative to the vehicle (°), for the ground mode's
     /// non-holonomic constraint: a recorded installation's rotation is known only to a degree
     /// or two, which at speed V lets the body-frame lateral velocity be V·δ.
@@ -239,6 +243,10 @@ impl Dataset {
         c.gnss.min_fix = self.min_fix;
         c.gnss.fuse_velocity = self.fuse_velocity;
         c.gnss.sigma_scale = self.sigma_scale;
+        if let Some(p) = self.gate_probability {
+            anyhow::ensure!(p > 0.0 && p <= 1.0, "gate_probability must be in (0, 1], not {p}");
+            c.gnss.gate_probability = p;
+        }
         if let Some(n) = self.noise {
             let gm_psd = |sigma: f64, tau: f64| 2.0 * sigma * sigma / tau;
             c.noise.gyro_white = n.arw_deg_per_sqrt_h * units::DEG_PER_SQRT_H;

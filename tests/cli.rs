@@ -227,6 +227,29 @@ fn replay_of_the_drive_scores_against_rtk() {
     assert!(v["imu_samples"].as_u64().unwrap() > 4 * 54_000 && v["wall_s"].as_f64().unwrap() > 0.0);
 }
 
+/// The drive with gins configured as the peer filter (its noise figures, RTKLIB's σ as
+/// reported, no gate: `rtklib-drive-as-peer.toml`) gives the peer's figures at 10 and 30 s,
+/// 4.3 and 37 m, within 20 %: the same inputs through the same kind of filter agree.
+#[test]
+fn replay_configured_as_the_peer_gives_the_peers_figures() {
+    let run = |config: &str| {
+        let out = Command::new(env!("CARGO_BIN_EXE_gins"))
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .args(["replay", "--config", config, "--json"])
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        serde_json::from_slice::<serde_json::Value>(&out.stdout).unwrap()
+    };
+    let v = run("config/datasets/rtklib-drive-as-peer.toml");
+    let mean_max = |i: usize| v["outages"][i]["mean_max_horizontal_m"].as_f64().unwrap();
+    for (i, peer) in [(0, 4.3), (1, 37.0)] {
+        assert!((mean_max(i) / peer - 1.0).abs() < 0.2, "outage {i}: {:.2} m against the peer's {peer} m", mean_max(i));
+    }
+    // Overconfident, as the peer's tuning is on this vibrating IMU: far outside 3σ.
+    assert!(v["outages"][0]["windows"][0]["max_normalized_horizontal"].as_f64().unwrap() > 10.0, "{v}");
+}
+
 /// `gins replay --estimate-time-offset` dates the drive's IMU from its turn rates: about
 /// −0.2 s (the data README: −0.2…−0.25 fits better than the source's −0.125), to a few ms,
 /// and the dataset file's `imu_time_offset_s` agrees with it within 2σ.

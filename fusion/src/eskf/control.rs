@@ -16,7 +16,8 @@ pub struct GnssControlConfig {
     pub min_satellites: u8,
     /// Largest reported horizontal σ fused (m).
     pub max_sigma_horizontal_m: f64,
-    /// Gate: fuse when the NIS is below the chi-square quantile of this probability.
+    /// Gate: fuse when the NIS is below the chi-square quantile of this probability; 1 turns
+    /// the gate off (every fix that passes the quality checks is fused).
     pub gate_probability: f64,
     /// After this long with every position fix gated out, reset position and velocity to GNSS (s).
     pub reset_after_s: f64,
@@ -134,8 +135,12 @@ impl Diagnostic {
     }
 }
 
-/// The chi-square gate threshold for `dims` components at `probability`.
+/// The chi-square gate threshold for `dims` components at `probability`; infinite (no gate)
+/// at a probability of 1.
 pub fn gate_threshold(probability: f64, dims: usize) -> f64 {
+    if probability >= 1.0 {
+        return f64::INFINITY;
+    }
     chi2_quantile(probability, dims)
 }
 
@@ -152,4 +157,18 @@ pub fn check_quality(fix: &GnssFix, config: &GnssControlConfig) -> Result<(), Re
         return Err(RejectReason::ReportedAccuracy);
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_gate_is_the_chi_square_quantile_and_off_at_probability_one() {
+        // χ²₃ at 0.9999: 21.108 (tables).
+        assert!((gate_threshold(0.9999, 3) - 21.108).abs() < 1e-2, "{}", gate_threshold(0.9999, 3));
+        for dims in 1..=3 {
+            assert_eq!(gate_threshold(1.0, dims), f64::INFINITY, "{dims} components");
+        }
+    }
 }
