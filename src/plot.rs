@@ -100,6 +100,7 @@ impl Plot {
         let _ = writeln!(s, r#"<text x="{:.1}" y="{:.1}" text-anchor="middle">{}</text>"#, (LEFT + W - RIGHT) / 2.0, H - 18.0, esc(&self.x_label));
         let _ = writeln!(s, r#"<text x="20" y="{:.1}" text-anchor="middle" transform="rotate(-90 20 {:.1})">{}</text>"#, (TOP + H - BOTTOM) / 2.0, (TOP + H - BOTTOM) / 2.0, esc(&self.y_label));
         for (i, series) in self.series.iter().enumerate() {
+            let dash = if series.dashed { r#" stroke-dasharray="6 4""# } else { "" };
             let finite: Vec<(f64, f64)> = series.points.iter().copied().filter(|(x, y)| x.is_finite() && y.is_finite()).collect();
             if series.markers {
                 for (x, y) in &finite {
@@ -107,11 +108,10 @@ impl Plot {
                 }
             } else {
                 let path: Vec<String> = finite.iter().map(|(x, y)| format!("{:.1},{:.1}", sx(*x), sy(y.min(y1)))).collect();
-                let dash = if series.dashed { r#" stroke-dasharray="6 4""# } else { "" };
                 let _ = writeln!(s, r#"<polyline points="{}" fill="none" stroke="{}" stroke-width="1.5"{dash}/>"#, path.join(" "), series.color);
             }
             let ly = TOP + 18.0 + 18.0 * i as f64;
-            let _ = writeln!(s, r#"<line x1="{:.1}" y1="{ly:.1}" x2="{:.1}" y2="{ly:.1}" stroke="{}" stroke-width="2"/><text x="{:.1}" y="{:.1}">{}</text>"#, LEFT + 12.0, LEFT + 36.0, series.color, LEFT + 42.0, ly + 4.0, esc(&series.name));
+            let _ = writeln!(s, r#"<line x1="{:.1}" y1="{ly:.1}" x2="{:.1}" y2="{ly:.1}" stroke="{}" stroke-width="2"{dash}/><text x="{:.1}" y="{:.1}">{}</text>"#, LEFT + 12.0, LEFT + 36.0, series.color, LEFT + 42.0, ly + 4.0, esc(&series.name));
         }
         s.push_str("</svg>\n");
         s

@@ -176,6 +176,26 @@ fn calibrate_json_shape_and_effect() {
     assert!(ratio > 3.0, "heading drift ratio {ratio}");
 }
 
+/// `gins calibrate --out DIR` draws the paper's Figs. 5 and 6: the estimates and the gain over
+/// the window, and the drift without and with the correction after it.
+#[test]
+fn calibrate_plots_estimate_gain_and_drift() {
+    let dir = std::env::temp_dir().join(format!("gins-calibrate-{}", std::process::id()));
+    let out = gins(&["calibrate", "--sensor", "adis16465", "--duration", "60", "--window", "30", "--drift", "30", "--out", dir.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    for name in ["estimate", "gain", "drift"] {
+        for ext in ["svg", "png"] {
+            let f = dir.join(format!("{name}.{ext}"));
+            assert!(std::fs::metadata(&f).is_ok_and(|m| m.len() > 1000), "{} missing or empty", f.display());
+        }
+    }
+    let drift = std::fs::read_to_string(dir.join("drift.svg")).unwrap();
+    for legend in ["roll raw", "roll calibrated", "pitch raw", "pitch calibrated", "heading raw", "heading calibrated"] {
+        assert!(drift.contains(legend), "the drift plot has no series {legend}");
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
 /// `gins spin` on the shipped scenario: the JSON has the documented shape, the conventional
 /// triad saturates, and the two skewed gyros keep sin γ, cos γ and the yaw/pitch rates where
 /// the triad loses them.

@@ -291,29 +291,53 @@ impl StationaryCalibration {
     }
 }
 
-/// Roll, pitch and heading drift (rad) of an attitude integrated on a stationary base from
-/// `initial`, with the gyro increments less `gyro_bias_rad_per_s`·dt: the attitude update of
-/// the strapdown (two-sample coning, Earth-rate compensation at `site`) without velocity and
-/// position, so accelerometer errors play no part (the paper's Fig. 6 experiment).
-pub fn attitude_drift(samples: &[crate::imu::ImuSample], gyro_bias_rad_per_s: Vec3, site: &Geodetic, initial: Euler) -> Vec3 {
-    use crate::attitude::{exp_rotation_vector, log_rotation_vector};
-    use crate::strapdown::coning_rotation_vector;
-    let omega_ie_n = LocalEarth::at(site.lat_rad, site.h_m).omega_ie_n();
-    let q0 = initial.to_q_nb();
-    let mut q = q0;
-    let mut previous: Option<Vec3> = None;
-    for s in samples {
-        let d = s.dtheta_b_rad - gyro_bias_rad_per_s * s.dt_s;
-        let phi = coning_rotation_vector(&previous.unwrap_or(d), &d);
-        previous = Some(d);
-        q = crate::Quat::new_normalize((exp_rotation_vector(&(-omega_ie_n * s.dt_s)) * q * exp_rotation_vector(&phi)).into_inner());
+/// An attitude integrated on a stationary base from `initial`, with the gyro increments less
+/// `gyro_bias_rad_per_s`·dt: the attitude update of the strapdown (two-sample coning,
+/// Earth-rate compensation at `site`) without velocity and position, so accelerometer errors
+/// play no part (the paper's Fig. 6 experiment). [`Self::drift`] is its roll, pitch and heading
+/// drift so far.
+#[derive(Debug, Clone)]
+pub struct StationaryAttitude {
+    omega_ie_n: Vec3,
+    gyro_bias_rad_per_s: Vec3,
+    q0: crate::Quat,
+    q: crate::Quat,
+    previous: Option<Vec3>,
+}
+
+impl StationaryAttitude {
+    /// Start at `initial` on a base at `site`.
+    pub fn new(site: &Geodetic, initial: Euler, gyro_bias_rad_per_s: Vec3) -> Self {
+        let q0 = initial.to_q_nb();
+        Self { omega_ie_n: LocalEarth::at(site.lat_rad, site.h_m).omega_ie_n(), gyro_bias_rad_per_s, q0, q: q0, previous: None }
     }
-    // The drift as a rotation in n, split into its roll/pitch/heading parts in the body axes
-    // of the initial attitude (small angles).
-    let error_n = log_rotation_vector(&(q * q0.inverse()));
-    let c_bn = q0.to_rotation_matrix().inverse();
-    let e = c_bn * error_n;
-    Vec3::new(e.x, e.y, error_n.z)
+
+    /// Integrate one sample: q_nb ← exp(−ω_ie Δt) ⊗ q_nb ⊗ exp(φ), φ the coning-corrected
+    /// rotation vector — the strapdown's attitude update (Groves 2013 eq. 5.75; Savage 1998
+    /// Part 1 eq. 31) with the Earth rate as the only navigation-frame rate.
+    pub fn push(&mut self, s: &crate::imu::ImuSample) {
+        use crate::attitude::exp_rotation_vector;
+        let d = s.dtheta_b_rad - self.gyro_bias_rad_per_s * s.dt_s;
+        let phi = crate::strapdown::coning_rotation_vector(&self.previous.unwrap_or(d), &d);
+        self.previous = Some(d);
+        self.q = crate::Quat::new_normalize((exp_rotation_vector(&(-self.omega_ie_n * s.dt_s)) * self.q * exp_rotation_vector(&phi)).into_inner());
+    }
+
+    /// Roll, pitch and heading drift (rad): the rotation from the initial attitude in n, split
+    /// into its roll/pitch parts in the initial body axes and its heading part about down
+    /// (small angles).
+    pub fn drift(&self) -> Vec3 {
+        let error_n = crate::attitude::log_rotation_vector(&(self.q * self.q0.inverse()));
+        let e = self.q0.to_rotation_matrix().inverse() * error_n;
+        Vec3::new(e.x, e.y, error_n.z)
+    }
+}
+
+/// The drift of a [`StationaryAttitude`] over all of `samples`.
+pub fn attitude_drift(samples: &[crate::imu::ImuSample], gyro_bias_rad_per_s: Vec3, site: &Geodetic, initial: Euler) -> Vec3 {
+    let mut a = StationaryAttitude::new(site, initial, gyro_bias_rad_per_s);
+    samples.iter().for_each(|s| a.push(s));
+    a.drift()
 }
 
 #[cfg(test)]

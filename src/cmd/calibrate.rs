@@ -7,7 +7,7 @@ use crate::config::load_catalog;
 use crate::report::{sig, Table};
 use anyhow::Context;
 use gins_fusion::attitude::Euler;
-use gins_fusion::calibrate::{attitude_drift, StationaryCalibration};
+use gins_fusion::calibrate::{StationaryAttitude, StationaryCalibration};
 use gins_fusion::earth::Geodetic;
 use gins_fusion::imu::model::ImuErrorModel;
 use gins_fusion::imu::ImuSample;
@@ -45,7 +45,8 @@ pub struct Args {
     /// Print one JSON object.
     #[arg(long)]
     pub json: bool,
-    /// Write plots of the estimates and gain against time into this directory.
+    /// Write plots of the estimates and gain against time, and of the drift without and with
+    /// the correction, into this directory.
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
 }
@@ -119,11 +120,20 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let level = Euler { yaw_rad: args.heading_deg.unwrap_or(0.0).to_radians(), pitch_rad: f.x.atan2((f.y * f.y + f.z * f.z).sqrt()), roll_rad: (-f.y).atan2(-f.z) };
     let bias = Vec3::new(gyro[0].estimate, gyro[1].estimate, gyro[2].estimate);
     // Raw: only the Earth rate the levelled base is known to see is left to the mechanization.
-    let raw = attitude_drift(eval_part, Vec3::zeros(), &site, level);
-    let calibrated = attitude_drift(eval_part, bias, &site, level);
+    let mut raw_attitude = StationaryAttitude::new(&site, level, Vec3::zeros());
+    let mut calibrated_attitude = StationaryAttitude::new(&site, level, bias);
+    let mut drift_history = Vec::new();
+    for (k, s) in eval_part.iter().enumerate() {
+        raw_attitude.push(s);
+        calibrated_attitude.push(s);
+        if k % 10 == 0 {
+            drift_history.push((s.t_s - eval_part[0].t_s, raw_attitude.drift(), calibrated_attitude.drift()));
+        }
+    }
+    let (raw, calibrated) = (raw_attitude.drift(), calibrated_attitude.drift());
     let drift_s = eval_part.last().map_or(0.0, |s| s.t_s) - eval_part[0].t_s;
     if let Some(dir) = &args.out {
-        plots(dir, &history)?;
+        plots(dir, &history, &drift_history)?;
     }
     let axes = ["x", "y", "z"];
     if args.json {
@@ -175,7 +185,9 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn plots(dir: &std::path::Path, history: &[(f64, [gins_fusion::calibrate::AxisEstimate; 3], f64)]) -> anyhow::Result<()> {
+/// Estimates and gain against time over the window; roll, pitch and heading drift against time
+/// after it, raw (dashed) and calibrated.
+fn plots(dir: &std::path::Path, history: &[(f64, [gins_fusion::calibrate::AxisEstimate; 3], f64)], drift: &[(f64, Vec3, Vec3)]) -> anyhow::Result<()> {
     use crate::plot::{Plot, Series};
     std::fs::create_dir_all(dir)?;
     let colors = ["#1f5fbf", "#2e8b57", "#c0392b"];
@@ -197,5 +209,21 @@ fn plots(dir: &std::path::Path, history: &[(f64, [gins_fusion::calibrate::AxisEs
         bands: Vec::new(),
     }
     .write(dir, "gain")?;
+    let angles = ["roll", "pitch", "heading"];
+    let series = |i: usize, calibrated: bool| Series {
+        name: format!("{} {}", angles[i], if calibrated { "calibrated" } else { "raw" }),
+        points: drift.iter().map(|(t, r, c)| (*t, if calibrated { c[i] } else { r[i] }.to_degrees().abs())).collect(),
+        color: colors[i],
+        dashed: !calibrated,
+        markers: false,
+    };
+    Plot {
+        title: "attitude drift on the stationary base, without and with the correction".into(),
+        x_label: "time after the window (s)".into(),
+        y_label: "|drift| (deg)".into(),
+        series: (0..3).flat_map(|i| [series(i, false), series(i, true)]).collect(),
+        bands: Vec::new(),
+    }
+    .write(dir, "drift")?;
     Ok(())
 }
