@@ -55,20 +55,21 @@ impl Plot {
     /// The SVG document.
     pub fn to_svg(&self) -> String {
         let pts = self.series.iter().flat_map(|s| s.points.iter()).filter(|(x, y)| x.is_finite() && y.is_finite());
-        let (mut x0, mut x1, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
+        // The y axis spans the data and 0, with 5 % room at the ends away from 0.
+        let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, 0.0f64, 0.0f64);
         for &(x, y) in pts {
             x0 = x0.min(x);
             x1 = x1.max(x);
+            y0 = y0.min(y);
             y1 = y1.max(y);
         }
         if !x0.is_finite() {
-            (x0, x1, y1) = (0.0, 1.0, 1.0);
+            (x0, x1) = (0.0, 1.0);
         }
         if x1 <= x0 {
             x1 = x0 + 1.0;
         }
-        let y0 = 0.0;
-        let y1 = if y1 > 0.0 { y1 * 1.05 } else { 1.0 };
+        let (y0, y1) = if y1 > y0 { (1.05 * y0, 1.05 * y1) } else { (0.0, 1.0) };
         let sx = |x: f64| LEFT + (x - x0) / (x1 - x0) * (W - LEFT - RIGHT);
         let sy = |y: f64| H - BOTTOM - (y - y0) / (y1 - y0) * (H - TOP - BOTTOM);
         let mut s = String::new();
@@ -90,11 +91,11 @@ impl Plot {
             t += step;
         }
         let step = tick_step(y1 - y0);
-        let mut t = 0.0;
-        while t <= y1 + 1e-9 {
+        // Whole multiples of the step, so 0 is a tick and no tick reads "-0" or 1e-17.
+        for k in (y0 / step).ceil() as i64..=(y1 / step).floor() as i64 {
+            let t = k as f64 * step;
             let y = sy(t);
             let _ = writeln!(s, r##"<line x1="{LEFT}" y1="{y:.1}" x2="{:.1}" y2="{y:.1}" stroke="#dddddd"/><text x="{:.1}" y="{:.1}" text-anchor="end">{}</text>"##, W - RIGHT, LEFT - 6.0, y + 4.0, crate::report::sig(t, 3));
-            t += step;
         }
         let _ = writeln!(s, r#"<text x="{:.1}" y="28" text-anchor="middle" font-size="16">{}</text>"#, W / 2.0, esc(&self.title));
         let _ = writeln!(s, r#"<text x="{:.1}" y="{:.1}" text-anchor="middle">{}</text>"#, (LEFT + W - RIGHT) / 2.0, H - 18.0, esc(&self.x_label));
@@ -104,10 +105,10 @@ impl Plot {
             let finite: Vec<(f64, f64)> = series.points.iter().copied().filter(|(x, y)| x.is_finite() && y.is_finite()).collect();
             if series.markers {
                 for (x, y) in &finite {
-                    let _ = writeln!(s, r#"<circle cx="{:.1}" cy="{:.1}" r="4" fill="{}"/>"#, sx(*x), sy(y.min(y1)), series.color);
+                    let _ = writeln!(s, r#"<circle cx="{:.1}" cy="{:.1}" r="4" fill="{}"/>"#, sx(*x), sy(y.clamp(y0, y1)), series.color);
                 }
             } else {
-                let path: Vec<String> = finite.iter().map(|(x, y)| format!("{:.1},{:.1}", sx(*x), sy(y.min(y1)))).collect();
+                let path: Vec<String> = finite.iter().map(|(x, y)| format!("{:.1},{:.1}", sx(*x), sy(y.clamp(y0, y1)))).collect();
                 let _ = writeln!(s, r#"<polyline points="{}" fill="none" stroke="{}" stroke-width="1.5"{dash}/>"#, path.join(" "), series.color);
             }
             let ly = TOP + 18.0 + 18.0 * i as f64;
@@ -148,6 +149,25 @@ mod tests {
         assert_eq!(tick_step(1300.0), 200.0);
         assert_eq!(tick_step(6.0), 1.0);
         assert_eq!(tick_step(0.3), 0.05);
+    }
+
+    #[test]
+    fn negative_values_are_drawn_inside_the_frame() {
+        let p = Plot {
+            series: vec![Series { name: "a".into(), points: vec![(0.0, -2.0), (1.0, 3.0)], color: "blue", dashed: false, markers: false }],
+            ..Default::default()
+        };
+        let svg = p.to_svg();
+        let line = svg.lines().find(|l| l.starts_with("<polyline")).unwrap();
+        let points = line.split('"').nth(1).unwrap();
+        for xy in points.split(' ') {
+            let y: f64 = xy.split(',').nth(1).unwrap().parse().unwrap();
+            assert!((TOP..=H - BOTTOM).contains(&y), "{y} outside the frame: {line}");
+        }
+        let (lo, hi): (Vec<_>, Vec<_>) = points.split(' ').map(|xy| xy.split(',').nth(1).unwrap().parse::<f64>().unwrap()).partition(|&y| y > H / 2.0);
+        assert!(!lo.is_empty() && !hi.is_empty(), "-2 and 3 on either side of the middle: {points}");
+        let tick = |v: f64| format!(">{}</text>", crate::report::sig(v, 3));
+        assert!(svg.contains(&tick(-2.0)) && svg.contains(&tick(0.0)), "ticks at -2 and 0");
     }
 
     #[test]

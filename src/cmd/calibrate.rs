@@ -212,7 +212,7 @@ fn plots(dir: &std::path::Path, history: &[(f64, [gins_fusion::calibrate::AxisEs
     let angles = ["roll", "pitch", "heading"];
     let series = |i: usize, calibrated: bool| Series {
         name: format!("{} {}", angles[i], if calibrated { "calibrated" } else { "raw" }),
-        points: drift.iter().map(|(t, r, c)| (*t, if calibrated { c[i] } else { r[i] }.to_degrees().abs())).collect(),
+        points: drift.iter().map(|(t, r, c)| (*t, if calibrated { c[i] } else { r[i] }.to_degrees())).collect(),
         color: colors[i],
         dashed: !calibrated,
         markers: false,
@@ -220,7 +220,7 @@ fn plots(dir: &std::path::Path, history: &[(f64, [gins_fusion::calibrate::AxisEs
     Plot {
         title: "attitude drift on the stationary base, without and with the correction".into(),
         x_label: "time after the window (s)".into(),
-        y_label: "|drift| (deg)".into(),
+        y_label: "drift (deg)".into(),
         series: (0..3).flat_map(|i| [series(i, false), series(i, true)]).collect(),
         bands: Vec::new(),
     }
