@@ -175,11 +175,23 @@ impl Event {
 /// thresholds for a whole window. Measured on the recorded drive (ground mode): without this
 /// hold, a ZUPT fired 0.5 s after a rolling stop, at 0.5–1.5 m/s, collapsed σ and gave a
 /// window 5.5 σ of error; with it, 60 s outages 22.5 → 19.0 m mean max.
+///
+/// Leaving rest is seen in the body frame, where the filter cannot hide it: the specific force
+/// f_b of a vehicle at rest is constant, so a mean over a tenth of the window moving away from
+/// the window's mean (by more than the a_n threshold) is motion. The a_n test alone lagged a
+/// drive-off and could be fooled by its own updates: on the recorded drive (with the white
+/// noise modelled per axis) a car pulling away at 0.5 m/s² was held at zero velocity for 2 s,
+/// because each update tilted the estimated attitude to explain the acceleration away, which
+/// took a_n back under the threshold; the gate then refused the fixes that followed (a reset,
+/// 23 cm RMS with GNSS). At rest the fast mean stays within a few hundredths of the slow one:
+/// the vibration's 0.08–0.14 m/s² per sample averages down over ten samples.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct StillDetector {
     rate: f64,
     accel: f64,
     accel_n: Vec3,
+    f_b: Vec3,
+    fast_f_b: Vec3,
     seen: u64,
     held: u64,
 }
@@ -193,36 +205,42 @@ struct Stillness {
     accel: f64,
     /// |mean a_n| (m/s²); zero before navigation starts.
     accel_n: f64,
-    /// Consecutive samples, this one included, with all three means below their thresholds.
+    /// |fast mean of f_b − mean of f_b| (m/s²).
+    f_b_change: f64,
+    /// Consecutive samples, this one included, that passed every test ([`Self::below`]).
     held: u64,
 }
 
 impl Stillness {
-    /// All three means below their thresholds, for a whole window.
+    /// Every test passed, for a whole window.
     fn is_still(&self, z: &ZuptConfig) -> bool {
         self.below(z) && self.held >= z.window as u64
     }
 
-    /// All three means below their thresholds now.
+    /// All three means below their thresholds now, and f_b not moving away from its mean.
     fn below(&self, z: &ZuptConfig) -> bool {
-        self.rate < z.max_rate_rad_per_s && self.accel < z.max_accel_m_per_s2 && self.accel_n < z.max_nav_accel_m_per_s2
+        self.rate < z.max_rate_rad_per_s && self.accel < z.max_accel_m_per_s2 && self.accel_n < z.max_nav_accel_m_per_s2 && self.f_b_change < z.max_nav_accel_m_per_s2
     }
 }
 
 impl StillDetector {
     fn new() -> Self {
-        Self { rate: 0.0, accel: 0.0, accel_n: Vec3::zeros(), seen: 0, held: 0 }
+        Self { rate: 0.0, accel: 0.0, accel_n: Vec3::zeros(), f_b: Vec3::zeros(), fast_f_b: Vec3::zeros(), seen: 0, held: 0 }
     }
 
-    fn push(&mut self, rate: f64, accel: f64, accel_n: Vec3, z: &ZuptConfig) -> Stillness {
-        let window = z.window;
+    /// One sample: |ω|, ||f| − g|, a_n and the specific force f_b itself.
+    fn push(&mut self, rate: f64, f_b: Vec3, g: f64, accel_n: Vec3, z: &ZuptConfig) -> Stillness {
+        let window = z.window.max(1) as u64;
         self.seen += 1;
-        // Until the window has filled, a plain running mean.
-        let alpha = 1.0 / (self.seen.min(window.max(1) as u64) as f64);
+        // Until a window has filled, a plain running mean.
+        let alpha = 1.0 / (self.seen.min(window) as f64);
+        let fast = 1.0 / (self.seen.min((window / 10).max(1)) as f64);
         self.rate += alpha * (rate - self.rate);
-        self.accel += alpha * (accel - self.accel);
+        self.accel += alpha * ((f_b.norm() - g).abs() - self.accel);
         self.accel_n += alpha * (accel_n - self.accel_n);
-        let mut s = Stillness { rate: self.rate, accel: self.accel, accel_n: self.accel_n.norm(), held: 0 };
+        self.f_b += alpha * (f_b - self.f_b);
+        self.fast_f_b += fast * (f_b - self.fast_f_b);
+        let mut s = Stillness { rate: self.rate, accel: self.accel, accel_n: self.accel_n.norm(), f_b_change: (self.fast_f_b - self.f_b).norm(), held: 0 };
         self.held = if s.below(z) { self.held + 1 } else { 0 };
         s.held = self.held;
         s
@@ -487,9 +505,9 @@ impl Navigator {
                     let n = f.nominal();
                     n.nav.q_nb * (n.correct(raw).dv_b_m_per_s / raw.dt_s) + Vec3::new(0.0, 0.0, g)
                 });
-                core.still.push(raw.dtheta_b_rad.norm() / raw.dt_s, (f_b.norm() - g).abs(), accel_n, &z)
+                core.still.push(raw.dtheta_b_rad.norm() / raw.dt_s, f_b, g, accel_n, &z)
             }
-            None => Stillness { rate: f64::INFINITY, accel: f64::INFINITY, accel_n: f64::INFINITY, held: 0 },
+            None => Stillness { rate: f64::INFINITY, accel: f64::INFINITY, accel_n: f64::INFINITY, f_b_change: f64::INFINITY, held: 0 },
         };
         if core.filter.is_none() {
             core.mode = Mode::Aligning;
@@ -906,11 +924,11 @@ mod tests {
         for k in 0..300 {
             let a = 0.8;
             let f = Vec3::new(-a, 0.0, -g);
-            b = Some(braking.push(0.0, (f.norm() - g).abs(), Vec3::new(-a, 0.0, 0.0), &z));
+            b = Some(braking.push(0.0, f, g, Vec3::new(-a, 0.0, 0.0), &z));
             let phase = 2.0 * std::f64::consts::PI * 31.0 * k as f64 * 0.01 + 0.3;
             let (vib_f, vib_w) = (1.0 * phase.sin(), 0.05 * phase.cos());
             let f = Vec3::new(vib_f, 0.0, -g);
-            r = Some(resting.push(vib_w.abs(), (f.norm() - g).abs(), Vec3::new(vib_f, 0.0, 0.0), &z));
+            r = Some(resting.push(vib_w.abs(), f, g, Vec3::new(vib_f, 0.0, 0.0), &z));
         }
         let (b, r) = (b.unwrap(), r.unwrap());
         assert!(b.rate < z.max_rate_rad_per_s && b.accel < z.max_accel_m_per_s2, "the magnitude tests alone would call braking rest: {b:?}");
@@ -919,32 +937,43 @@ mod tests {
         assert!(r.is_still(&z), "{r:?}");
     }
 
-    /// A rolling stop — braking at 1.5 m/s² to 0 and at once accelerating again — takes the
-    /// mean of a_n through zero (below the threshold for about 0.4 s, at 0.75–1.4 m/s): not rest,
-    /// because it does not stay below for a window. A stop of 3 s after the same braking is
-    /// rest from its 2.6th second on (the mean needs ln 5 time constants, 1.6 s, to forget the
-    /// braking, then the hold takes one more), and for the 0.2–0.3 s the mean lags the
-    /// drive-off (the lag of any averaging detector: up to 0.4 m/s at 1.5 m/s²).
+    /// A rolling stop — braking at 1.5 m/s² to 0 and at once accelerating again — is not rest:
+    /// the slow mean of a_n passes through zero, but not for a window, and the fast mean never
+    /// drops below twice the threshold. A stop of 3 s after the same braking is rest from its
+    /// 2.6th second on (the mean needs ln 5 time constants, 1.6 s, to forget the braking, then
+    /// the hold takes one more), and rest ends within 3 samples of a 1.5 m/s² drive-off (the
+    /// body-frame change of f_b; the a_n mean alone took 0.22 s). A gentle 0.5 m/s² drive-off
+    /// whose a_n the updates have hidden (a_n held at 0) ends the rest within 12 samples.
     #[test]
-    fn a_rolling_stop_is_not_rest_and_a_short_stop_is() {
+    fn a_rolling_stop_is_not_rest_and_a_stop_ends_at_the_drive_off() {
         let z = ZuptConfig { sigma_m_per_s: 0.02, window: 100, max_rate_rad_per_s: 0.05, max_accel_m_per_s2: 0.3, max_nav_accel_m_per_s2: 0.3, every: 1, during_navigation: true };
         let g = 9.81;
-        let run = |stop_samples: usize| {
+        // The samples, counted from the end of the braking, that are rest; `hidden`: a_n is 0
+        // once the car has stopped, as if the updates had explained the drive-off away.
+        let run = |stop_samples: usize, drive_off: f64, hidden: bool| {
             let mut d = StillDetector::new();
-            let (mut below, mut still) = (0, 0);
-            let profile = std::iter::repeat_n(-1.5, 200).chain(std::iter::repeat_n(0.0, stop_samples)).chain(std::iter::repeat_n(1.5, 200));
-            for a in profile {
+            let profile = std::iter::repeat_n(-1.5, 200).chain(std::iter::repeat_n(0.0, stop_samples)).chain(std::iter::repeat_n(drive_off, 200));
+            let mut still = Vec::new();
+            for (k, a) in profile.enumerate() {
                 let f = Vec3::new(a, 0.0, -g);
-                let s = d.push(0.0, (f.norm() - g).abs(), Vec3::new(a, 0.0, 0.0), &z);
-                below += usize::from(s.below(&z));
-                still += usize::from(s.is_still(&z));
+                let a_n = if hidden && k >= 200 { 0.0 } else { a };
+                if d.push(0.0, f, g, Vec3::new(a_n, 0.0, 0.0), &z).is_still(&z) {
+                    still.push(k as i64 - 200);
+                }
             }
-            (below, still)
+            still
         };
-        let (below, still) = run(0);
-        assert!(below > 20 && still == 0, "rolling stop: {below} samples below the thresholds, {still} still");
-        let (_, still) = run(300);
-        assert!((55..=75).contains(&still), "a 3 s stop: {still} samples still");
+        assert!(run(0, 1.5, false).is_empty(), "rolling stop: {:?} still", run(0, 1.5, false));
+        let still = run(300, 1.5, false);
+        let (first, last) = (*still.first().unwrap(), *still.last().unwrap());
+        assert!((255..=270).contains(&first), "rest from sample {first} of the stop");
+        assert!((300..303).contains(&last), "rest until sample {last}: the drive-off is at 300");
+        assert_eq!(still.len() as i64, last - first + 1, "one stretch of rest");
+        // Only the onset shows in f_b (a steady acceleration looks like a tilt to an
+        // accelerometer): what is checked is that rest ends there, so no update hides more.
+        let still = run(300, 0.5, true);
+        let end = (300..).find(|k| !still.contains(k)).unwrap();
+        assert!(end <= 312, "gentle drive-off, a_n hidden: rest until sample {end}");
     }
 
     /// Fixes that arrive late rewind the navigator and re-run the samples after them; the
