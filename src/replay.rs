@@ -62,10 +62,11 @@ pub struct Dataset {
     /// Explicit noise tuning (datasheet units).
     #[serde(default)]
     pub noise: Option<NoiseTuning>,
-    /// Take the white-noise terms (ARW, VRW) from the recording's rest period instead: the
-    /// standard deviation of the rates and specific forces over the first `static_s` seconds,
-    /// times √dt. This is the vibration the installed IMU really sees (engine running: far above
-    /// the datasheet), measured once per recording — no per-window tuning.
+    /// Take the white-noise terms (ARW, VRW) from the recording's rest period instead: per body
+    /// axis, the standard deviation of the rate and specific force over the first `static_s`
+    /// seconds, times √dt. This is the vibration the installed IMU really sees (engine running:
+    /// far above the datasheet, and far from equal on the three axes), measured once per
+    /// recording — no per-window tuning.
     #[serde(default)]
     pub white_noise_from_rest: bool,
     /// Worst fix type fused (e.g. `rtk_fixed`).
@@ -168,9 +169,9 @@ impl Dataset {
         parse_toml(&text, &origin)
     }
 
-    /// White noise of the rest period: (ARW rad/√s, VRW m/s/√s), the per-axis standard
-    /// deviations of rate and specific force (RMS over the axes) times √dt.
-    pub fn rest_white_noise(&self) -> anyhow::Result<(f64, f64)> {
+    /// White noise of the rest period per body axis: (ARW rad/√s, VRW m/s/√s), the standard
+    /// deviations of each axis's rate and specific force times √dt.
+    pub fn rest_white_noise(&self) -> anyhow::Result<(Vec3, Vec3)> {
         let mounting = self.mounting()?;
         let (mut n, mut sum_w, mut sum_w2, mut sum_f, mut sum_f2, mut sum_dt) = (0usize, Vec3::zeros(), Vec3::zeros(), Vec3::zeros(), Vec3::zeros(), 0.0);
         let mut start = None;
@@ -191,7 +192,7 @@ impl Dataset {
         }
         anyhow::ensure!(n > 10, "{}: too few samples in the first {} s to measure the rest noise", self.imu.display(), self.static_s);
         let k = n as f64;
-        let std = |sum: Vec3, sum2: Vec3| ((sum2 / k - (sum / k).component_mul(&(sum / k))).map(|v| v.max(0.0)).sum() / 3.0).sqrt();
+        let std = |sum: Vec3, sum2: Vec3| (sum2 / k - (sum / k).component_mul(&(sum / k))).map(|v| v.max(0.0).sqrt());
         let dt = sum_dt / k;
         Ok((std(sum_w, sum_w2) * dt.sqrt(), std(sum_f, sum_f2) * dt.sqrt()))
     }
@@ -249,8 +250,8 @@ impl Dataset {
         }
         if let Some(n) = self.noise {
             let gm_psd = |sigma: f64, tau: f64| 2.0 * sigma * sigma / tau;
-            c.noise.gyro_white = n.arw_deg_per_sqrt_h * units::DEG_PER_SQRT_H;
-            c.noise.accel_white = n.vrw_m_per_s_per_sqrt_h * units::M_PER_S_PER_SQRT_H;
+            c.noise.gyro_white = Vec3::repeat(n.arw_deg_per_sqrt_h * units::DEG_PER_SQRT_H);
+            c.noise.accel_white = Vec3::repeat(n.vrw_m_per_s_per_sqrt_h * units::M_PER_S_PER_SQRT_H);
             c.noise.gyro_bias_initial_sigma = n.gyro_bias_deg_per_h * units::DEG_PER_H;
             c.noise.gyro_bias_tau_s = n.correlation_s;
             c.noise.gyro_bias_psd = gm_psd(c.noise.gyro_bias_initial_sigma, n.correlation_s);

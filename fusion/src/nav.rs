@@ -572,7 +572,9 @@ impl Navigator {
         let yaw = (-w.y).atan2(w.x);
         let cos_lat = core.position.map_or(1.0, |p| p.lat_rad.cos());
         let noise = &self.config.noise;
-        let sigma = (noise.gyro_bias_initial_sigma.hypot(noise.gyro_white / core.align_s.sqrt()) / (OMEGA_IE_RAD_PER_S * cos_lat))
+        // The horizontal gyros see the Earth rate; the noisier one bounds the heading.
+        let white_h = noise.gyro_white.x.max(noise.gyro_white.y);
+        let sigma = (noise.gyro_bias_initial_sigma.hypot(white_h / core.align_s.sqrt()) / (OMEGA_IE_RAD_PER_S * cos_lat))
             .min(std::f64::consts::PI);
         (yaw, sigma)
     }
@@ -600,20 +602,25 @@ impl Navigator {
         // averaging noise, the Earth rate's share of the heading error, and the bias wander.
         let c_bn = q_nb.to_rotation_matrix().inverse();
         let mean_rate_b = core.align_dtheta / core.align_s;
-        let averaging = noise.gyro_white / core.align_s.sqrt();
         let heading_share = sigma_yaw.min(1.0) * OMEGA_IE_RAD_PER_S * earth.cos_lat;
-        let gyro_bias_sigma = (averaging.powi(2) + heading_share.powi(2) + noise.gyro_bias_psd * core.align_s).sqrt();
+        // Per body axis: each gyro averaged over the rest with its own white noise.
+        let gyro_bias_sigma = noise.gyro_white.map(|white| {
+            let averaging = white / core.align_s.sqrt();
+            (averaging.powi(2) + heading_share.powi(2) + noise.gyro_bias_psd * core.align_s).sqrt()
+        });
         // The levelling error is the accelerometer bias over g (they are fully correlated at
         // rest; the filter learns them apart once the vehicle manoeuvres).
-        // Propagated since levelling, the tilt also carries the gyro noise and bias over that time.
-        let propagated = (noise.gyro_white.powi(2) * core.coarse_s + (gyro_bias_sigma * core.coarse_s).powi(2)).sqrt();
+        // Propagated since levelling, the tilt also carries the noise and bias of the horizontal
+        // gyros over that time (the larger of the two, for both tilt axes).
+        let (white_h, bias_h) = (noise.gyro_white.x.max(noise.gyro_white.y), gyro_bias_sigma.x.max(gyro_bias_sigma.y));
+        let propagated = (white_h.powi(2) * core.coarse_s + (bias_h * core.coarse_s).powi(2)).sqrt();
         let tilt = (noise.accel_bias_initial_sigma / earth.g_n.z).max(1e-4).hypot(propagated);
         let mut p0 = [0.0; N];
         let mut set = |b: std::ops::Range<usize>, v: Vec3| b.zip(v.iter()).for_each(|(i, s)| p0[i] = s * s);
         set(POS, sigma_pos);
         set(VEL, sigma_vel);
         set(ATT, Vec3::new(tilt, tilt, sigma_yaw));
-        set(BG, Vec3::repeat(gyro_bias_sigma));
+        set(BG, gyro_bias_sigma);
         set(BA, Vec3::repeat(noise.accel_bias_initial_sigma));
         if noise.scale_states {
             set(SG, Vec3::repeat(noise.gyro_scale_sigma));

@@ -274,7 +274,12 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     if d.white_noise_from_rest {
         // The values the navigator uses (measured once, in `Dataset::navigator`).
         let (arw, vrw) = (nav.noise.gyro_white, nav.noise.accel_white);
-        println!("white noise from the rest period: ARW {:.2} °/√h, VRW {:.3} m/s/√h", arw / gins_fusion::units::DEG_PER_SQRT_H, vrw / gins_fusion::units::M_PER_S_PER_SQRT_H);
+        let axes = |v: gins_fusion::Vec3, unit: f64, decimals: usize| v.iter().map(|x| format!("{:.decimals$}", x / unit)).collect::<Vec<_>>().join(" / ");
+        println!(
+            "white noise from the rest period (body x / y / z): ARW {} °/√h, VRW {} m/s/√h",
+            axes(arw, gins_fusion::units::DEG_PER_SQRT_H, 2),
+            axes(vrw, gins_fusion::units::M_PER_S_PER_SQRT_H, 3)
+        );
     }
     println!();
     let mut t = Table::new(["outage (s)", "windows", "mean max horizontal (m)", "worst window (m)", "worst error/σ", "inside 3σ"]);

@@ -80,7 +80,6 @@ pub struct ErrorStateFilter {
     strapdown: Strapdown,
     p: Box<Square>,
     noise: ProcessNoise,
-    q_c: [f64; N],
     covariance_every: u32,
     pending_dt_s: f64,
     pending_dtheta: Vec3,
@@ -109,7 +108,6 @@ impl ErrorStateFilter {
             strapdown: Strapdown::new(nominal.nav, StrapdownConfig::default()),
             nominal,
             p,
-            q_c: noise.diagonal(),
             noise,
             covariance_every: covariance_every.max(1),
             pending_dt_s: 0.0,
@@ -203,7 +201,7 @@ impl ErrorStateFilter {
         };
         let w = &mut *self.scratch;
         system_matrix(&lp, &self.noise, &mut w.f);
-        discretize(&w.f, &self.q_c, dt, &mut w.phi, &mut w.qd);
+        discretize(&w.f, &self.noise.density_blocks(&lp.c_nb), dt, &mut w.phi, &mut w.qd);
         mul(&mut w.tmp, &w.phi, &self.p, false);
         mul(&mut self.p, &w.tmp, &w.phi, true);
         *self.p += w.qd;

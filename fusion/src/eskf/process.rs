@@ -19,7 +19,10 @@
 //! D = diag(1/(1 + s)) from the correction u = (raw − b) ⊘ (1 + s).
 //!
 //! Discretization over Δt (first order, Groves eq. 3.52 and 3.69): Φ = I + F Δt,
-//! Q_d = Q_c Δt + ½(F Q_c + Q_c Fᵀ) Δt², with Q_c diagonal.
+//! Q_d = Q_c Δt + ½(F Q_c + Q_c Fᵀ) Δt², with Q_c block diagonal in the 3-state blocks: the
+//! white noise of each sensor axis enters δv and φ through c_nb, so its blocks are
+//! c_nb diag(σ²) c_nbᵀ (Groves eq. 14.80; isotropic σ gives σ² I whatever the attitude), and
+//! the bias and scale-factor blocks are diagonal.
 
 use super::state::{ATT, BA, BG, N, POS, SA, SG, VEL};
 use crate::attitude::skew;
@@ -40,10 +43,10 @@ use std::ops::Range;
 /// decay during an outage; beyond τ_s the model is conservative.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct ProcessNoise {
-    /// Accelerometer white noise (VRW) density, m/s/√s.
-    pub accel_white: f64,
-    /// Gyro white noise (ARW) density, rad/√s.
-    pub gyro_white: f64,
+    /// Accelerometer white noise (VRW) density per body axis, m/s/√s.
+    pub accel_white: Vec3,
+    /// Gyro white noise (ARW) density per body axis, rad/√s.
+    pub gyro_white: Vec3,
     /// Gyro bias driving PSD ((rad/s)²/s).
     pub gyro_bias_psd: f64,
     /// Gyro bias correlation time in the filter (s).
@@ -81,8 +84,8 @@ impl ProcessNoise {
         };
         let initial = |m: &crate::imu::spec::AxisModel| m.bias_sigma.hypot(m.gauss_markov_sigma());
         Self {
-            accel_white: a.noise_density * inflation,
-            gyro_white: g.noise_density * inflation,
+            accel_white: Vec3::repeat(a.noise_density * inflation),
+            gyro_white: Vec3::repeat(g.noise_density * inflation),
             gyro_bias_psd: psd(g),
             gyro_bias_tau_s: DEFAULT_BIAS_TAU_S,
             gyro_bias_initial_sigma: initial(g),
@@ -96,22 +99,26 @@ impl ProcessNoise {
         }
     }
 
-    /// Diagonal of Q_c (per state, units²/s).
-    pub fn diagonal(&self) -> [f64; N] {
-        let mut q = [0.0; N];
+    /// Q_c at attitude `c_nb`: its seven 3×3 diagonal blocks in the order of
+    /// [`super::state::BLOCKS`] (units²/s; module docs).
+    pub fn density_blocks(&self, c_nb: &Mat3) -> [Mat3; BLOCK_COUNT] {
         let gm = |sigma: f64, tau: f64| 2.0 * sigma * sigma / tau;
-        let mut set = |b: Range<usize>, v: f64| b.for_each(|i| q[i] = v);
-        set(VEL, self.accel_white * self.accel_white);
-        set(ATT, self.gyro_white * self.gyro_white);
-        set(BG, self.gyro_bias_psd);
-        set(BA, self.accel_bias_psd);
+        let rotated = |sigma_b: &Vec3| c_nb * Mat3::from_diagonal(&sigma_b.component_mul(sigma_b)) * c_nb.transpose();
+        let mut q = [Mat3::zeros(); BLOCK_COUNT];
+        q[VEL.start / 3] = rotated(&self.accel_white);
+        q[ATT.start / 3] = rotated(&self.gyro_white);
+        q[BG.start / 3] = Mat3::from_diagonal_element(self.gyro_bias_psd);
+        q[BA.start / 3] = Mat3::from_diagonal_element(self.accel_bias_psd);
         if self.scale_states {
-            set(SG, gm(self.gyro_scale_sigma, self.scale_tau_s));
-            set(SA, gm(self.accel_scale_sigma, self.scale_tau_s));
+            q[SG.start / 3] = Mat3::from_diagonal_element(gm(self.gyro_scale_sigma, self.scale_tau_s));
+            q[SA.start / 3] = Mat3::from_diagonal_element(gm(self.accel_scale_sigma, self.scale_tau_s));
         }
         q
     }
 }
+
+/// The number of 3-state blocks of the error state.
+pub const BLOCK_COUNT: usize = N / 3;
 
 /// Where the error dynamics are linearized: the nominal navigation state and the corrected
 /// IMU rates over the interval.
@@ -200,13 +207,28 @@ pub fn system_matrix(lp: &LinearizationPoint, noise: &ProcessNoise, f: &mut Squa
     }
 }
 
-/// Φ = I + F Δt (into `phi`) and Q_d = Q_c Δt + ½(F Q_c + Q_c Fᵀ) Δt² (into `qd`).
-pub fn discretize(f: &Square, q_c: &[f64; N], dt: f64, phi: &mut Square, qd: &mut Square) {
+/// Φ = I + F Δt (into `phi`) and Q_d = Q_c Δt + ½(F Q_c + Q_c Fᵀ) Δt² (into `qd`), with Q_c
+/// block diagonal ([`ProcessNoise::density_blocks`]): F Q_c is F's block columns times the
+/// blocks (only the δv and φ blocks are full; the others are diagonal, as
+/// [`ProcessNoise::density_blocks`] makes them), and Q_c Fᵀ its transpose (Q_c is symmetric).
+pub fn discretize(f: &Square, q_c: &[Mat3; BLOCK_COUNT], dt: f64, phi: &mut Square, qd: &mut Square) {
+    let mut fq = Square::zeros();
+    for (b, q) in q_c.iter().enumerate() {
+        let columns = f.fixed_view::<N, 3>(0, 3 * b);
+        if b == VEL.start / 3 || b == ATT.start / 3 {
+            fq.fixed_view_mut::<N, 3>(0, 3 * b).copy_from(&(columns * q));
+        } else {
+            // The bias and scale-factor blocks are diagonal.
+            for k in 0..3 {
+                fq.column_mut(3 * b + k).copy_from(&(columns.column(k) * q[(k, k)]));
+            }
+        }
+    }
     for i in 0..N {
         for j in 0..N {
             phi[(i, j)] = f[(i, j)] * dt + if i == j { 1.0 } else { 0.0 };
-            let fq = f[(i, j)] * q_c[j] + q_c[i] * f[(j, i)];
-            qd[(i, j)] = 0.5 * fq * dt * dt + if i == j { q_c[i] * dt } else { 0.0 };
+            let q = if i / 3 == j / 3 { q_c[i / 3][(i % 3, j % 3)] } else { 0.0 };
+            qd[(i, j)] = 0.5 * (fq[(i, j)] + fq[(j, i)]) * dt * dt + q * dt;
         }
     }
 }

@@ -194,3 +194,40 @@ fn covariance_helpers_match_the_textbook_forms() {
     f.update(&m, None).unwrap();
     assert!((f.covariance() - textbook).norm() < 1e-12, "{}", (f.covariance() - textbook).norm());
 }
+
+/// Q_c per body axis: c_nb diag(σ²) c_nbᵀ in the δv and φ blocks (a yaw of 90° puts the body
+/// x axis's noise on east), σ² I for equal axes whatever the attitude; and the block form of
+/// Q_d equals the dense Q_c Δt + ½(F Q_c + Q_c Fᵀ) Δt².
+#[test]
+fn per_axis_white_noise_is_rotated_into_n_and_discretized_as_the_dense_form() {
+    use super::process::{discretize, BLOCK_COUNT};
+    use super::state::{ATT, VEL};
+    let mut n = noise();
+    n.gyro_white = Vec3::new(1e-3, 4e-3, 2e-4);
+    n.accel_white = Vec3::new(0.01, 0.02, 0.03);
+    let yawed = *Euler::from_deg(90.0, 0.0, 0.0).to_q_nb().to_rotation_matrix().matrix();
+    let q = n.density_blocks(&yawed);
+    let att = q[ATT.start / 3];
+    // Body x (forward) points east and body y south: north sees y, east sees x.
+    assert!((att[(0, 0)] - 16e-6).abs() < 1e-15 && (att[(1, 1)] - 1e-6).abs() < 1e-15 && (att[(2, 2)] - 4e-8).abs() < 1e-15, "{att}");
+    let mut equal = n;
+    equal.gyro_white = Vec3::repeat(2e-3);
+    let c_nb = *maneuvering_nominal().nav.q_nb.to_rotation_matrix().matrix();
+    let iso = equal.density_blocks(&c_nb)[ATT.start / 3];
+    assert!((iso - crate::Mat3::identity() * 4e-6).norm() < 1e-18, "{iso}");
+
+    // Block discretization against the dense formula, with a full F.
+    let blocks = n.density_blocks(&c_nb);
+    let mut q_dense = Square::zeros();
+    for (b, block) in blocks.iter().enumerate().take(BLOCK_COUNT) {
+        q_dense.fixed_view_mut::<3, 3>(3 * b, 3 * b).copy_from(block);
+    }
+    assert!(q_dense[(VEL.start, VEL.start + 1)] != 0.0, "the rotated blocks are not diagonal");
+    let f = Square::from_fn(|i, j| ((i * 7 + j * 3) % 11) as f64 * 0.01 - 0.05);
+    let dt = 0.1;
+    let (mut phi, mut qd) = (Square::zeros(), Square::zeros());
+    discretize(&f, &blocks, dt, &mut phi, &mut qd);
+    let dense = q_dense * dt + (f * q_dense + q_dense * f.transpose()) * (0.5 * dt * dt);
+    assert!((qd - dense).norm() < 1e-15 * dense.norm().max(1.0), "{}", (qd - dense).norm());
+    assert!((phi - (Square::identity() + f * dt)).norm() < 1e-15);
+}
