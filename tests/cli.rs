@@ -267,7 +267,8 @@ fn replay_configured_as_the_peer_gives_the_peers_figures() {
         assert!((mean_max(i) / peer - 1.0).abs() < 0.2, "outage {i}: {:.2} m against the peer's {peer} m", mean_max(i));
     }
     // Overconfident, as the peer's tuning is on this vibrating IMU: far outside 3σ.
-    assert!(v["outages"][0]["windows"][0]["max_normalized_horizontal"].as_f64().unwrap() > 10.0, "{v}");
+    let worst = v["outages"][0]["windows"].as_array().unwrap().iter().map(|w| w["max_normalized_horizontal"].as_f64().unwrap()).fold(0.0, f64::max);
+    assert!(worst > 10.0, "worst error/σ {worst:.1}");
 }
 
 /// `gins replay --estimate-time-offset` dates the drive's IMU from its turn rates: about

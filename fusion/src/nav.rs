@@ -29,6 +29,7 @@ use crate::attitude::{exp_rotation_vector, Euler};
 use crate::earth::{displaced, Geodetic, LocalEarth, OMEGA_IE_RAD_PER_S};
 use crate::error::InputError;
 use crate::eskf::control::{check_quality, gate_threshold, Diagnostic, GnssControlConfig, Outcome, RejectReason};
+use crate::stats::BatchMeans;
 use crate::eskf::measurement::{GnssPosition, GnssVelocity, Linearized, MeasurementKind, NonHolonomic, ZeroVelocity};
 use crate::eskf::process::ProcessNoise;
 use crate::eskf::state::{Nominal, ATT, BA, BG, N, POS, SA, SG, VEL};
@@ -256,6 +257,9 @@ struct Core {
     align_dv: Vec3,
     align_dtheta: Vec3,
     align_s: f64,
+    /// The error of the mean rest rate, by 1 s batches (the rest's vibration averages out of
+    /// each batch; per-sample σ/√n would count it).
+    align_rate_batches: BatchMeans,
     last_imu_t_s: Option<f64>,
     position: Option<Geodetic>,
     position_sigma_m: Vec3,
@@ -284,6 +288,7 @@ impl Core {
         self.align_dv = other.align_dv;
         self.align_dtheta = other.align_dtheta;
         self.align_s = other.align_s;
+        self.align_rate_batches = other.align_rate_batches;
         self.last_imu_t_s = other.last_imu_t_s;
         self.position = other.position;
         self.position_sigma_m = other.position_sigma_m;
@@ -368,6 +373,7 @@ impl Navigator {
                 align_dv: Vec3::zeros(),
                 align_dtheta: Vec3::zeros(),
                 align_s: 0.0,
+                align_rate_batches: BatchMeans::new(1.0),
                 last_imu_t_s: None,
                 position,
                 position_sigma_m: Vec3::repeat(1.0),
@@ -514,6 +520,7 @@ impl Navigator {
             if !core.leveled {
                 core.align_dv += raw.dv_b_m_per_s;
                 core.align_dtheta += raw.dtheta_b_rad;
+                core.align_rate_batches.push(raw.dtheta_b_rad, raw.dt_s);
                 core.align_s += raw.dt_s;
                 core.leveled = core.align_s >= self.config.alignment.static_s;
             } else {
@@ -603,11 +610,15 @@ impl Navigator {
         let c_bn = q_nb.to_rotation_matrix().inverse();
         let mean_rate_b = core.align_dtheta / core.align_s;
         let heading_share = sigma_yaw.min(1.0) * OMEGA_IE_RAD_PER_S * earth.cos_lat;
-        // Per body axis: each gyro averaged over the rest with its own white noise.
-        let gyro_bias_sigma = noise.gyro_white.map(|white| {
-            let averaging = white / core.align_s.sqrt();
-            (averaging.powi(2) + heading_share.powi(2) + noise.gyro_bias_psd * core.align_s).sqrt()
-        });
+        // Per body axis, the error of the mean rest rate: from the spread of its 1 s batch means
+        // when the rest had 20 or more (the estimate's own relative σ, 1/√(2(k − 1)), is then
+        // 16 % or less), else the white noise over the rest's length.
+        let batches = &core.align_rate_batches;
+        let averaging = match batches.standard_error() {
+            Some(e) if batches.batches() >= 20 => e,
+            _ => noise.gyro_white / core.align_s.sqrt(),
+        };
+        let gyro_bias_sigma = averaging.map(|a| (a.powi(2) + heading_share.powi(2) + noise.gyro_bias_psd * core.align_s).sqrt());
         // The levelling error is the accelerometer bias over g (they are fully correlated at
         // rest; the filter learns them apart once the vehicle manoeuvres).
         // Propagated since levelling, the tilt also carries the noise and bias of the horizontal

@@ -1,7 +1,10 @@
-//! Quantiles for consistency checks and gates: the standard normal (Acklam's rational
-//! approximation, relative error < 1.2·10⁻⁹) and chi-square (exact closed forms for 1–3 degrees
-//! of freedom where the gates live; Wilson–Hilferty for more, which is accurate to < 0.5 % for
-//! k ≥ 10 — the NEES bounds of many Monte Carlo runs).
+//! Statistics for consistency checks, gates and alignment. Quantiles: the standard normal
+//! (Acklam's rational approximation, relative error < 1.2·10⁻⁹) and chi-square (exact closed
+//! forms for 1–3 degrees of freedom where the gates live; Wilson–Hilferty for more, which is
+//! accurate to < 0.5 % for k ≥ 10 — the NEES bounds of many Monte Carlo runs). And
+//! [`BatchMeans`], the error of a mean of a correlated series.
+
+use crate::Vec3;
 
 /// The p-quantile of the standard normal distribution, p ∈ (0, 1).
 pub fn normal_quantile(p: f64) -> f64 {
@@ -92,9 +95,94 @@ fn ln_gamma(x: f64) -> f64 {
     0.5 * (2.0 * std::f64::consts::PI).ln() + (x + 0.5) * t.ln() - t + a.ln()
 }
 
+/// The standard error of a time-average of a serially correlated vector series, by the method
+/// of batch means (Law & Kelton, Simulation Modeling and Analysis, ch. 9): the record is cut
+/// into batches of `batch_s`, and the spread of the batch means, over √(number of batches), is
+/// the error of their mean. Per-sample σ/√n is right only for white noise; a vibration faster
+/// than a batch averages out inside each batch and leaves the batch means alone — the rest
+/// period of a car with its engine running, whose 31 Hz shake is 6× the white-noise level of
+/// its slower drift.
+///
+/// Values enter as integrals over their sample (a rate times its interval, i.e. an angle
+/// increment), so unequal intervals weigh right; an unfinished last batch is left out.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BatchMeans {
+    batch_s: f64,
+    sum: Vec3,
+    span_s: f64,
+    batches: u32,
+    mean: Vec3,
+    m2: Vec3,
+}
+
+impl BatchMeans {
+    /// Batches of `batch_s` seconds.
+    pub fn new(batch_s: f64) -> Self {
+        Self { batch_s, sum: Vec3::zeros(), span_s: 0.0, batches: 0, mean: Vec3::zeros(), m2: Vec3::zeros() }
+    }
+
+    /// One sample: the value integrated over its interval `dt_s`.
+    pub fn push(&mut self, integral: Vec3, dt_s: f64) {
+        self.sum += integral;
+        self.span_s += dt_s;
+        if self.span_s >= self.batch_s {
+            // Welford's update with the batch's mean.
+            let x = self.sum / self.span_s;
+            self.batches += 1;
+            let delta = x - self.mean;
+            self.mean += delta / f64::from(self.batches);
+            self.m2 += delta.component_mul(&(x - self.mean));
+            (self.sum, self.span_s) = (Vec3::zeros(), 0.0);
+        }
+    }
+
+    /// Completed batches.
+    pub fn batches(&self) -> u32 {
+        self.batches
+    }
+
+    /// The standard error of the mean, per component: √(s² / k) with s² the batch means'
+    /// sample variance over k batches; `None` below two batches.
+    pub fn standard_error(&self) -> Option<Vec3> {
+        let k = f64::from(self.batches);
+        (self.batches >= 2).then(|| (self.m2 / ((k - 1.0) * k)).map(f64::sqrt))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// White noise: the batch-means error agrees with σ/√n within the χ² spread of its 49
+    /// degrees of freedom (±40 % covers 99.9 %). A 31.3 Hz vibration 30 times stronger than that
+    /// noise raises it 2.5× (measured; what is left of a part cycle in each batch, about
+    /// 1/(π f T) of the amplitude), where σ/√n grows 23×.
+    #[test]
+    fn batch_means_see_through_a_fast_vibration() {
+        use rand::SeedableRng;
+        use rand_distr::{Distribution, Normal};
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(7);
+        let normal = Normal::new(0.0, 1.0).unwrap();
+        let (dt, n, sigma) = (0.01, 5000, 0.002);
+        let mut white = BatchMeans::new(1.0);
+        let mut shaken = BatchMeans::new(1.0);
+        let (mut sum2, mut shaken_sum2) = (0.0, 0.0);
+        for k in 0..n {
+            let w = sigma * normal.sample(&mut rng);
+            let v = w + 30.0 * sigma * (2.0 * std::f64::consts::PI * 31.3 * k as f64 * dt).sin();
+            white.push(Vec3::repeat(w * dt), dt);
+            shaken.push(Vec3::repeat(v * dt), dt);
+            sum2 += w * w;
+            shaken_sum2 += v * v;
+        }
+        let per_sample = |s2: f64| (s2 / n as f64).sqrt() / (n as f64).sqrt();
+        let (e_white, e_shaken) = (white.standard_error().unwrap().x, shaken.standard_error().unwrap().x);
+        assert_eq!(white.batches(), 50);
+        assert!((e_white / per_sample(sum2) - 1.0).abs() < 0.4, "white: {e_white:.2e} against σ/√n {:.2e}", per_sample(sum2));
+        assert!(e_shaken < 3.0 * e_white, "shaken: {e_shaken:.2e} against {e_white:.2e} without the shake");
+        assert!(per_sample(shaken_sum2) > 8.0 * e_shaken, "σ/√n {:.2e} against {e_shaken:.2e}", per_sample(shaken_sum2));
+        assert!(BatchMeans::new(1.0).standard_error().is_none());
+    }
 
     #[test]
     fn known_quantiles() {
