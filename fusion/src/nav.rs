@@ -29,10 +29,10 @@ use crate::attitude::{exp_rotation_vector, Euler};
 use crate::earth::{displaced, Geodetic, LocalEarth, OMEGA_IE_RAD_PER_S};
 use crate::error::InputError;
 use crate::eskf::control::{check_quality, gate_threshold, Diagnostic, GnssControlConfig, Outcome, RejectReason};
-use crate::stats::BatchMeans;
 use crate::eskf::measurement::{GnssPosition, GnssVelocity, Linearized, MeasurementKind, NonHolonomic, ZeroVelocity};
 use crate::eskf::process::ProcessNoise;
 use crate::eskf::state::{Nominal, ATT, BA, BG, N, POS, SA, SG, VEL};
+use crate::stats::BatchMeans;
 use crate::eskf::ErrorStateFilter;
 use crate::gnss_fix::GnssFix;
 use crate::imu::ImuSample;
@@ -578,18 +578,28 @@ impl Navigator {
         // Levelled, the Earth rate is (ω cos L cos ψ, −ω cos L sin ψ, ·) in the yaw-free frame.
         let yaw = (-w.y).atan2(w.x);
         let cos_lat = core.position.map_or(1.0, |p| p.lat_rad.cos());
-        let noise = &self.config.noise;
-        // The horizontal gyros see the Earth rate; the noisier one bounds the heading.
-        let white_h = noise.gyro_white.x.max(noise.gyro_white.y);
-        let sigma = (noise.gyro_bias_initial_sigma.hypot(white_h / core.align_s.sqrt()) / (OMEGA_IE_RAD_PER_S * cos_lat))
-            .min(std::f64::consts::PI);
+        // The horizontal gyros see the Earth rate; the less certain one bounds the heading.
+        let e = self.rest_rate_error();
+        let sigma = (self.config.noise.gyro_bias_initial_sigma.hypot(e.x.max(e.y)) / (OMEGA_IE_RAD_PER_S * cos_lat)).min(std::f64::consts::PI);
         (yaw, sigma)
+    }
+
+    /// The error of the mean rest rate per body axis (rad/s): from the spread of its 1 s batch
+    /// means when the rest had 20 or more (the estimate's own relative σ, 1/√(2(k − 1)), is
+    /// then 16 % or less), else the white noise over the rest's length.
+    fn rest_rate_error(&self) -> Vec3 {
+        let core = &self.core;
+        match core.align_rate_batches.standard_error() {
+            Some(e) if core.align_rate_batches.batches() >= 20 => e,
+            _ => self.config.noise.gyro_white / core.align_s.sqrt(),
+        }
     }
 
     /// Start the filter: attitude from the levelled rest period and the given heading, the
     /// gyro bias from the rest rate less the Earth rate, position and velocity as given.
     #[allow(clippy::too_many_arguments)]
     fn start(&mut self, position: Geodetic, sigma_pos: Vec3, velocity: Vec3, sigma_vel: Vec3, yaw: f64, sigma_yaw: f64, t_s: f64) {
+        let averaging = self.rest_rate_error();
         let core = &mut self.core;
         // Roll and pitch: levelled at rest, or as propagated since then (3-2-1 pitch and roll do
         // not depend on yaw, so the arbitrary yaw of the propagation drops out).
@@ -605,19 +615,12 @@ impl Navigator {
         let q_nb = Euler { yaw_rad: yaw, pitch_rad: pitch, roll_rad: roll }.to_q_nb();
         let lever_n = q_nb.transform_vector(&self.config.lever_arm_b_m);
         let nav = NavState { t_s, position: displaced(&position, &(-lever_n)), v_eb_n: velocity, q_nb };
-        // Gyro bias: the mean rest rate less the Earth rate; what remains unknown is the
-        // averaging noise, the Earth rate's share of the heading error, and the bias wander.
+        // Gyro bias: the mean rest rate less the Earth rate; what remains unknown is the error
+        // of that mean (`rest_rate_error`), the Earth rate's share of the heading error, and
+        // the bias wander.
         let c_bn = q_nb.to_rotation_matrix().inverse();
         let mean_rate_b = core.align_dtheta / core.align_s;
         let heading_share = sigma_yaw.min(1.0) * OMEGA_IE_RAD_PER_S * earth.cos_lat;
-        // Per body axis, the error of the mean rest rate: from the spread of its 1 s batch means
-        // when the rest had 20 or more (the estimate's own relative σ, 1/√(2(k − 1)), is then
-        // 16 % or less), else the white noise over the rest's length.
-        let batches = &core.align_rate_batches;
-        let averaging = match batches.standard_error() {
-            Some(e) if batches.batches() >= 20 => e,
-            _ => noise.gyro_white / core.align_s.sqrt(),
-        };
         let gyro_bias_sigma = averaging.map(|a| (a.powi(2) + heading_share.powi(2) + noise.gyro_bias_psd * core.align_s).sqrt());
         // The levelling error is the accelerometer bias over g (they are fully correlated at
         // rest; the filter learns them apart once the vehicle manoeuvres).
