@@ -5,8 +5,9 @@
 //!
 //! At 100 Hz a long recording makes millions of lines, so numbers are written in fixed point
 //! ([`fixed`]: integer digits, no float-to-decimal search), on a thread of their own
-//! ([`SolutionWriter`]): the filter's thread only copies each line's values. Each column's decimals are chosen below its meaning's
-//! resolution (0.1 mm in latitude and longitude, 0.1 mm/s, 10⁻⁵ °).
+//! ([`SolutionWriter`]): the filter's thread only copies each line's values. Each column's
+//! decimals are chosen below its meaning's resolution (0.1 mm in latitude and longitude,
+//! 0.1 mm/s, 10⁻⁵ °).
 
 use gins_fusion::attitude::Euler;
 use gins_fusion::eskf::state::{ATT, BA, BG, POS, SA, SG, VEL};
@@ -91,7 +92,7 @@ impl<W: Write + Send + 'static> SolutionWriter<W> {
             // An empty batch comes back unless the thread has ended, which only an error does.
             self.batch = match self.empty.recv() {
                 Ok(b) => b,
-                Err(_) => return Err(self.join().err().unwrap_or_else(|| io::Error::other("the solution thread ended"))),
+                Err(_) => return Err(self.ended()),
             };
         }
         Ok(())
@@ -99,11 +100,15 @@ impl<W: Write + Send + 'static> SolutionWriter<W> {
 
     fn hand_over(&mut self) -> io::Result<()> {
         let batch = std::mem::take(&mut self.batch);
-        let sent = self.full.as_ref().map(|f| f.send(batch));
-        match sent {
+        match self.full.as_ref().map(|f| f.send(batch)) {
             Some(Ok(())) => Ok(()),
-            _ => Err(self.join().err().unwrap_or_else(|| io::Error::other("the solution thread ended"))),
+            _ => Err(self.ended()),
         }
+    }
+
+    /// Why the formatting thread ended early: the error it stopped on.
+    fn ended(&mut self) -> io::Error {
+        self.join().err().unwrap_or_else(|| io::Error::other("the solution thread ended"))
     }
 
     /// Wait for the formatting thread; its sink, or the error that stopped it.
