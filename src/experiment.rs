@@ -10,7 +10,7 @@
 //!   many runs (Bar-Shalom, Li & Kirubarajan 2001, §5.4.2); NIS of the fused GNSS positions;
 //! - RMS horizontal error while GNSS is available.
 
-use gins_fusion::eskf::control::Outcome;
+use gins_fusion::eskf::control::{InnovationSums, Outcome};
 use gins_fusion::eskf::state::{block, ATT, POS, VEL};
 use gins_fusion::eskf::MeasurementKind;
 use gins_fusion::imu::model::ImuErrorModel;
@@ -91,8 +91,8 @@ pub struct RunResult {
     pub epochs: Vec<Epoch>,
     /// Per-window scores.
     pub outages: Vec<OutageScore>,
-    /// NIS of every fused GNSS position update.
-    pub position_nis: Vec<f64>,
+    /// The fused GNSS position updates' innovations.
+    pub position_innovations: InnovationSums,
     /// Counters of the navigator.
     pub counters: NavCounters,
     /// Outliers the receiver injected.
@@ -132,7 +132,7 @@ pub fn run_once(x: &Experiment, seed: u64) -> anyhow::Result<RunResult> {
                 predicted_sigma_horizontal_m: f64::NAN,
             })
             .collect(),
-        position_nis: Vec::new(),
+        position_innovations: InnovationSums::default(),
         counters: NavCounters::default(),
         outliers_injected: 0,
         outliers_rejected: 0,
@@ -159,7 +159,7 @@ pub fn run_once(x: &Experiment, seed: u64) -> anyhow::Result<RunResult> {
                     continue;
                 }
                 match d.outcome {
-                    Outcome::Fused => out.position_nis.push(d.nis),
+                    Outcome::Fused => out.position_innovations.add(&d),
                     Outcome::Rejected(_) if f.outlier => out.outliers_rejected += 1,
                     _ => {}
                 }
@@ -242,6 +242,9 @@ pub struct Consistency {
     pub nis: f64,
     /// Two-sided 95 % bounds of that mean for that many updates.
     pub nis_bounds: [f64; 2],
+    /// Mean log-likelihood of those positions' innovations, per fix
+    /// ([`InnovationSums::mean_log_likelihood`]).
+    pub log_likelihood_per_fix: f64,
 }
 
 /// What `gins sim` reports.
@@ -311,9 +314,9 @@ pub fn summarize(runs: &[RunResult]) -> Report {
             }
         }
     }
-    let nis_all: Vec<f64> = runs.iter().flat_map(|r| r.position_nis.iter().copied()).filter(|v| v.is_finite()).collect();
-    let m = nis_all.len().max(1);
-    let nis = nis_all.iter().sum::<f64>() / (3 * m) as f64;
+    let innovations = runs.iter().fold(InnovationSums::default(), |a, r| a.merged(&r.position_innovations));
+    let m = (innovations.count as usize).max(1);
+    let nis = innovations.mean_nis() / 3.0;
     let mut sq = 0.0;
     let mut count = 0usize;
     for r in runs {
@@ -332,6 +335,7 @@ pub fn summarize(runs: &[RunResult]) -> Report {
             bounds: [lo, hi],
             nis,
             nis_bounds: [chi2_quantile(0.025, 3 * m) / (3 * m) as f64, chi2_quantile(0.975, 3 * m) / (3 * m) as f64],
+            log_likelihood_per_fix: innovations.mean_log_likelihood(),
         },
         outliers: [runs.iter().map(|r| r.outliers_injected).sum(), runs.iter().map(|r| r.outliers_rejected).sum()],
         imu_samples: runs.iter().map(|r| r.imu_samples).sum(),

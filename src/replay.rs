@@ -484,6 +484,9 @@ pub struct Pass {
     /// GNSS positions not fused, by reason ([`gins_fusion::eskf::control::RejectReason::name`]):
     /// the navigator's `gnss_rejected`, broken down.
     pub gnss_rejected_by_reason: std::collections::BTreeMap<&'static str, u64>,
+    /// The fused GNSS positions' innovations: how many, Σ NIS and Σ log-likelihood
+    /// −½ (NIS + ln det S + 3 ln 2π) (Harvey 1989, eq. 3.4.7).
+    pub gnss_innovations: gins_fusion::eskf::control::InnovationSums,
     /// 1 Hz trace: (t, horizontal error to the latest RTK epoch or NaN, predicted σ_h, in window).
     pub trace: Vec<(f64, f64, f64, bool)>,
     /// The GNSS file's span.
@@ -557,6 +560,7 @@ pub fn pass(
     let mut previous: Option<(f64, Geodetic, gins_fusion::Quat)> = None;
     let (mut samples, mut refused) = (0u64, 0u64);
     let mut rejected_by_reason = std::collections::BTreeMap::new();
+    let mut innovations = gins_fusion::eskf::control::InnovationSums::default();
     let mut trace = Vec::new();
     let mut last_err = f64::NAN;
     let mut next_trace_s = f64::NEG_INFINITY;
@@ -593,8 +597,12 @@ pub fn pass(
         }
         samples += 1;
         for diagnostic in navigator.drain_diagnostics() {
-            if let (MeasurementKind::GnssPosition, Outcome::Rejected(reason)) = (diagnostic.kind, diagnostic.outcome) {
-                *rejected_by_reason.entry(reason.name()).or_insert(0) += 1;
+            match (diagnostic.kind, diagnostic.outcome) {
+                (MeasurementKind::GnssPosition, Outcome::Rejected(reason)) => {
+                    *rejected_by_reason.entry(reason.name()).or_insert(0) += 1;
+                }
+                (MeasurementKind::GnssPosition, Outcome::Fused) => innovations.add(&diagnostic),
+                _ => {}
             }
         }
         if let (Some(w), Some(f)) = (solution.as_deref_mut(), navigator.filter()) {
@@ -681,6 +689,7 @@ pub fn pass(
         imu_repeated: imu.repeated_rows(),
         counters: navigator.counters(),
         gnss_rejected_by_reason: rejected_by_reason,
+        gnss_innovations: innovations,
         trace,
     })
 }

@@ -117,3 +117,23 @@ fn reacquisition_after_a_long_outage() {
     assert!(worst < 10.0, "reacquired within 5 s: {worst} m");
     assert!(after.iter().all(|e| e.mode == gins_fusion::nav::Mode::Navigating));
 }
+
+/// The innovations' log-likelihood, which `gins replay` reports to compare measurement-noise
+/// models on recorded data, peaks at the receiver's true σ: on the same runs, the GNSS σ
+/// scaled by 1/2 or 2 lowers it (by ~0.8 per fix). It does not rank process-noise models
+/// with fixes this frequent and precise: the IMU white noise × 1/4 moved it by 1e-4 per fix
+/// (measured here, not asserted).
+#[test]
+fn the_innovation_likelihood_peaks_at_the_true_gnss_sigma() {
+    let runs = 2;
+    let base = experiment(OUTAGES.to_vec());
+    let likelihood = |x: &Experiment| summarize(&(0..runs).map(|i| run_once(x, 5000 + i).unwrap()).collect::<Vec<_>>()).consistency.log_likelihood_per_fix;
+    let truth = likelihood(&base);
+    for k in [0.5, 2.0] {
+        let mut x = base.clone();
+        x.navigator.gnss.sigma_scale = k;
+        let l = likelihood(&x);
+        println!("log-likelihood per fix: true σ {truth:.4}, σ × {k} {l:.4}");
+        assert!(l < truth - 0.1, "σ × {k}: {l} not below the true σ's {truth}");
+    }
+}

@@ -839,7 +839,8 @@ fn to_diagnostic<const M: usize>(
         Some(s) => (s.nis, Outcome::Rejected(RejectReason::Gate)),
         None => (f64::NAN, Outcome::Rejected(RejectReason::Singular)),
     };
-    Diagnostic { t_s, kind: m.kind, dims: M, innovation, innovation_sigma: sigma, nis, test_ratio: nis / gate, outcome }
+    let ln_det_s = stats.map_or(f64::NAN, |s| s.ln_det_s);
+    Diagnostic { t_s, kind: m.kind, dims: M, innovation, innovation_sigma: sigma, nis, ln_det_s, test_ratio: nis / gate, outcome }
 }
 
 

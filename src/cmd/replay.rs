@@ -101,6 +101,11 @@ pub struct PassFigures {
     pub gnss_fused: u64,
     /// GNSS positions not fused, by reason (`not_aligned`: before the filter started, …).
     pub gnss_rejected_by_reason: std::collections::BTreeMap<&'static str, u64>,
+    /// Mean NIS of the fused GNSS positions (3 when their predicted covariance is right).
+    pub gnss_mean_nis: f64,
+    /// Mean log-likelihood of the fused GNSS positions' innovations, per fix: how well the
+    /// noise model predicts the fixes, without the outage score.
+    pub gnss_mean_log_likelihood: f64,
 }
 
 /// The process's peak resident set (kB) from `/proc/self/status`, where there is one.
@@ -293,6 +298,8 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             imu_repeated_rows: clean.imu_repeated,
             gnss_fused: clean.counters.gnss_fused,
             gnss_rejected_by_reason: clean.gnss_rejected_by_reason.clone(),
+            gnss_mean_nis: clean.gnss_innovations.mean_nis(),
+            gnss_mean_log_likelihood: clean.gnss_innovations.mean_log_likelihood(),
         },
         peak_rss_kb: peak_rss_kb(),
     };
@@ -373,6 +380,12 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     println!(
         "Pass without outages: {} GNSS fixes fused, {} rejected{reasons}, {} resets, {} zero-velocity updates; {} IMU rows refused, {} dropped as repeats",
         c.gnss_fused, c.gnss_rejected, c.resets, c.zupts, clean.imu_refused, clean.imu_repeated
+    );
+    let innovations = clean.gnss_innovations;
+    println!(
+        "Fused GNSS positions: mean NIS {:.2} (3 when their σ and the filter's are right), innovations' log-likelihood {:.3} per fix",
+        innovations.mean_nis(),
+        innovations.mean_log_likelihood()
     );
     Ok(())
 }

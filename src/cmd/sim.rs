@@ -143,7 +143,7 @@ fn json(r: &Report, wall_s: f64) -> serde_json::Value {
             "fraction_inside": r.consistency.nees_inside,
             "bounds": r.consistency.bounds,
         },
-        "nis": { "position": r.consistency.nis, "bounds": r.consistency.nis_bounds },
+        "nis": { "position": r.consistency.nis, "bounds": r.consistency.nis_bounds, "log_likelihood_per_fix": r.consistency.log_likelihood_per_fix },
         "outliers": { "injected": r.outliers[0], "rejected": r.outliers[1] },
         "imu_samples": r.imu_samples,
         "wall_s": wall_s,
@@ -178,7 +178,10 @@ fn print_report(r: &Report, wall_s: f64, x: &Experiment) {
         "NEES per degree of freedom (1 = consistent; 95 % bounds for {} runs: {:.3}..{:.3}):\n  position {:.3} ({:.0} % of epochs inside), velocity {:.3} ({:.0} %), attitude {:.3} ({:.0} %)",
         r.runs, c.bounds[0], c.bounds[1], c.nees[0], 100.0 * c.nees_inside[0], c.nees[1], 100.0 * c.nees_inside[1], c.nees[2], 100.0 * c.nees_inside[2]
     );
-    println!("NIS of fused GNSS positions per dof: {:.3} (95 % bounds {:.3}..{:.3})", c.nis, c.nis_bounds[0], c.nis_bounds[1]);
+    println!(
+        "NIS of fused GNSS positions per dof: {:.3} (95 % bounds {:.3}..{:.3}); their innovations' log-likelihood {:.3} per fix",
+        c.nis, c.nis_bounds[0], c.nis_bounds[1], c.log_likelihood_per_fix
+    );
     let outside = c.nees.iter().any(|v| !(c.bounds[0]..=c.bounds[1]).contains(v));
     if outside && x.sensor.gyro.misalignment_sigma > 0.0 {
         println!("  (this sensor model has errors the filter does not estimate — misalignment, nonlinearity,\n   quantization; `--errors modelled` runs the consistency experiment without them)");

@@ -113,6 +113,8 @@ pub struct Diagnostic {
     pub innovation_sigma: [f64; 3],
     /// Normalized innovation squared yᵀS⁻¹y (NaN when not computed).
     pub nis: f64,
+    /// ln det S (NaN when not computed): see [`crate::eskf::filter::UpdateStats::ln_det_s`].
+    pub ln_det_s: f64,
     /// NIS divided by the gate threshold: > 1 means gated out.
     pub test_ratio: f64,
     /// The decision.
@@ -129,9 +131,48 @@ impl Diagnostic {
             innovation: [f64::NAN; 3],
             innovation_sigma: [f64::NAN; 3],
             nis: f64::NAN,
+            ln_det_s: f64::NAN,
             test_ratio: f64::NAN,
             outcome: Outcome::Rejected(reason),
         }
+    }
+}
+
+/// Sums over fused measurements' innovations, for the filter's consistency: the mean NIS is
+/// the measurement's dimension when the predicted innovation covariance S is right (Bar-Shalom,
+/// Li & Kirubarajan 2001, §5.4.2); the mean log-likelihood ranks noise models by how well they
+/// predict the measurements, without the outage score.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct InnovationSums {
+    /// Measurements summed.
+    pub count: u64,
+    /// Σ NIS.
+    pub nis: f64,
+    /// Σ −½ (NIS + ln det S + dims · ln 2π).
+    pub log_likelihood: f64,
+}
+
+impl InnovationSums {
+    /// Add a fused measurement's record.
+    pub fn add(&mut self, d: &Diagnostic) {
+        self.count += 1;
+        self.nis += d.nis;
+        self.log_likelihood -= 0.5 * (d.nis + d.ln_det_s + d.dims as f64 * (2.0 * std::f64::consts::PI).ln());
+    }
+
+    /// Both sums together.
+    pub fn merged(&self, other: &Self) -> Self {
+        Self { count: self.count + other.count, nis: self.nis + other.nis, log_likelihood: self.log_likelihood + other.log_likelihood }
+    }
+
+    /// Mean NIS per measurement (NaN when none).
+    pub fn mean_nis(&self) -> f64 {
+        self.nis / self.count as f64
+    }
+
+    /// Mean log-likelihood per measurement (NaN when none).
+    pub fn mean_log_likelihood(&self) -> f64 {
+        self.log_likelihood / self.count as f64
     }
 }
 

@@ -69,6 +69,9 @@ pub struct UpdateStats<const M: usize> {
     pub innovation_sigma: SVector<f64, M>,
     /// Normalized innovation squared yᵀ S⁻¹ y.
     pub nis: f64,
+    /// ln det S: with the NIS, the innovation's Gaussian log-likelihood
+    /// −½ (NIS + ln det S + M ln 2π) (Harvey 1989, eq. 3.4.7).
+    pub ln_det_s: f64,
     /// Whether it was applied (false when the gate refused it or S was singular).
     pub applied: bool,
 }
@@ -236,7 +239,9 @@ impl ErrorStateFilter {
             return None;
         }
         let innovation_sigma = s.diagonal().map(|v| v.max(0.0).sqrt());
-        Some((pht, s_inv, UpdateStats { innovation: m.innovation, innovation_sigma, nis, applied: false }))
+        // S is symmetric positive definite: ln det S = 2 Σ ln Lᵢᵢ of its Cholesky factor.
+        let ln_det_s = s.cholesky().map_or(f64::NAN, |c| 2.0 * c.l_dirty().diagonal().iter().map(|d| d.ln()).sum::<f64>());
+        Some((pht, s_inv, UpdateStats { innovation: m.innovation, innovation_sigma, nis, ln_det_s, applied: false }))
     }
 
     /// Fuse a measurement unless its NIS exceeds `gate` (when given). Joseph-form covariance

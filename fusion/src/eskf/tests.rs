@@ -169,7 +169,7 @@ fn measurement_jacobians_match_numerical_differentiation() {
 }
 
 /// The hand-written products and the expanded Joseph form agree with nalgebra's and with the
-/// textbook (I − KH)P(I − KH)ᵀ + KRKᵀ.
+/// textbook (I − KH)P(I − KH)ᵀ + KRKᵀ; the update's ln det S with the determinant of S.
 #[test]
 fn covariance_helpers_match_the_textbook_forms() {
     use super::filter::{ErrorStateFilter, Square};
@@ -191,8 +191,10 @@ fn covariance_helpers_match_the_textbook_forms() {
     let k = p * m.h.transpose() * s.try_inverse().unwrap();
     let a = Square::identity() - k * m.h;
     let textbook = a * p * a.transpose() + k * m.r * k.transpose();
-    f.update(&m, None).unwrap();
+    let stats = f.update(&m, None).unwrap();
     assert!((f.covariance() - textbook).norm() < 1e-12, "{}", (f.covariance() - textbook).norm());
+    // ln det S from the Cholesky factor against nalgebra's LU determinant.
+    assert!((stats.ln_det_s - s.determinant().ln()).abs() < 1e-12, "{} vs {}", stats.ln_det_s, s.determinant().ln());
 }
 
 /// Q_c per body axis: c_nb diag(σ²) c_nbᵀ in the δv and φ blocks (a yaw of 90° puts the body
