@@ -14,6 +14,7 @@
 //! - [`bus`]: Zenoh session configuration and the key layout.
 //! - [`imu_csv`]: the generic IMU CSV, read as a stream, and the IMU's mounting.
 //! - [`replay`]: recorded data through the navigator, scored against RTK in outage windows.
+//! - [`score`]: a solution — gins's or another program's — scored against RTK-fixed epochs.
 //! - [`attitude_drift`]: the recorded IMU's free-inertial attitude drift against the aided
 //!   solution, a measure of the data independent of the scoring.
 //! - [`sensor_clock`]: the sample clock of a polled sensor: repeated rows dropped, read-time
@@ -31,5 +32,6 @@ pub mod imu_csv;
 pub mod plot;
 pub mod replay;
 pub mod report;
+pub mod score;
 pub mod sensor_clock;
 pub mod solution;

@@ -4,21 +4,20 @@
 //! - outage windows of L s start at `first_start_s` and then every `every_s`, as long as a
 //!   window ends at least `end_margin_s` before the last RTK epoch; GNSS epochs in (a, b] are
 //!   withheld from the filter;
-//! - at every withheld RTK-fixed epoch the solution is interpolated (linearly between the IMU
-//!   samples around it) and moved to the antenna with the lever arm; the horizontal error to the
-//!   RTK position gives, per window, its maximum and RMS, and the filter's predicted horizontal
-//!   σ at the window's end;
-//! - per L the mean of the per-window maxima; with GNSS, the RMS over the fixed epochs that were
-//!   fused (a pass without outages).
+//! - the solution is scored at the RTK-fixed epochs ([`crate::score`]): per window the maximum
+//!   and RMS horizontal error at the antenna and the filter's predicted σ; per L the mean of the
+//!   per-window maxima; with GNSS, the RMS over the fixed epochs that were fused (a pass without
+//!   outages).
 //!
 //! The IMU file is read as a stream and nothing per sample is kept, so memory stays flat on
 //! inputs of any length.
 
 use crate::config::{parse_toml, ConfigError, Origin};
 use crate::imu_csv::{ImuClock, ImuCsvError, ImuCsvReader, ImuFormat, ImuLayout, ImuUnits, Mounting};
+use crate::score::{Scorer, SolutionSample};
+pub use crate::score::WindowScore;
 use crate::solution::SolutionWriter;
 use anyhow::Context;
-use gins_fusion::earth::{curvilinear_difference_n, displaced, Geodetic};
 use gins_fusion::gnss_fix::{FixType, GnssFix};
 use gins_fusion::nav::{Mode, Navigator, NavigatorConfig};
 use gins_fusion::eskf::control::Outcome;
@@ -438,34 +437,6 @@ pub fn windows(s: &OutageScoring, duration_s: f64, last_rtk_s: f64) -> Vec<Windo
         .collect()
 }
 
-/// One scored window.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
-pub struct WindowScore {
-    /// Start (s).
-    pub start_s: f64,
-    /// Max horizontal error over its RTK epochs (m).
-    pub max_horizontal_m: f64,
-    /// RMS horizontal error (m).
-    pub rms_horizontal_m: f64,
-    /// Predicted horizontal σ at the end (m).
-    pub predicted_sigma_horizontal_m: f64,
-    /// Predicted horizontal σ at the epoch of the max error (m). Not the σ at the end when a
-    /// zero-velocity update inside the window shrank it.
-    pub sigma_at_max_horizontal_m: f64,
-    /// The largest error/σ over the window's epochs, each error against the σ predicted at
-    /// its own epoch: the window is inside 3σ when this is ≤ 3.
-    pub max_normalized_horizontal: f64,
-    /// RTK-fixed epochs scored.
-    pub epochs: usize,
-}
-
-impl WindowScore {
-    /// Whether every scored epoch's error was inside the 3σ predicted at that epoch.
-    pub fn inside_3_sigma(&self) -> bool {
-        self.epochs > 0 && self.max_normalized_horizontal <= 3.0
-    }
-}
-
 /// One pass over the data.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Pass {
@@ -527,16 +498,6 @@ mod tests {
     }
 }
 
-#[derive(Debug, Default, Clone, Copy)]
-struct Acc {
-    max: f64,
-    sigma_at_max: f64,
-    max_normalized: f64,
-    sum_sq: f64,
-    n: usize,
-    sigma_end: f64,
-}
-
 /// Replay the data once with `windows` withheld.
 ///
 /// With `solution`, every IMU sample once navigating is written there ([`crate::solution`]).
@@ -554,15 +515,11 @@ pub fn pass(
     // until the solution has passed its time to be scored. Memory stays flat whatever the
     // file's length.
     let mut fixes = GnssStream::open(&d.gnss)?;
-    let mut reference: std::collections::VecDeque<GnssFix> = std::collections::VecDeque::new();
-    let mut acc = vec![Acc::default(); windows.len()];
-    let (mut sq_with, mut n_with) = (0.0, 0usize);
-    let mut previous: Option<(f64, Geodetic, gins_fusion::Quat)> = None;
+    let mut scorer = Scorer::new(windows, lever);
     let (mut samples, mut refused) = (0u64, 0u64);
     let mut rejected_by_reason = std::collections::BTreeMap::new();
     let mut innovations = gins_fusion::eskf::control::InnovationSums::default();
     let mut trace = Vec::new();
-    let mut last_err = f64::NAN;
     let mut next_trace_s = f64::NEG_INFINITY;
     let mut span = GnssSpan::default();
     let imu_bytes = std::fs::metadata(&d.imu).map_or(0, |m| m.len()).max(1) as f64;
@@ -588,7 +545,7 @@ pub fn pass(
             }
             span.include(&f);
             if f.fix == FixType::RtkFixed {
-                reference.push_back(f);
+                scorer.push_reference(f);
             }
         }
         if navigator.push_imu(&sample).is_err() {
@@ -610,55 +567,12 @@ pub fn pass(
         }
         let Some(filter) = navigator.filter() else { continue };
         let n = &filter.nominal().nav;
-        // The antenna and σ are worked out only where they are used: at the (4 Hz) reference
-        // epochs between the previous sample and this one, and on the 1 Hz trace.
-        let antenna_at = |p: &Geodetic, q: &gins_fusion::Quat| displaced(p, &(q * lever));
         let sigma_h = || filter.sigma(POS.start).hypot(filter.sigma(POS.start + 1));
-        // The reference epochs taken so far are all before this sample: each is scored once,
-        // between the previous sample and this one (one at the previous sample's very time
-        // has w = 0).
-        if let Some((t0, p0, q0)) = previous {
-            let mut here: Option<(Geodetic, Geodetic)> = None;
-            while let Some(r) = reference.pop_front() {
-                if r.t_s < t0 {
-                    continue;
-                }
-                let (a0, a1) = *here.get_or_insert_with(|| (antenna_at(&p0, &q0), antenna_at(&n.position, &n.q_nb)));
-                let w = (r.t_s - t0) / (n.t_s - t0);
-                let at = Geodetic {
-                    lat_rad: a0.lat_rad + w * (a1.lat_rad - a0.lat_rad),
-                    lon_rad: a0.lon_rad + w * (a1.lon_rad - a0.lon_rad),
-                    h_m: a0.h_m + w * (a1.h_m - a0.h_m),
-                };
-                let e = curvilinear_difference_n(&at, &r.position).xy().norm();
-                last_err = e;
-                match windows.iter().position(|win| win.contains(r.t_s)) {
-                    Some(i) => {
-                        let (a, sigma) = (&mut acc[i], sigma_h());
-                        if e > a.max {
-                            (a.max, a.sigma_at_max) = (e, sigma);
-                        }
-                        a.max_normalized = a.max_normalized.max(e / sigma);
-                        a.sum_sq += e * e;
-                        a.n += 1;
-                        a.sigma_end = sigma;
-                    }
-                    None if navigator.mode() == Mode::Navigating => {
-                        sq_with += e * e;
-                        n_with += 1;
-                    }
-                    None => {}
-                }
-            }
-        }
-        if previous.is_none() {
-            // Not yet navigating at those epochs: nothing to score.
-            reference.clear();
-        }
-        previous = Some((n.t_s, n.position, n.q_nb));
+        let here = SolutionSample { t_s: n.t_s, position: n.position, q_nb: n.q_nb };
+        scorer.push_solution(here, sigma_h, navigator.mode() == Mode::Navigating);
         if n.t_s >= next_trace_s {
             next_trace_s = n.t_s + 1.0;
-            trace.push((n.t_s, last_err, sigma_h(), windows.iter().any(|w| w.contains(n.t_s))));
+            trace.push((n.t_s, scorer.last_error_m(), sigma_h(), windows.iter().any(|w| w.contains(n.t_s))));
             progress((imu.bytes_read() as f64 / imu_bytes).clamp(0.0, 1.0));
         }
     }
@@ -668,22 +582,11 @@ pub fn pass(
     }
     fixes.log_refusals();
     anyhow::ensure!(span.first_s.is_finite(), "{}: no usable fixes", d.gnss.display());
+    let (window_scores, rms_with_gnss_m) = scorer.finish();
     Ok(Pass {
         span,
-        windows: windows
-            .iter()
-            .zip(&acc)
-            .map(|(w, a)| WindowScore {
-                start_s: w.start_s,
-                max_horizontal_m: a.max,
-                rms_horizontal_m: (a.sum_sq / a.n.max(1) as f64).sqrt(),
-                predicted_sigma_horizontal_m: a.sigma_end,
-                sigma_at_max_horizontal_m: a.sigma_at_max,
-                max_normalized_horizontal: a.max_normalized,
-                epochs: a.n,
-            })
-            .collect(),
-        rms_with_gnss_m: (sq_with / n_with.max(1) as f64).sqrt(),
+        windows: window_scores,
+        rms_with_gnss_m,
         imu_samples: samples,
         imu_refused: refused,
         imu_repeated: imu.repeated_rows(),
