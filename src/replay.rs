@@ -464,40 +464,6 @@ pub struct Pass {
     pub span: GnssSpan,
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// Streamed in 64 kB chunks, the drive's RTKLIB file and the walk's UBX log give exactly
-    /// the fixes a whole-buffer read gives, in the same order.
-    #[test]
-    fn a_streamed_gnss_file_gives_the_fixes_of_a_whole_read() {
-        for file in ["rtklib-drive/gnss_1934_sf.pos", "rtklib-walk/gnss_1730.ubx"] {
-            let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data").join(file);
-            let bytes = std::fs::read(&path).unwrap();
-            let (whole, _, _) = gins_gnss::reader::read_all(&bytes, gins_gnss::reader::detect(&bytes).unwrap());
-            let mut stream = GnssStream::open(&path).unwrap();
-            let mut streamed = Vec::new();
-            while let Some(f) = stream.next_fix().unwrap() {
-                streamed.push(f);
-            }
-            assert!(bytes.len() > 1 << 16, "{file}: more than one chunk");
-            assert!(!whole.is_empty());
-            assert_eq!(streamed, whole, "{file}");
-        }
-    }
-
-    #[test]
-    fn the_drive_schedule_has_six_six_and_five_windows() {
-        // The recorded drive's last RTK-fixed epoch is at 243807.5 s of week.
-        let s = OutageScoring { first_start_s: 243_323.0, every_s: 90.0, durations_s: vec![10.0, 30.0, 60.0], end_margin_s: 1.0 };
-        let counts: Vec<usize> = s.durations_s.iter().map(|&l| windows(&s, l, 243_807.5).len()).collect();
-        assert_eq!(counts, [6, 6, 5]);
-        let w = windows(&s, 60.0, 243_807.5);
-        assert_eq!((w[0].start_s, w[4].start_s, w[4].end_s()), (243_323.0, 243_683.0, 243_743.0));
-    }
-}
-
 /// Replay the data once with `windows` withheld.
 ///
 /// With `solution`, every IMU sample once navigating is written there ([`crate::solution`]).
@@ -595,4 +561,38 @@ pub fn pass(
         gnss_innovations: innovations,
         trace,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Streamed in 64 kB chunks, the drive's RTKLIB file and the walk's UBX log give exactly
+    /// the fixes a whole-buffer read gives, in the same order.
+    #[test]
+    fn a_streamed_gnss_file_gives_the_fixes_of_a_whole_read() {
+        for file in ["rtklib-drive/gnss_1934_sf.pos", "rtklib-walk/gnss_1730.ubx"] {
+            let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data").join(file);
+            let bytes = std::fs::read(&path).unwrap();
+            let (whole, _, _) = gins_gnss::reader::read_all(&bytes, gins_gnss::reader::detect(&bytes).unwrap());
+            let mut stream = GnssStream::open(&path).unwrap();
+            let mut streamed = Vec::new();
+            while let Some(f) = stream.next_fix().unwrap() {
+                streamed.push(f);
+            }
+            assert!(bytes.len() > 1 << 16, "{file}: more than one chunk");
+            assert!(!whole.is_empty());
+            assert_eq!(streamed, whole, "{file}");
+        }
+    }
+
+    #[test]
+    fn the_drive_schedule_has_six_six_and_five_windows() {
+        // The recorded drive's last RTK-fixed epoch is at 243807.5 s of week.
+        let s = OutageScoring { first_start_s: 243_323.0, every_s: 90.0, durations_s: vec![10.0, 30.0, 60.0], end_margin_s: 1.0 };
+        let counts: Vec<usize> = s.durations_s.iter().map(|&l| windows(&s, l, 243_807.5).len()).collect();
+        assert_eq!(counts, [6, 6, 5]);
+        let w = windows(&s, 60.0, 243_807.5);
+        assert_eq!((w[0].start_s, w[4].start_s, w[4].end_s()), (243_323.0, 243_683.0, 243_743.0));
+    }
 }
