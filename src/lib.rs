@@ -15,6 +15,7 @@
 //! - [`imu_csv`]: the generic IMU CSV, read as a stream, and the IMU's mounting.
 //! - [`replay`]: recorded data through the navigator, scored against RTK in outage windows.
 //! - [`score`]: a solution — gins's or another program's — scored against RTK-fixed epochs.
+//! - [`peer`]: a dataset in KF-GINS's input formats, and KF-GINS's result scored like gins's.
 //! - [`attitude_drift`]: the recorded IMU's free-inertial attitude drift against the aided
 //!   solution, a measure of the data independent of the scoring.
 //! - [`sensor_clock`]: the sample clock of a polled sensor: repeated rows dropped, read-time
@@ -29,6 +30,7 @@ pub mod config;
 pub mod daemon;
 pub mod experiment;
 pub mod imu_csv;
+pub mod peer;
 pub mod plot;
 pub mod replay;
 pub mod report;

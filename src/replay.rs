@@ -429,6 +429,18 @@ impl GnssSpan {
     }
 }
 
+/// The span of the GNSS file `path`, read through once.
+pub fn gnss_span(path: &Path) -> anyhow::Result<GnssSpan> {
+    let mut fixes = GnssStream::open(path)?;
+    let mut span = GnssSpan::default();
+    while let Some(f) = fixes.next_fix()? {
+        span.include(&f);
+    }
+    fixes.log_refusals();
+    anyhow::ensure!(span.first_s.is_finite(), "{}: no usable fixes", path.display());
+    Ok(span)
+}
+
 /// The windows of one length under the schedule.
 pub fn windows(s: &OutageScoring, duration_s: f64, last_rtk_s: f64) -> Vec<Window> {
     (0..)

@@ -286,6 +286,58 @@ fn replay_configured_as_the_peer_gives_the_peers_figures() {
     assert!(worst > 10.0, "worst error/σ {worst:.1}");
 }
 
+/// `--export-kfgins` writes the drive in the peer's input formats: a line per IMU sample as gins
+/// reads it (53 719: the 54 858 rows less the first, whose interval is unknown, and the 1138
+/// repeats), the 2189 RTK-fixed epochs, and per outage length the epochs outside its windows
+/// (4 Hz × L s × windows withheld: 240, 720, 1200). `--score-kfgins` scores a navigation result
+/// as gins's are: the RTK track itself as the IMU's, level and heading north, puts the antenna
+/// 5 cm west of it (the lever arm (0, −0.05, 0) m), so every window's maximum and the RMS with
+/// GNSS are 5 cm; a malformed line is refused with its file and line.
+#[test]
+fn replay_exports_the_drive_for_the_peer_and_scores_its_result() {
+    let dir = scratch_dir("kfgins");
+    let root = env!("CARGO_MANIFEST_DIR");
+    let replay = |extra: &[&str]| {
+        Command::new(env!("CARGO_BIN_EXE_gins")).current_dir(root).args(["replay", "--config", "config/datasets/rtklib-drive.toml"]).args(extra).output().unwrap()
+    };
+    let out = replay(&["--export-kfgins", dir.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let lines = |name: &str| std::fs::read_to_string(dir.join(name)).unwrap().lines().map(str::to_owned).collect::<Vec<_>>();
+    let imu = lines("imu.txt");
+    assert_eq!(imu.len(), 53_719);
+    assert_eq!(imu[0].split_whitespace().count(), 7);
+    let gnss = lines("gnss.txt");
+    assert_eq!(gnss.len(), 2189);
+    for (l, withheld) in [(10, 240), (30, 720), (60, 1200)] {
+        assert_eq!(lines(&format!("gnss_{l}s.txt")).len(), 2189 - withheld, "{l} s");
+    }
+    let nav: String = gnss
+        .iter()
+        .map(|g| {
+            let v: Vec<&str> = g.split_whitespace().collect();
+            format!("0 {} {} {} {} 0 0 0 0 0 0\n", v[0], v[1], v[2], v[3])
+        })
+        .collect();
+    std::fs::write(dir.join("track.nav"), nav).unwrap();
+    let track = format!("60={}", dir.join("track.nav").display());
+    let all = format!("0={}", dir.join("track.nav").display());
+    let out = replay(&["--score-kfgins", &track, "--score-kfgins", &all, "--json"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let windows = v["outages"][0]["windows"].as_array().unwrap();
+    assert_eq!(windows.len(), 5);
+    for w in windows {
+        assert!((w["max_horizontal_m"].as_f64().unwrap() - 0.05).abs() < 1e-4, "{w}");
+    }
+    assert!((v["rms_horizontal_m_with_gnss"].as_f64().unwrap() - 0.05).abs() < 1e-4, "{v}");
+    std::fs::write(dir.join("bad.nav"), "0 243300 40.1 -105.1 1600 0 0 0 0 0 0\n0 243300.25 40.1 x 1600 0 0 0 0 0 0\n").unwrap();
+    let out = replay(&["--score-kfgins", &format!("60={}", dir.join("bad.nav").display())]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("bad.nav:2") && err.contains("expected 11 numbers"), "{err}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 /// `gins replay --estimate-time-offset` dates the drive's IMU from its turn rates. On its
 /// stamps as they are, the offsets of its 60 s segments drift by the 291.7 ppm the stamps are
 /// stretched against the IMU's own counter (found within 3σ, σ under 50 ppm); with that drift

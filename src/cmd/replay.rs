@@ -1,7 +1,7 @@
 //! `gins replay`: recorded IMU + GNSS through the navigator, outage bridging scored against
 //! RTK on the schedule of the dataset configuration ([`crate::replay`]).
 
-use crate::replay::{pass, windows, Dataset, ReplayMode, WindowScore};
+use crate::replay::{gnss_span, pass, windows, Dataset, GnssSpan, ReplayMode, WindowScore};
 use crate::report::{sig, Table};
 use crate::solution::SolutionWriter;
 use anyhow::Context;
@@ -47,6 +47,15 @@ pub struct Args {
     /// compared with it at the end; prints the RMS roll, pitch and yaw differences, and exits.
     #[arg(long, value_name = "SECONDS")]
     pub attitude_drift: Option<f64>,
+    /// Only write the dataset in the peer filter KF-GINS's input formats into this directory
+    /// (imu.txt: the IMU increments as gins reads them; gnss.txt and gnss_{L}s.txt: the fixes
+    /// of the dataset's quality, without and with each outage length's windows), and exit.
+    #[arg(long, value_name = "DIR")]
+    pub export_kfgins: Option<PathBuf>,
+    /// Only score KF-GINS navigation results as gins is scored, and exit: `L=FILE` for its run
+    /// on gnss_{L}s.txt (`0=FILE`: on gnss.txt, for the RMS with GNSS). Repeatable.
+    #[arg(long, value_name = "L=FILE")]
+    pub score_kfgins: Vec<String>,
 }
 
 /// Per window length.
@@ -190,6 +199,74 @@ fn print_attitude_drift(d: &Dataset, nav: gins_fusion::nav::NavigatorConfig, str
     Ok(())
 }
 
+/// The groups of windows to score, by length: the dataset's schedule, or the one given, laid
+/// on the GNSS file's span.
+fn outage_groups(d: &Dataset, schedule: Option<&OutageSchedule>, span: &GnssSpan) -> Vec<(f64, Vec<Window>)> {
+    match schedule {
+        Some(schedule) => {
+            let set = schedule.windows(span.first_s, span.last_rtk_s);
+            let mut lengths: Vec<f64> = set.iter().map(|w| w.duration_s).collect();
+            lengths.sort_by(f64::total_cmp);
+            lengths.dedup_by(|a, b| (*a - *b).abs() < 1e-9);
+            lengths.iter().map(|&l| (l, set.iter().filter(|w| (w.duration_s - l).abs() < 1e-9).copied().collect())).collect()
+        }
+        None => d.outages.durations_s.iter().map(|&l| (l, windows(&d.outages, l, span.last_rtk_s))).collect(),
+    }
+}
+
+/// `--export-kfgins`.
+fn export_kfgins(d: &Dataset, groups: &[(f64, Vec<Window>)], dir: &Path) -> anyhow::Result<()> {
+    let e = crate::peer::export(d, groups, dir)?;
+    println!("{}: {} IMU samples ({} rows refused)", e.imu.0.display(), e.imu.1, e.imu_refused);
+    for (l, path, n) in &e.gnss {
+        let what = if *l > 0.0 { format!("{l} s outages withheld") } else { "no outages".into() };
+        println!("{}: {n} fixes ({what})", path.display());
+    }
+    Ok(())
+}
+
+/// `--score-kfgins`: KF-GINS's results scored as gins's are.
+fn score_kfgins(d: &Dataset, groups: &[(f64, Vec<Window>)], runs: &[String], json: bool) -> anyhow::Result<()> {
+    let mut outages = Vec::new();
+    let mut rms_with_gnss = None;
+    for run in runs {
+        let (l, file) = run.split_once('=').with_context(|| format!("--score-kfgins {run}: expected L=FILE"))?;
+        let l: f64 = l.trim().parse().with_context(|| format!("--score-kfgins {run}: {l} is not a number of seconds"))?;
+        let windows: &[Window] = if l == 0.0 {
+            &[]
+        } else {
+            &groups.iter().find(|(g, _)| (g - l).abs() < 1e-9).with_context(|| format!("--score-kfgins {run}: the schedule has no {l} s windows"))?.1
+        };
+        let (scores, rms) = crate::peer::score_nav(d, windows, Path::new(file))?;
+        if l == 0.0 {
+            rms_with_gnss = Some(rms);
+            continue;
+        }
+        let n = scores.len().max(1) as f64;
+        outages.push(OutageReport {
+            duration_s: l,
+            mean_max_horizontal_m: scores.iter().map(|w| w.max_horizontal_m).sum::<f64>() / n,
+            inside_3_sigma: 0,
+            windows: scores,
+        });
+    }
+    if json {
+        println!("{}", serde_json::json!({ "outages": outages, "rms_horizontal_m_with_gnss": rms_with_gnss }));
+        return Ok(());
+    }
+    let mut t = Table::new(["outage (s)", "windows", "mean max horizontal (m)", "worst window (m)"]);
+    for o in &outages {
+        let worst = o.windows.iter().map(|w| w.max_horizontal_m).fold(0.0, f64::max);
+        t.row([format!("{}", o.duration_s), o.windows.len().to_string(), sig(o.mean_max_horizontal_m, 3), sig(worst, 3)]);
+    }
+    println!("KF-GINS on {}, scored as gins replay scores (horizontal error at the antenna, RTK-fixed epochs):", d.name);
+    print!("{}", t.render());
+    if let Some(rms) = rms_with_gnss {
+        println!("\nRMS horizontal error with GNSS: {} m", sig(rms, 3));
+    }
+    Ok(())
+}
+
 /// Run the replay and report.
 pub fn run(args: &Args) -> anyhow::Result<()> {
     let mut d = Dataset::load(&args.config)?;
@@ -217,6 +294,16 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let schedule: Option<OutageSchedule> = args.outages.as_deref().map(str::parse).transpose()?;
     if let Some(s) = &schedule {
         s.validate()?;
+    }
+    if args.export_kfgins.is_some() || !args.score_kfgins.is_empty() {
+        let groups = outage_groups(&d, schedule.as_ref(), &gnss_span(&d.gnss)?);
+        if let Some(dir) = &args.export_kfgins {
+            export_kfgins(&d, &groups, dir)?;
+        }
+        if !args.score_kfgins.is_empty() {
+            score_kfgins(&d, &groups, &args.score_kfgins, args.json)?;
+        }
+        return Ok(());
     }
     // Progress only where someone watches: on a terminal, not into a log file.
     let show = !args.json && std::io::IsTerminal::is_terminal(&std::io::stderr());
@@ -254,17 +341,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let clean_wall_s = clean_started.elapsed().as_secs_f64();
     let last_rtk = clean.span.last_rtk_s;
     anyhow::ensure!(last_rtk.is_finite(), "{}: no RTK-fixed epochs to score against", d.gnss.display());
-    // The groups of windows to score: the dataset's schedule, or the one given.
-    let groups: Vec<(f64, Vec<Window>)> = match &schedule {
-        Some(schedule) => {
-            let set = schedule.windows(clean.span.first_s, last_rtk);
-            let mut lengths: Vec<f64> = set.iter().map(|w| w.duration_s).collect();
-            lengths.sort_by(f64::total_cmp);
-            lengths.dedup_by(|a, b| (*a - *b).abs() < 1e-9);
-            lengths.iter().map(|&l| (l, set.iter().filter(|w| (w.duration_s - l).abs() < 1e-9).copied().collect())).collect()
-        }
-        None => d.outages.durations_s.iter().map(|&l| (l, windows(&d.outages, l, last_rtk))).collect(),
-    };
+    let groups = outage_groups(&d, schedule.as_ref(), &clean.span);
     let mut samples = clean.imu_samples;
     let mut outages = Vec::new();
     let mut traces = Vec::new();
