@@ -9,7 +9,6 @@
 //! The aided attitude is not truth: its own error (a few tenths of a degree in roll and pitch
 //! on the drive while RTK is fused) is in every difference, the same for any way of reading.
 
-use crate::imu_csv::ImuCsvError;
 use crate::replay::{Dataset, GnssStream};
 use gins_fusion::attitude::Euler;
 use gins_fusion::eskf::state::Nominal;
@@ -49,15 +48,11 @@ pub fn measure(d: &Dataset, nav: NavigatorConfig, stretch_s: f64) -> anyhow::Res
     let mut free: Option<(Nominal, Strapdown)> = None;
     let (mut sum_sq, mut stretches) = (Vec3::zeros(), 0usize);
     for row in d.imu_reader()? {
-        let sample = match row {
-            Ok(s) => mounting.apply(&s),
-            Err(e @ ImuCsvError::Io { .. }) => return Err(e.into()),
-            // A refused row is the reader's to report (gins replay counts them); here it only
-            // ends the stretch, which would otherwise integrate across it.
-            Err(_) => {
-                free = None;
-                continue;
-            }
+        // A refused row is the reader's to report (gins replay counts them); here it only ends
+        // the stretch, which would otherwise integrate across it.
+        let Some(sample) = mounting.apply_row(row)? else {
+            free = None;
+            continue;
         };
         while fixes.peek()?.is_some_and(|f| f.t_s < sample.t_s) {
             let f = fixes.next_fix()?.expect("peeked");

@@ -409,6 +409,16 @@ impl Mounting {
     pub fn apply(&self, s: &ImuSample) -> ImuSample {
         ImuSample { t_s: s.t_s + self.time_offset_s, dt_s: s.dt_s, dtheta_b_rad: self.c_bs * s.dtheta_b_rad, dv_b_m_per_s: self.c_bs * s.dv_b_m_per_s }
     }
+
+    /// A row of the reader in the body frame: `Ok(None)` for a row the reader refused (its
+    /// caller counts it; the reader logs it), an error when the file cannot be read.
+    pub fn apply_row(&self, row: Result<ImuSample, ImuCsvError>) -> Result<Option<ImuSample>, ImuCsvError> {
+        match row {
+            Ok(s) => Ok(Some(self.apply(&s))),
+            Err(e @ ImuCsvError::Io { .. }) => Err(e),
+            Err(_) => Ok(None),
+        }
+    }
 }
 
 #[cfg(test)]

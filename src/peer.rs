@@ -14,7 +14,6 @@
 //!
 //! KF-GINS itself is not part of gins (GPL-3): it is built and run beside it.
 
-use crate::imu_csv::ImuCsvError;
 use crate::replay::{Dataset, GnssStream};
 use crate::score::{Scorer, SolutionSample, WindowScore};
 use anyhow::Context;
@@ -48,13 +47,9 @@ pub fn export(d: &Dataset, groups: &[(f64, Vec<Window>)], dir: &Path) -> anyhow:
     let (imu_path, mut imu) = create("imu.txt".into())?;
     let (mut lines, mut refused) = (0u64, 0u64);
     for row in d.imu_reader()? {
-        let s = match row {
-            Ok(s) => mounting.apply(&s),
-            Err(e @ ImuCsvError::Io { .. }) => return Err(e.into()),
-            Err(_) => {
-                refused += 1;
-                continue;
-            }
+        let Some(s) = mounting.apply_row(row)? else {
+            refused += 1;
+            continue;
         };
         let (a, v) = (s.dtheta_b_rad, s.dv_b_m_per_s);
         writeln!(imu, "{:.6} {:.9e} {:.9e} {:.9e} {:.9e} {:.9e} {:.9e}", s.t_s, a.x, a.y, a.z, v.x, v.y, v.z)

@@ -13,7 +13,7 @@
 //! inputs of any length.
 
 use crate::config::{parse_toml, ConfigError, Origin};
-use crate::imu_csv::{ImuClock, ImuCsvError, ImuCsvReader, ImuFormat, ImuLayout, ImuUnits, Mounting};
+use crate::imu_csv::{ImuClock, ImuCsvReader, ImuFormat, ImuLayout, ImuUnits, Mounting};
 use crate::score::{Scorer, SolutionSample};
 pub use crate::score::WindowScore;
 use crate::solution::SolutionWriter;
@@ -504,13 +504,9 @@ pub fn pass(
     let mut imu = d.imu_reader()?;
     #[allow(clippy::while_let_on_iterator, reason = "the reader is asked for its position inside the loop")]
     while let Some(row) = imu.next() {
-        let sample = match row {
-            Ok(s) => mounting.apply(&s),
-            Err(e @ ImuCsvError::Io { .. }) => return Err(e.into()),
-            Err(_) => {
-                refused += 1;
-                continue;
-            }
+        let Some(sample) = mounting.apply_row(row)? else {
+            refused += 1;
+            continue;
         };
         // Fixes valid before this sample go in first: the state is then less than one IMU
         // interval before them and they are fused directly (the navigator moves its prediction
