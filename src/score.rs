@@ -138,7 +138,9 @@ impl Scorer {
                     if e > a.max {
                         (a.max, a.sigma_at_max) = (e, sigma);
                     }
-                    a.max_normalized = a.max_normalized.max(e / sigma);
+                    // NaN, and so it stays, for a solution without σ (f64::max would drop it).
+                    let normalized = e / sigma;
+                    a.max_normalized = if normalized.is_nan() || a.max_normalized.is_nan() { f64::NAN } else { a.max_normalized.max(normalized) };
                     a.sum_sq += e * e;
                     a.n += 1;
                     a.sigma_end = sigma;

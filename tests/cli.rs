@@ -328,7 +328,10 @@ fn replay_exports_the_drive_for_the_peer_and_scores_its_result() {
     assert_eq!(windows.len(), 5);
     for w in windows {
         assert!((w["max_horizontal_m"].as_f64().unwrap() - 0.05).abs() < 1e-4, "{w}");
+        // KF-GINS's result carries no σ: none is made up.
+        assert!(w["max_normalized_horizontal"].is_null() && w["predicted_sigma_horizontal_m"].is_null(), "{w}");
     }
+    assert!(v["outages"][0]["inside_3_sigma"].is_null(), "{v}");
     assert!((v["rms_horizontal_m_with_gnss"].as_f64().unwrap() - 0.05).abs() < 1e-4, "{v}");
     std::fs::write(dir.join("bad.nav"), "0 243300 40.1 -105.1 1600 0 0 0 0 0 0\n0 243300.25 40.1 x 1600 0 0 0 0 0 0\n").unwrap();
     let out = replay(&["--score-kfgins", &format!("60={}", dir.join("bad.nav").display())]);

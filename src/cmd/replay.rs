@@ -68,8 +68,8 @@ pub struct OutageReport {
     /// Mean of the per-window maxima (m).
     pub mean_max_horizontal_m: f64,
     /// Windows whose error stayed inside the 3σ predicted at each of its epochs
-    /// ([`WindowScore::inside_3_sigma`]).
-    pub inside_3_sigma: usize,
+    /// ([`WindowScore::inside_3_sigma`]); none for a solution without σ (KF-GINS's).
+    pub inside_3_sigma: Option<usize>,
 }
 
 /// What `gins replay` reports.
@@ -246,7 +246,7 @@ fn score_kfgins(d: &Dataset, groups: &[(f64, Vec<Window>)], runs: &[String], jso
         outages.push(OutageReport {
             duration_s: l,
             mean_max_horizontal_m: scores.iter().map(|w| w.max_horizontal_m).sum::<f64>() / n,
-            inside_3_sigma: 0,
+            inside_3_sigma: None,
             windows: scores,
         });
     }
@@ -352,7 +352,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         outages.push(OutageReport {
             duration_s: *l,
             mean_max_horizontal_m: p.windows.iter().map(|w| w.max_horizontal_m).sum::<f64>() / n,
-            inside_3_sigma: p.windows.iter().filter(|w| w.inside_3_sigma()).count(),
+            inside_3_sigma: Some(p.windows.iter().filter(|w| w.inside_3_sigma()).count()),
             windows: p.windows.clone(),
         });
         traces.push((*l, p.trace));
@@ -441,7 +441,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             sig(o.mean_max_horizontal_m, 3),
             sig(worst, 3),
             format!("{worst_normalized:.2}"),
-            format!("{}/{}", o.inside_3_sigma, o.windows.len()),
+            format!("{}/{}", o.inside_3_sigma.unwrap_or(0), o.windows.len()),
         ]);
     }
     println!("(inside 3σ: every withheld RTK epoch's error within 3× the σ predicted at that epoch)");
