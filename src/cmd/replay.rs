@@ -72,6 +72,19 @@ pub struct OutageReport {
     pub inside_3_sigma: Option<usize>,
 }
 
+impl OutageReport {
+    /// The report of one length's `windows`; `with_sigma` when the solution predicted a σ.
+    fn new(duration_s: f64, windows: Vec<WindowScore>, with_sigma: bool) -> Self {
+        let n = windows.len().max(1) as f64;
+        Self {
+            duration_s,
+            mean_max_horizontal_m: windows.iter().map(|w| w.max_horizontal_m).sum::<f64>() / n,
+            inside_3_sigma: with_sigma.then(|| windows.iter().filter(|w| w.inside_3_sigma()).count()),
+            windows,
+        }
+    }
+}
+
 /// What `gins replay` reports.
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct ReplayReport {
@@ -242,13 +255,7 @@ fn score_kfgins(d: &Dataset, groups: &[(f64, Vec<Window>)], runs: &[String], jso
             rms_with_gnss = Some(rms);
             continue;
         }
-        let n = scores.len().max(1) as f64;
-        outages.push(OutageReport {
-            duration_s: l,
-            mean_max_horizontal_m: scores.iter().map(|w| w.max_horizontal_m).sum::<f64>() / n,
-            inside_3_sigma: None,
-            windows: scores,
-        });
+        outages.push(OutageReport::new(l, scores, false));
     }
     if json {
         println!("{}", serde_json::json!({ "outages": outages, "rms_horizontal_m_with_gnss": rms_with_gnss }));
@@ -348,13 +355,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     for (k, (l, w)) in groups.iter().enumerate() {
         let p = pass(&d, nav, w, None, progress(format!("{l} s outages ({}/{})", k + 1, groups.len())))?;
         samples += p.imu_samples;
-        let n = p.windows.len().max(1) as f64;
-        outages.push(OutageReport {
-            duration_s: *l,
-            mean_max_horizontal_m: p.windows.iter().map(|w| w.max_horizontal_m).sum::<f64>() / n,
-            inside_3_sigma: Some(p.windows.iter().filter(|w| w.inside_3_sigma()).count()),
-            windows: p.windows.clone(),
-        });
+        outages.push(OutageReport::new(*l, p.windows, true));
         traces.push((*l, p.trace));
     }
     if show {
