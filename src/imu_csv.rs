@@ -18,14 +18,17 @@
 //! The time stamps are used as they are ([`ImuClock::AsLogged`]), or, for a rate file written
 //! by a logger that polls a free-running sensor, rows that repeat the previous one are dropped
 //! and the others put on the sensor's own clock ([`ImuClock::Polled`],
-//! [`crate::sensor_clock`]). A logger whose clock runs at the wrong rate stamps the rows
+//! [`crate::sensor_clock`]), or rebuilt on the sensor's own sample grid with the samples no
+//! read saw put back ([`ImuClock::SensorGrid`], [`crate::sensor_grid`]). A logger whose clock runs at the wrong rate stamps the rows
 //! increasingly late or early; [`ImuCsvReader::with_clock_drift`] takes that rate error out
 //! (about the first row) before anything else sees the times, so the rates are integrated over
 //! the true intervals.
 
 use crate::sensor_clock::{Clocked, PolledClock};
+use crate::sensor_grid::{GridSample, SensorGrid};
 use gins_fusion::imu::ImuSample;
 use gins_fusion::{Mat3, Vec3};
+use std::collections::VecDeque;
 use std::io::BufRead;
 use std::path::{Path, PathBuf};
 
@@ -77,17 +80,20 @@ pub enum ImuClock {
     AsLogged,
     /// The rows are reads of a polled, free-running sensor ([`crate::sensor_clock`]).
     Polled,
+    /// As `Polled`, and the samples no read saw restored on the sensor's grid
+    /// ([`crate::sensor_grid`]).
+    SensorGrid,
 }
 
 /// [`ImuClock::Polled`] asked of an increments file, which carries its own intervals.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
-#[error("imu_clock = \"polled\" applies to rate files, not to increments")]
+#[error("imu_clock = \"polled\" or \"sensor_grid\" applies to rate files, not to increments")]
 pub struct ClockNotApplicable;
 
 impl ImuClock {
     /// Whether this clock can time a file of `layout`.
     pub fn check(self, layout: ImuLayout) -> Result<(), ClockNotApplicable> {
-        if self == ImuClock::Polled && layout != ImuLayout::Rates {
+        if self != ImuClock::AsLogged && layout != ImuLayout::Rates {
             return Err(ClockNotApplicable);
         }
         Ok(())
@@ -183,6 +189,9 @@ pub struct ImuCsvReader<R> {
     layout: ImuLayout,
     units: ImuUnits,
     clock: Option<PolledClock>,
+    grid: Option<SensorGrid>,
+    /// What the grid has released, in file order with the row errors between.
+    queue: VecDeque<Result<ImuSample, ImuCsvError>>,
     drift: Option<DriftCorrection>,
     bytes: u64,
 }
@@ -198,7 +207,7 @@ impl ImuCsvReader<std::io::BufReader<std::fs::File>> {
 impl<R: BufRead> ImuCsvReader<R> {
     /// Read from any buffered input; `path` names it in errors.
     pub fn new(input: R, path: &Path) -> Self {
-        Self { input, path: path.to_path_buf(), line: 0, text: Vec::new(), last_t_s: None, layout: ImuLayout::Rates, units: ImuUnits::default(), clock: None, drift: None, bytes: 0 }
+        Self { input, path: path.to_path_buf(), line: 0, text: Vec::new(), last_t_s: None, layout: ImuLayout::Rates, units: ImuUnits::default(), clock: None, grid: None, queue: VecDeque::new(), drift: None, bytes: 0 }
     }
 
     /// Read `layout` in `units` (default: rates in SI).
@@ -208,11 +217,12 @@ impl<R: BufRead> ImuCsvReader<R> {
         self
     }
 
-    /// Take the sample times from `clock`; [`ImuClock::Polled`] applies to rate files only (an
-    /// increment already carries its own interval).
+    /// Take the sample times from `clock`; [`ImuClock::Polled`] and [`ImuClock::SensorGrid`]
+    /// apply to rate files only (an increment already carries its own interval).
     pub fn with_clock(mut self, clock: ImuClock) -> Result<Self, ClockNotApplicable> {
         clock.check(self.layout)?;
         self.clock = (clock == ImuClock::Polled).then(PolledClock::new);
+        self.grid = (clock == ImuClock::SensorGrid).then(SensorGrid::new);
         Ok(self)
     }
 
@@ -227,9 +237,23 @@ impl<R: BufRead> ImuCsvReader<R> {
         Ok(self)
     }
 
-    /// Rows dropped so far because they repeat the previous row ([`ImuClock::Polled`]).
+    /// Rows dropped so far because they repeat the previous row ([`ImuClock::Polled`],
+    /// [`ImuClock::SensorGrid`]).
     pub fn repeated_rows(&self) -> u64 {
-        self.clock.as_ref().map_or(0, |c| c.repeated)
+        self.clock.as_ref().map_or(0, |c| c.repeated) + self.grid.as_ref().map_or(0, SensorGrid::repeated)
+    }
+
+    /// Samples no read saw, restored so far, and zones left as read ([`ImuClock::SensorGrid`]).
+    pub fn restored_samples(&self) -> (u64, u64) {
+        self.grid.as_ref().map_or((0, 0), |g| (g.restored, g.zones_left))
+    }
+
+    /// Move what the grid has released to the queue, as increments.
+    fn drain_grid(&mut self) {
+        let Some(grid) = &mut self.grid else { return };
+        while let Some(GridSample { t_s, dt_s, values: v, .. }) = grid.pop() {
+            self.queue.push_back(Ok(ImuSample::from_rates(t_s, dt_s, Vec3::new(v[3], v[4], v[5]), Vec3::new(v[0], v[1], v[2]))));
+        }
     }
 
     /// Bytes read so far (for progress).
@@ -314,9 +338,20 @@ impl<R: BufRead> Iterator for ImuCsvReader<R> {
 
     fn next(&mut self) -> Option<Self::Item> {
         loop {
+            if let Some(item) = self.queue.pop_front() {
+                return Some(item);
+            }
             self.text.clear();
             match self.input.read_until(b'\n', &mut self.text) {
-                Ok(0) => return None,
+                Ok(0) => {
+                    let grid = self.grid.as_mut()?;
+                    if grid.is_empty() {
+                        return None;
+                    }
+                    grid.finish();
+                    self.drain_grid();
+                    continue;
+                }
                 Ok(n) => self.bytes += n as u64,
                 Err(source) => return Some(Err(ImuCsvError::Io { path: self.path.clone(), source })),
             }
@@ -348,6 +383,9 @@ impl<R: BufRead> Iterator for ImuCsvReader<R> {
                 if let Some(clock) = &mut self.clock {
                     clock.push(v[0], values);
                 }
+                if let Some(grid) = &mut self.grid {
+                    grid.push(v[0], values);
+                }
                 continue;
             };
             let dt = v[0] - previous;
@@ -357,11 +395,27 @@ impl<R: BufRead> Iterator for ImuCsvReader<R> {
                     clock.restart();
                     clock.push(v[0], values);
                 }
-                return Some(Err(if dt <= 0.0 {
+                let error = if dt <= 0.0 {
                     self.row_error("time not increasing", format!("time {} s does not advance past {previous} s", v[0]))
                 } else {
                     self.row_error("gap", format!("gap of {dt:.3} s before this row: not integrated across"))
-                }));
+                };
+                // The grid releases the rows before this one first, then starts again.
+                if let Some(grid) = &mut self.grid {
+                    grid.restart();
+                    self.drain_grid();
+                    self.queue.push_back(Err(error));
+                    if let Some(grid) = &mut self.grid {
+                        grid.push(v[0], values);
+                    }
+                    continue;
+                }
+                return Some(Err(error));
+            }
+            if let Some(grid) = &mut self.grid {
+                grid.push(v[0], values);
+                self.drain_grid();
+                continue;
             }
             let (t, dt) = match &mut self.clock {
                 None => (v[0], dt),
@@ -556,5 +610,31 @@ mod tests {
         assert!((s.t_s - 0.040).abs() < 1e-12 && (s.dt_s - 0.020).abs() < 1e-12, "from the row at 0.020 s: {s:?}");
         let increments = ImuCsvReader::new(text.as_bytes(), Path::new("p.csv")).with_format(ImuLayout::Increments, ImuUnits::default()).with_clock(ImuClock::Polled);
         assert!(increments.is_err_and(|e| e.to_string().contains("imu_clock")));
+    }
+
+    /// With `imu_clock = "sensor_grid"` the grid holds rows back, yet every row comes out, in
+    /// file order: the samples before a time step, then its error, then the samples after it,
+    /// and the rest at the end of the file; the repeat is dropped and counted.
+    #[test]
+    fn the_sensor_grid_releases_every_row_in_file_order() {
+        let mut text = String::new();
+        for k in 0..60 {
+            text += &format!("{:.3},0,0,-9.8,{},0,0\n", 0.01 * f64::from(k), 0.001 * f64::from(k % 7));
+        }
+        text += "0.100,0,0,-9.8,0.5,0,0\n";
+        for k in 0..40 {
+            let gyro = if k == 20 { 0.019 } else { 0.001 * f64::from(k) };
+            text += &format!("{:.3},0,0,-9.8,{gyro},0,0\n", 0.11 + 0.01 * f64::from(k));
+        }
+        let mut reader = ImuCsvReader::new(text.as_bytes(), Path::new("g.csv")).with_clock(ImuClock::SensorGrid).unwrap();
+        let out: Vec<_> = reader.by_ref().collect();
+        assert_eq!(reader.repeated_rows(), 1, "the row at k = 20 repeats k = 19");
+        let step = out.iter().position(Result::is_err).expect("the time step is reported");
+        assert!(out[step].as_ref().is_err_and(|e| e.to_string().contains("does not advance")));
+        assert_eq!(step, 59, "the 59 samples before the step (the first row starts the clock) come first");
+        // After the step: its row starts the clock again; 40 rows, one a repeat.
+        assert_eq!(out.len() - step - 1, 39, "{} after the step", out.len() - step - 1);
+        assert!(out.iter().filter_map(|r| r.as_ref().ok()).collect::<Vec<_>>().windows(2).enumerate().all(|(i, w)| i + 1 == step || w[1].t_s > w[0].t_s));
+        assert_eq!(reader.restored_samples().0, 0, "too little history to restore anything");
     }
 }

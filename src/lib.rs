@@ -20,6 +20,8 @@
 //!   solution, a measure of the data independent of the scoring.
 //! - [`sensor_clock`]: the sample clock of a polled sensor: repeated rows dropped, read-time
 //!   jitter smoothed.
+//! - [`sensor_grid`]: a polled sensor's rows rebuilt on its own sample grid, the samples no
+//!   read saw restored.
 //! - [`solution`]: the navigation solution at IMU rate as CSV.
 
 pub mod attitude_drift;
@@ -36,4 +38,5 @@ pub mod replay;
 pub mod report;
 pub mod score;
 pub mod sensor_clock;
+pub mod sensor_grid;
 pub mod solution;

@@ -48,7 +48,8 @@ pub struct Dataset {
     pub imu_layout: ImuLayout,
     /// `as_logged` (the default) or `polled`: the rows are reads of a free-running sensor, so
     /// rows repeating the previous one are dropped and the times put on the sensor's clock
-    /// ([`crate::sensor_clock`]). Rate files only.
+    /// ([`crate::sensor_clock`]), or `sensor_grid`: as `polled`, with the samples no read saw
+    /// restored ([`crate::sensor_grid`]). Rate files only.
     #[serde(default)]
     pub imu_clock: ImuClock,
     /// Factors from the IMU file's units to SI (default: already SI), e.g.
@@ -460,8 +461,11 @@ pub struct Pass {
     pub imu_samples: u64,
     /// IMU rows refused.
     pub imu_refused: u64,
-    /// IMU rows dropped as repeats of the previous row (`imu_clock = "polled"`).
+    /// IMU rows dropped as repeats of the previous row (`imu_clock = "polled"` or
+    /// `"sensor_grid"`).
     pub imu_repeated: u64,
+    /// IMU samples no read saw, restored, and zones left as read (`imu_clock = "sensor_grid"`).
+    pub imu_restored: (u64, u64),
     /// The navigator's counters.
     pub counters: gins_fusion::nav::NavCounters,
     /// GNSS positions not fused, by reason ([`gins_fusion::eskf::control::RejectReason::name`]):
@@ -564,6 +568,7 @@ pub fn pass(
         imu_samples: samples,
         imu_refused: refused,
         imu_repeated: imu.repeated_rows(),
+        imu_restored: imu.restored_samples(),
         counters: navigator.counters(),
         gnss_rejected_by_reason: rejected_by_reason,
         gnss_innovations: innovations,

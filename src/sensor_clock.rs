@@ -36,13 +36,12 @@
 //! restarted from the RTK-aided solution every 20 s drifts from it by 0.49° RMS in roll and
 //! 0.98° in pitch with the rows as logged, 0.48° and 0.65° on this clock (30 s: 0.75° / 1.26°
 //! against 0.59° / 0.81°; `gins replay --config config/datasets/rtklib-drive.toml
-//! --attitude-drift 20`, [`crate::attitude_drift`]). Rebuilding the sensor's grid instead, the
-//! unread samples filled by holding, linear or linear-prediction interpolation and placed by
-//! the read times or by the predictor, drifted as much or more (measured before the stamps'
-//! clock drift was taken out: pitch 0.65–1.05° against 0.64°; 60 s outages 163–192 m against
-//! 141 m in general mode), so this clock stays; why even spacing does better
-//! than the rebuilt grid is not settled. Nor do the unread samples set the pitch drift: over
-//! 0.5 s stretches it is the same with and without a gap in them.
+//! --attitude-drift 20`, [`crate::attitude_drift`]). The unread samples still lose their
+//! rotation here; [`crate::sensor_grid`] finds them and puts them back, and halves the pitch
+//! drift again. (Earlier attempts at a rebuilt grid drifted as much or more than this clock:
+//! they placed each loss by the read times or by the predictor alone, without the strict
+//! alternation of repeats and losses that pins it to one interval, and a restored sample in
+//! the wrong place costs more than a lost one.)
 
 /// Fixed gain g of the settled filter: a time constant of 1/g samples (10 s at 100 Hz) — long
 /// against the pattern of the read latency (on the drive, a ±17 ms sawtooth every 1.955 s),
@@ -100,10 +99,24 @@ impl PolledClock {
     /// One row: its read time (s) and its six values as logged. The caller has checked that
     /// the read time advances.
     pub fn push(&mut self, read_s: f64, values: [f64; 6]) -> Clocked {
-        if self.previous_values.replace(values) == Some(values) {
-            self.repeated += 1;
+        if self.is_repeat(values) {
             return Clocked::Repeated;
         }
+        self.track(read_s, 1)
+    }
+
+    /// Whether a row's values repeat the previous row's exactly (counted in `repeated`).
+    pub fn is_repeat(&mut self, values: [f64; 6]) -> bool {
+        let repeat = self.previous_values.replace(values) == Some(values);
+        self.repeated += u64::from(repeat);
+        repeat
+    }
+
+    /// Track a new sample read at `read_s`, `periods` sensor periods after the previous one
+    /// (1, or more when samples between them went unread: [`crate::sensor_grid`]): the
+    /// α–β update with a k-step prediction, t⁻ = t + k·T, T ← T + h·e/k.
+    pub fn track(&mut self, read_s: f64, periods: u32) -> Clocked {
+        let k = f64::from(periods.max(1));
         let n = self.rows;
         self.rows += 1;
         let Some((t, period)) = self.state else {
@@ -112,14 +125,14 @@ impl PolledClock {
         };
         if n == 1 {
             // Two rows: the line through them (the growing-memory gains at n = 1 are g = h = 1).
-            let period = read_s - t;
+            let period = (read_s - t) / k;
             self.state = Some((read_s, period));
-            return Clocked::Sample { t_s: read_s, dt_s: period };
+            return Clocked::Sample { t_s: read_s, dt_s: read_s - t };
         }
         let (g, h) = gains(n);
-        let predicted = t + period;
+        let predicted = t + k * period;
         let e = read_s - predicted;
-        let (t_new, period_new) = (predicted + g * e, period + h * e);
+        let (t_new, period_new) = (predicted + g * e, period + h * e / k);
         self.state = Some((t_new, period_new));
         Clocked::Sample { t_s: t_new, dt_s: t_new - t }
     }

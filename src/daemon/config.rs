@@ -223,8 +223,10 @@ pub enum SourceConfig {
         /// Factors from the file's units to SI (default: already SI).
         #[serde(default)]
         imu_units: ImuUnits,
-        /// `as_logged` or `polled`: rows of a polled sensor, repeats dropped and the times put
-        /// on the sensor's clock ([`crate::sensor_clock`]). Rate files only.
+        /// `as_logged`, `polled` (rows of a polled sensor, repeats dropped and the times put
+        /// on the sensor's clock, [`crate::sensor_clock`]) or `sensor_grid` (as `polled`, the
+        /// samples no read saw restored, [`crate::sensor_grid`]; up to a second later). Rate
+        /// files only.
         #[serde(default)]
         imu_clock: ImuClock,
         /// Pace.
