@@ -287,8 +287,8 @@ fn replay_configured_as_the_peer_gives_the_peers_figures() {
 }
 
 /// `--export-kfgins` writes the drive in the peer's input formats: a line per IMU sample as gins
-/// reads it (53 719: the 54 858 rows less the first, whose interval is unknown, and the 1138
-/// repeats), the 2189 RTK-fixed epochs, and per outage length the epochs outside its windows
+/// reads it (55 128: the 54 858 rows less the first, whose interval is unknown, and the 1138
+/// repeats, and the 1409 samples the logger never read, restored), the 2189 RTK-fixed epochs, and per outage length the epochs outside its windows
 /// (4 Hz × L s × windows withheld: 240, 720, 1200). `--score-kfgins` scores a navigation result
 /// as gins's are: the RTK track itself as the IMU's, level and heading north, puts the antenna
 /// 5 cm west of it (the lever arm (0, −0.05, 0) m), so every window's maximum and the RMS with
@@ -304,7 +304,7 @@ fn replay_exports_the_drive_for_the_peer_and_scores_its_result() {
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let lines = |name: &str| std::fs::read_to_string(dir.join(name)).unwrap().lines().map(str::to_owned).collect::<Vec<_>>();
     let imu = lines("imu.txt");
-    assert_eq!(imu.len(), 53_719);
+    assert_eq!(imu.len(), 55_128);
     assert_eq!(imu[0].split_whitespace().count(), 7);
     let gnss = lines("gnss.txt");
     assert_eq!(gnss.len(), 2189);
@@ -499,30 +499,33 @@ fn replay_drops_the_rows_a_polled_sensor_repeats() {
 }
 
 /// `gins replay --attitude-drift 20` on the drive: the free strapdown, restarted from the aided
-/// solution every 20 s, drifts from it by some tenths of a degree in roll and pitch — and less
-/// in pitch (0.65° RMS against 0.98° when measured) with the rows on the sensor's clock than
-/// as logged, which is why the dataset reads them so.
+/// solution every 20 s, drifts from it by some tenths of a degree in roll and pitch — less in
+/// pitch with the rows on the sensor's clock than as logged (0.65° RMS against 0.98° when
+/// measured), and less again with the samples the logger never read restored on the sensor's
+/// grid (0.31°), which is why the dataset reads them so.
 #[test]
-fn the_drive_drifts_less_on_the_sensors_clock() {
+fn the_drive_drifts_less_on_the_sensors_clock_and_least_on_its_grid() {
     let root = env!("CARGO_MANIFEST_DIR");
     let dir = scratch_dir("drift");
-    let logged = dir.join("drive-as-logged.toml");
     let base = std::fs::read_to_string(format!("{root}/config/datasets/rtklib-drive.toml")).unwrap();
-    assert!(base.contains("imu_clock = \"polled\""));
-    std::fs::write(&logged, base.replace("imu_clock = \"polled\"", "imu_clock = \"as_logged\"").replace("\"../shared", &format!("\"{root}/../shared"))).unwrap();
-    let drift = |config: &std::path::Path| {
-        let out = Command::new(env!("CARGO_BIN_EXE_gins")).current_dir(root).args(["replay", "--attitude-drift", "20", "--json", "--config"]).arg(config).output().unwrap();
+    assert!(base.contains("imu_clock = \"sensor_grid\""));
+    let drift = |clock: &str| {
+        let config = dir.join(format!("drive-{clock}.toml"));
+        std::fs::write(&config, base.replace("imu_clock = \"sensor_grid\"", &format!("imu_clock = \"{clock}\"")).replace("\"../shared", &format!("\"{root}/../shared"))).unwrap();
+        let out = Command::new(env!("CARGO_BIN_EXE_gins")).current_dir(root).args(["replay", "--attitude-drift", "20", "--json", "--config"]).arg(&config).output().unwrap();
         assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
         serde_json::from_slice::<serde_json::Value>(&out.stdout).unwrap()
     };
-    let (polled, as_logged) = (drift(std::path::Path::new("config/datasets/rtklib-drive.toml")), drift(&logged));
+    let (grid, polled, as_logged) = (drift("sensor_grid"), drift("polled"), drift("as_logged"));
     std::fs::remove_dir_all(&dir).unwrap();
     let f = |v: &serde_json::Value, k: &str| v[k].as_f64().unwrap();
-    assert!(f(&polled, "stretches") >= 20.0, "{polled}");
-    for v in [&polled, &as_logged] {
+    assert!(f(&grid, "stretches") >= 20.0, "{grid}");
+    for v in [&grid, &polled, &as_logged] {
         assert!(f(v, "rms_roll_deg") > 0.05 && f(v, "rms_roll_deg") < 2.0 && f(v, "rms_pitch_deg") > 0.05 && f(v, "rms_pitch_deg") < 2.0, "{v}");
     }
     assert!(f(&polled, "rms_pitch_deg") < 0.85 * f(&as_logged, "rms_pitch_deg"), "{polled} against {as_logged}");
+    assert!(f(&grid, "rms_pitch_deg") < 0.7 * f(&polled, "rms_pitch_deg"), "{grid} against {polled}");
+    assert!(f(&grid, "rms_roll_deg") < f(&polled, "rms_roll_deg"), "{grid} against {polled}");
 }
 
 /// The ground mode on the recorded drive holds what was measured when the ZUPT detector learnt
