@@ -290,10 +290,10 @@ impl Predictor {
             let mut normal = SMatrix::<f64, ORDER, ORDER>::zeros();
             let mut rhs = SVector::<f64, ORDER>::zeros();
             let lagged = |k: usize| SVector::<f64, ORDER>::from_fn(|i, _| x[k - 1 - i][c]);
-            for k in ORDER..x.len() {
+            for (k, next) in x.iter().enumerate().skip(ORDER) {
                 let h = lagged(k);
                 normal += h * h.transpose();
-                rhs += h * x[k][c];
+                rhs += h * next[c];
             }
             // A relative ridge keeps a constant or noiseless channel solvable.
             let ridge = 1e-9 * normal.trace() / ORDER as f64 + f64::MIN_POSITIVE;
@@ -393,9 +393,12 @@ mod tests {
         })
     }
 
+    /// A time (s) and six values.
+    type Stamped = (f64, [f64; 6]);
+
     /// What a logger polling every `poll_s` (± `jitter_s`, stamped in whole ms) writes of a
     /// sensor sampling at `odr_hz`: the rows, and the true samples (time, values).
-    fn polled(odr_hz: f64, poll_s: f64, jitter_s: f64, seconds: f64) -> (Vec<(f64, [f64; 6])>, Vec<(f64, [f64; 6])>) {
+    fn polled(odr_hz: f64, poll_s: f64, jitter_s: f64, seconds: f64) -> (Vec<Stamped>, Vec<Stamped>) {
         let (mut noise, mut timer) = (7u64, 11u64);
         let truth: Vec<(f64, [f64; 6])> = (0..(seconds * odr_hz) as usize).map(|j| j as f64 / odr_hz).map(|t| (t, signal(t, &mut noise))).collect();
         let mut rows = Vec::new();
