@@ -91,7 +91,7 @@ struct Row {
 
 /// The rows of a polled sensor, rebuilt on its own sample grid (module docs). Push rows in
 /// order, take the samples from [`SensorGrid::pop`]; they come out up to a zone later than
-/// the rows (about 0.7 s on the drive).
+/// the rows (up to about a second on the drive: a zone and the rows either side of it).
 #[derive(Debug, Clone)]
 pub struct SensorGrid {
     clock: PolledClock,
@@ -280,27 +280,37 @@ struct Predictor {
 }
 
 impl Predictor {
-    /// Least squares over `samples` (the normal equations, Cholesky); `None` when a channel's
-    /// equations are singular.
+    /// Least squares over `samples`, each x_k for k ≥ ORDER predicted from the ORDER before it:
+    /// the covariance method of linear prediction (Makhoul 1975, "Linear prediction: a tutorial
+    /// review", Proc. IEEE 63(4), eqs. 12-14), φ(i, j) = Σ_k x_{k−i} x_{k−j}, the normal
+    /// equations Σ_j a_j φ(i, j) = φ(i, 0) (i = 1…ORDER) solved by Cholesky. Only φ(0, j) is
+    /// summed; the rest follows along the diagonals, φ(i+1, j+1) = φ(i, j) + x_{ORDER−1−i}
+    /// x_{ORDER−1−j} − x_{N−1−i} x_{N−1−j}. `None` when a channel's equations are singular.
     fn fit(samples: &VecDeque<[f64; 6]>) -> Option<Self> {
+        let (x, n) = (samples, samples.len());
         let mut taps = [SVector::<f64, ORDER>::zeros(); 6];
         let mut sigma = [0.0; 6];
-        let x: Vec<[f64; 6]> = samples.iter().copied().collect();
         for c in 0..6 {
-            let mut normal = SMatrix::<f64, ORDER, ORDER>::zeros();
-            let mut rhs = SVector::<f64, ORDER>::zeros();
-            let lagged = |k: usize| SVector::<f64, ORDER>::from_fn(|i, _| x[k - 1 - i][c]);
-            for (k, next) in x.iter().enumerate().skip(ORDER) {
-                let h = lagged(k);
-                normal += h * h.transpose();
-                rhs += h * next[c];
+            let mut phi = SMatrix::<f64, { ORDER + 1 }, { ORDER + 1 }>::zeros();
+            for j in 0..=ORDER {
+                phi[(0, j)] = (ORDER..n).map(|k| x[k][c] * x[k - j][c]).sum();
+                phi[(j, 0)] = phi[(0, j)];
             }
+            for i in 0..ORDER {
+                for j in i..ORDER {
+                    let next = phi[(i, j)] + x[ORDER - 1 - i][c] * x[ORDER - 1 - j][c] - x[n - 1 - i][c] * x[n - 1 - j][c];
+                    phi[(i + 1, j + 1)] = next;
+                    phi[(j + 1, i + 1)] = next;
+                }
+            }
+            let normal = phi.fixed_view::<ORDER, ORDER>(1, 1).into_owned();
+            let rhs = phi.fixed_view::<ORDER, 1>(1, 0).into_owned();
             // A relative ridge keeps a constant or noiseless channel solvable.
             let ridge = 1e-9 * normal.trace() / ORDER as f64 + f64::MIN_POSITIVE;
-            normal += SMatrix::<f64, ORDER, ORDER>::identity() * ridge;
-            let a = normal.cholesky()?.solve(&rhs);
-            let squares: f64 = (ORDER..x.len()).map(|k| (x[k][c] - a.dot(&lagged(k))).powi(2)).sum();
-            let rms = (squares / (x.len() - ORDER) as f64).sqrt();
+            let a = (normal + SMatrix::<f64, ORDER, ORDER>::identity() * ridge).cholesky()?.solve(&rhs);
+            // Σ e² = φ(0, 0) − 2 aᵀφ(·, 0) + aᵀΦa for any taps a.
+            let squares = (phi[(0, 0)] - 2.0 * a.dot(&rhs) + (a.transpose() * normal * a)[(0, 0)]).max(0.0);
+            let rms = (squares / (n - ORDER) as f64).sqrt();
             // A floor for a channel that the predictor fits exactly (a constant).
             sigma[c] = rms.max(1e-12 * (1.0 + x.iter().map(|v| v[c].abs()).fold(0.0, f64::max)));
             taps[c] = a;
