@@ -151,11 +151,11 @@ fn gains(n: u64) -> (f64, f64) {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
     /// Uniform in [−1, 1) from a seed (SplitMix64): the logger's timer jitter, reproducible.
-    fn jitter(state: &mut u64) -> f64 {
+    pub(crate) fn jitter(state: &mut u64) -> f64 {
         *state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
         let mut z = *state;
         z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);

@@ -384,13 +384,9 @@ impl Predictor {
 mod tests {
     use super::*;
 
-    /// Uniform in [−½, ½) from a seed (SplitMix64): reproducible noise and timer jitter.
+    /// Uniform in [−½, ½) from a seed: reproducible noise and timer jitter.
     fn uniform(state: &mut u64) -> f64 {
-        *state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = *state;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        0.5 * crate::sensor_clock::tests::jitter(state)
     }
 
     /// A 6-channel signal like the drive's: a slow motion plus vibration lines near 30 Hz of
