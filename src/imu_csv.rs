@@ -25,7 +25,7 @@
 //! the true intervals.
 
 use crate::sensor_clock::{Clocked, PolledClock};
-use crate::sensor_grid::{GridSample, SensorGrid};
+use crate::sensor_grid::{GridCounts, GridSample, SensorGrid};
 use gins_fusion::imu::ImuSample;
 use gins_fusion::{Mat3, Vec3};
 use std::collections::VecDeque;
@@ -243,9 +243,9 @@ impl<R: BufRead> ImuCsvReader<R> {
         self.clock.as_ref().map_or(0, |c| c.repeated) + self.grid.as_ref().map_or(0, SensorGrid::repeated)
     }
 
-    /// Samples no read saw, restored so far, and zones left as read ([`ImuClock::SensorGrid`]).
-    pub fn restored_samples(&self) -> (u64, u64) {
-        self.grid.as_ref().map_or((0, 0), |g| (g.restored, g.zones_left))
+    /// What the sensor grid restored so far ([`ImuClock::SensorGrid`]; zeros otherwise).
+    pub fn restored_samples(&self) -> GridCounts {
+        self.grid.as_ref().map_or_else(GridCounts::default, |g| g.counts)
     }
 
     /// Move what the grid has released to the queue, as increments.
@@ -635,6 +635,6 @@ mod tests {
         // After the step: its row starts the clock again; 40 rows, one a repeat.
         assert_eq!(out.len() - step - 1, 39, "{} after the step", out.len() - step - 1);
         assert!(out.iter().filter_map(|r| r.as_ref().ok()).collect::<Vec<_>>().windows(2).enumerate().all(|(i, w)| i + 1 == step || w[1].t_s > w[0].t_s));
-        assert_eq!(reader.restored_samples().0, 0, "too little history to restore anything");
+        assert_eq!(reader.restored_samples().restored, 0, "too little history to restore anything");
     }
 }

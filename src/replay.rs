@@ -464,8 +464,8 @@ pub struct Pass {
     /// IMU rows dropped as repeats of the previous row (`imu_clock = "polled"` or
     /// `"sensor_grid"`).
     pub imu_repeated: u64,
-    /// IMU samples no read saw, restored, and zones left as read (`imu_clock = "sensor_grid"`).
-    pub imu_restored: (u64, u64),
+    /// IMU samples no read saw, restored on the sensor's grid (`imu_clock = "sensor_grid"`).
+    pub imu_restored: crate::sensor_grid::GridCounts,
     /// The navigator's counters.
     pub counters: gins_fusion::nav::NavCounters,
     /// GNSS positions not fused, by reason ([`gins_fusion::eskf::control::RejectReason::name`]):

@@ -101,9 +101,16 @@ pub struct SensorGrid {
     rows_since_repeat: usize,
     history: VecDeque<[f64; 6]>,
     ready: VecDeque<GridSample>,
-    /// Samples put back.
+    /// What was restored so far.
+    pub counts: GridCounts,
+}
+
+/// What a [`SensorGrid`] restored.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+pub struct GridCounts {
+    /// Samples no read saw, put back.
     pub restored: u64,
-    /// Zones decided and restored.
+    /// Zones whose losses were put back.
     pub zones_restored: u64,
     /// Zones left as read (module docs).
     pub zones_left: u64,
@@ -125,9 +132,7 @@ impl SensorGrid {
             rows_since_repeat: 0,
             history: VecDeque::with_capacity(HISTORY + 2),
             ready: VecDeque::new(),
-            restored: 0,
-            zones_restored: 0,
-            zones_left: 0,
+            counts: GridCounts::default(),
         }
     }
 
@@ -191,7 +196,7 @@ impl SensorGrid {
             let dt_s = dt_s / f64::from(periods);
             if let Some(values) = row.lost_before {
                 self.ready.push_back(GridSample { t_s: t_s - dt_s, dt_s, values, restored: true });
-                self.restored += 1;
+                self.counts.restored += 1;
             }
             self.ready.push_back(GridSample { t_s, dt_s, values: row.values, restored: false });
         }
@@ -217,9 +222,9 @@ impl SensorGrid {
                 for (i, values) in losses {
                     self.pending[i].lost_before = Some(values);
                 }
-                self.zones_restored += 1;
+                self.counts.zones_restored += 1;
             }
-            None => self.zones_left += 1,
+            None => self.counts.zones_left += 1,
         }
         while !self.pending.is_empty() {
             self.release_front();
@@ -444,7 +449,7 @@ mod tests {
         let read: std::collections::BTreeSet<usize> = rows.iter().filter_map(|(_, v)| index_of(v)).collect();
         let lost = (first..=last).filter(|j| !read.contains(j)).count();
         assert!(lost > 100, "the scenario loses samples: {lost}");
-        assert_eq!(grid.zones_left, 0, "zones left as read");
+        assert_eq!(grid.counts.zones_left, 0, "zones left as read");
         // Every sample from the first to the last, once, in order.
         assert_eq!(out.len(), last - first + 1, "grid length against the sensor's samples");
         let mut misplaced = 0;
@@ -458,9 +463,9 @@ mod tests {
                 assert_eq!(s.values, truth[j].1, "sample {k} out of place");
             }
         }
-        assert_eq!(grid.restored as usize, out.iter().filter(|s| s.restored).count());
+        assert_eq!(grid.counts.restored as usize, out.iter().filter(|s| s.restored).count());
         assert!(misplaced * 20 < lost, "{misplaced} of {lost} restored in the wrong place");
-        let rms = (error / (6 * grid.restored) as f64).sqrt();
+        let rms = (error / (6 * grid.counts.restored) as f64).sqrt();
         assert!(rms < 0.02, "restored values off by {rms} RMS, against a vibration of 0.1-0.6");
         // The periods are the sensor's own.
         let period = out[out.len() / 2..].iter().map(|s| s.dt_s).sum::<f64>() / (out.len() - out.len() / 2) as f64;
@@ -478,8 +483,8 @@ mod tests {
     fn a_logger_that_loses_nothing_gets_nothing_restored() {
         let (rows, truth) = polled(50.0, 0.010, 0.0002, 30.0);
         let (grid, out) = rebuild(&rows);
-        assert_eq!(grid.restored, 0);
-        assert!(grid.zones_left > 0 && grid.zones_restored == 0);
+        assert_eq!(grid.counts.restored, 0);
+        assert!(grid.counts.zones_left > 0 && grid.counts.zones_restored == 0);
         assert!(out.len() + 4 >= truth.len(), "every sample read comes out: {} of {}", out.len(), truth.len());
         assert!(out.windows(2).all(|w| w[1].t_s > w[0].t_s));
     }

@@ -120,10 +120,9 @@ pub struct PassFigures {
     /// IMU rows dropped as repeats of the previous row (`imu_clock = "polled"` or
     /// `"sensor_grid"`).
     pub imu_repeated_rows: u64,
-    /// IMU samples no read saw, restored on the sensor's grid (`imu_clock = "sensor_grid"`).
-    pub imu_restored_samples: u64,
-    /// Zones of lost samples left as read (`imu_clock = "sensor_grid"`).
-    pub imu_zones_left_as_read: u64,
+    /// IMU samples no read saw, restored on the sensor's grid, and the zones of lost samples
+    /// restored and left as read (`imu_clock = "sensor_grid"`).
+    pub imu_restored: crate::sensor_grid::GridCounts,
     /// GNSS positions fused.
     pub gnss_fused: u64,
     /// GNSS positions not fused, by reason (`not_aligned`: before the filter started, …).
@@ -379,8 +378,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             samples_per_s: clean.imu_samples as f64 / clean_wall_s,
             solution_lines,
             imu_repeated_rows: clean.imu_repeated,
-            imu_restored_samples: clean.imu_restored.0,
-            imu_zones_left_as_read: clean.imu_restored.1,
+            imu_restored: clean.imu_restored,
             gnss_fused: clean.counters.gnss_fused,
             gnss_rejected_by_reason: clean.gnss_rejected_by_reason.clone(),
             gnss_mean_nis: clean.gnss_innovations.mean_nis(),
@@ -463,8 +461,8 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         format!(" ({})", each.join(", "))
     };
     println!(
-        "Pass without outages: {} GNSS fixes fused, {} rejected{reasons}, {} resets, {} zero-velocity updates; {} IMU rows refused, {} dropped as repeats, {} unread samples restored ({} zones left as read)",
-        c.gnss_fused, c.gnss_rejected, c.resets, c.zupts, clean.imu_refused, clean.imu_repeated, clean.imu_restored.0, clean.imu_restored.1
+        "Pass without outages: {} GNSS fixes fused, {} rejected{reasons}, {} resets, {} zero-velocity updates; {} IMU rows refused, {} dropped as repeats, {} unread samples restored in {} zones ({} zones left as read)",
+        c.gnss_fused, c.gnss_rejected, c.resets, c.zupts, clean.imu_refused, clean.imu_repeated, clean.imu_restored.restored, clean.imu_restored.zones_restored, clean.imu_restored.zones_left
     );
     let innovations = clean.gnss_innovations;
     println!(
