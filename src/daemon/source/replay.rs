@@ -77,6 +77,10 @@ impl ReplaySource {
             refusals_counted = fixes.refused;
         }
         fixes.log_refusals();
+        let grid = rows.restored_samples();
+        if grid != crate::sensor_grid::GridCounts::default() {
+            tracing::info!(restored = grid.restored, zones_restored = grid.zones_restored, zones_left_as_read = grid.zones_left, "IMU samples the logger never read, restored on the sensor grid");
+        }
         Ok(())
     }
 }
