@@ -188,8 +188,7 @@ pub struct ImuCsvReader<R> {
     last_t_s: Option<f64>,
     layout: ImuLayout,
     units: ImuUnits,
-    clock: Option<PolledClock>,
-    grid: Option<SensorGrid>,
+    timing: Timing,
     /// What the grid has released, in file order with the row errors between.
     queue: VecDeque<Result<ImuSample, ImuCsvError>>,
     drift: Option<DriftCorrection>,
@@ -207,7 +206,7 @@ impl ImuCsvReader<std::io::BufReader<std::fs::File>> {
 impl<R: BufRead> ImuCsvReader<R> {
     /// Read from any buffered input; `path` names it in errors.
     pub fn new(input: R, path: &Path) -> Self {
-        Self { input, path: path.to_path_buf(), line: 0, text: Vec::new(), last_t_s: None, layout: ImuLayout::Rates, units: ImuUnits::default(), clock: None, grid: None, queue: VecDeque::new(), drift: None, bytes: 0 }
+        Self { input, path: path.to_path_buf(), line: 0, text: Vec::new(), last_t_s: None, layout: ImuLayout::Rates, units: ImuUnits::default(), timing: Timing::AsLogged, queue: VecDeque::new(), drift: None, bytes: 0 }
     }
 
     /// Read `layout` in `units` (default: rates in SI).
@@ -221,8 +220,11 @@ impl<R: BufRead> ImuCsvReader<R> {
     /// apply to rate files only (an increment already carries its own interval).
     pub fn with_clock(mut self, clock: ImuClock) -> Result<Self, ClockNotApplicable> {
         clock.check(self.layout)?;
-        self.clock = (clock == ImuClock::Polled).then(PolledClock::new);
-        self.grid = (clock == ImuClock::SensorGrid).then(SensorGrid::new);
+        self.timing = match clock {
+            ImuClock::AsLogged => Timing::AsLogged,
+            ImuClock::Polled => Timing::Polled(PolledClock::new()),
+            ImuClock::SensorGrid => Timing::Grid(SensorGrid::new()),
+        };
         Ok(self)
     }
 
@@ -240,19 +242,18 @@ impl<R: BufRead> ImuCsvReader<R> {
     /// Rows dropped so far because they repeat the previous row ([`ImuClock::Polled`],
     /// [`ImuClock::SensorGrid`]).
     pub fn repeated_rows(&self) -> u64 {
-        self.clock.as_ref().map_or(0, |c| c.repeated) + self.grid.as_ref().map_or(0, SensorGrid::repeated)
+        match &self.timing {
+            Timing::AsLogged => 0,
+            Timing::Polled(clock) => clock.repeated,
+            Timing::Grid(grid) => grid.repeated(),
+        }
     }
 
     /// What the sensor grid restored so far ([`ImuClock::SensorGrid`]; zeros otherwise).
     pub fn restored_samples(&self) -> GridCounts {
-        self.grid.as_ref().map_or_else(GridCounts::default, |g| g.counts)
-    }
-
-    /// Move what the grid has released to the queue, as increments.
-    fn drain_grid(&mut self) {
-        let Some(grid) = &mut self.grid else { return };
-        while let Some(GridSample { t_s, dt_s, values: v, .. }) = grid.pop() {
-            self.queue.push_back(Ok(ImuSample::from_rates(t_s, dt_s, Vec3::new(v[3], v[4], v[5]), Vec3::new(v[0], v[1], v[2]))));
+        match &self.timing {
+            Timing::Grid(grid) => grid.counts,
+            _ => GridCounts::default(),
         }
     }
 
@@ -344,12 +345,12 @@ impl<R: BufRead> Iterator for ImuCsvReader<R> {
             self.text.clear();
             match self.input.read_until(b'\n', &mut self.text) {
                 Ok(0) => {
-                    let grid = self.grid.as_mut()?;
+                    let Timing::Grid(grid) = &mut self.timing else { return None };
                     if grid.is_empty() {
                         return None;
                     }
                     grid.finish();
-                    self.drain_grid();
+                    drain(grid, &mut self.queue);
                     continue;
                 }
                 Ok(n) => self.bytes += n as u64,
@@ -380,49 +381,47 @@ impl<R: BufRead> Iterator for ImuCsvReader<R> {
             let values = [v[1], v[2], v[3], v[4], v[5], v[6]];
             let previous = self.last_t_s.replace(v[0]);
             let Some(previous) = previous else {
-                if let Some(clock) = &mut self.clock {
-                    clock.push(v[0], values);
-                }
-                if let Some(grid) = &mut self.grid {
-                    grid.push(v[0], values);
+                match &mut self.timing {
+                    Timing::AsLogged => {}
+                    Timing::Polled(clock) => _ = clock.push(v[0], values),
+                    Timing::Grid(grid) => grid.push(v[0], values),
                 }
                 continue;
             };
             let dt = v[0] - previous;
             if dt <= 0.0 || dt > MAX_INTERVAL_S {
-                // This row starts the clock again.
-                if let Some(clock) = &mut self.clock {
-                    clock.restart();
-                    clock.push(v[0], values);
-                }
                 let error = if dt <= 0.0 {
                     self.row_error("time not increasing", format!("time {} s does not advance past {previous} s", v[0]))
                 } else {
                     self.row_error("gap", format!("gap of {dt:.3} s before this row: not integrated across"))
                 };
-                // The grid releases the rows before this one first, then starts again.
-                if let Some(grid) = &mut self.grid {
-                    grid.restart();
-                    self.drain_grid();
-                    self.queue.push_back(Err(error));
-                    if let Some(grid) = &mut self.grid {
+                // This row starts the clock again; the grid releases the rows before it first.
+                match &mut self.timing {
+                    Timing::AsLogged => {}
+                    Timing::Polled(clock) => {
+                        clock.restart();
+                        clock.push(v[0], values);
+                    }
+                    Timing::Grid(grid) => {
+                        grid.restart();
+                        drain(grid, &mut self.queue);
                         grid.push(v[0], values);
                     }
-                    continue;
                 }
-                return Some(Err(error));
-            }
-            if let Some(grid) = &mut self.grid {
-                grid.push(v[0], values);
-                self.drain_grid();
+                self.queue.push_back(Err(error));
                 continue;
             }
-            let (t, dt) = match &mut self.clock {
-                None => (v[0], dt),
-                Some(clock) => match clock.push(v[0], values) {
+            let (t, dt) = match &mut self.timing {
+                Timing::AsLogged => (v[0], dt),
+                Timing::Polled(clock) => match clock.push(v[0], values) {
                     Clocked::Repeated | Clocked::Started => continue,
                     Clocked::Sample { t_s, dt_s } => (t_s, dt_s),
                 },
+                Timing::Grid(grid) => {
+                    grid.push(v[0], values);
+                    drain(grid, &mut self.queue);
+                    continue;
+                }
             };
             v[0] = t;
             return Some(Ok(match self.layout {
@@ -430,6 +429,20 @@ impl<R: BufRead> Iterator for ImuCsvReader<R> {
                 ImuLayout::Increments => ImuSample { t_s: v[0], dt_s: dt, dtheta_b_rad: Vec3::new(v[1], v[2], v[3]), dv_b_m_per_s: Vec3::new(v[4], v[5], v[6]) },
             }));
         }
+    }
+}
+
+/// Where the reader takes a row's time and interval from ([`ImuClock`]).
+enum Timing {
+    AsLogged,
+    Polled(PolledClock),
+    Grid(SensorGrid),
+}
+
+/// Move what the grid has released to the reader's queue, as increments.
+fn drain(grid: &mut SensorGrid, queue: &mut VecDeque<Result<ImuSample, ImuCsvError>>) {
+    while let Some(GridSample { t_s, dt_s, values: v, .. }) = grid.pop() {
+        queue.push_back(Ok(ImuSample::from_rates(t_s, dt_s, Vec3::new(v[3], v[4], v[5]), Vec3::new(v[0], v[1], v[2]))));
     }
 }
 
