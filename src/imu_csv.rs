@@ -2,7 +2,7 @@
 //! read in constant memory. One sample per line, comma- or whitespace-separated, `#` starts a
 //! comment line, a line starting with a letter is a header. Two layouts ([`ImuLayout`]):
 //!
-//! - **rates** (the generic CSV of ../shared/data/README.md):
+//! - **rates** (the generic CSV of data/README.md):
 //!   `t, accel_x, accel_y, accel_z, gyro_x, gyro_y, gyro_z` — in m/s² and rad/s, or in the
 //!   file's own units (g, °/s, LSB counts, ms) with the factors of [`ImuUnits`]. Each row is a
 //!   rate-type reading; it becomes an increment over the interval since the previous row

@@ -585,7 +585,7 @@ mod tests {
     #[test]
     fn a_streamed_gnss_file_gives_the_fixes_of_a_whole_read() {
         for file in ["rtklib-drive/gnss_1934_sf.pos", "rtklib-walk/gnss_1730.ubx"] {
-            let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data").join(file);
+            let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("data").join(file);
             let bytes = std::fs::read(&path).unwrap();
             let (whole, _, _) = gins_gnss::reader::read_all(&bytes, gins_gnss::reader::detect(&bytes).unwrap());
             let mut stream = GnssStream::open(&path).unwrap();

@@ -24,7 +24,7 @@
 //! samples as the clock catches up, and its rotation is lost (under vibration, about as much
 //! error as counting a repeated row twice).
 //!
-//! On the drive of ../shared/data/rtklib-drive the logger reads at 100 Hz in whole
+//! On the drive of data/rtklib-drive the logger reads at 100 Hz in whole
 //! milliseconds and the sensor runs at 100.51 Hz. The read phase sweeps through the sample
 //! period once per beat (1.955 s); near the boundary about 4 reads repeat a sample (1138 rows in
 //! all) and about 5 samples go unread (1419, 2.6 a second). The count comes from fitting the

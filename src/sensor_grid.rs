@@ -38,7 +38,7 @@
 //! sensor slower than the reads repeats rows all the time), or when the signal does not bear
 //! its losses out: in most of its intervals a loss must predict the rows better than none.
 //!
-//! On the drive of ../shared/data/rtklib-drive (1138 repeats in 281 zones, 1419 losses, 2.6 a
+//! On the drive of data/rtklib-drive (1138 repeats in 281 zones, 1419 losses, 2.6 a
 //! second, of a pitch gyro vibrating at 6–7 °/s RMS while driving) this halves the
 //! free-inertial pitch drift ([`crate::attitude_drift`]); the dataset config gives the figures.
 

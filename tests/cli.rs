@@ -77,15 +77,16 @@ fn a_bad_catalog_names_file_line_and_key_and_fails() {
     std::fs::remove_dir_all(dir).ok();
 }
 
-fn shared(path: &str) -> String {
-    let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data").join(path);
-    assert!(p.exists(), "{} is needed: ../shared must sit beside the checkout", p.display());
+/// A recording of the repository's `data/`.
+fn data(path: &str) -> String {
+    let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("data").join(path);
+    assert!(p.exists(), "{} is missing from the repository's data/", p.display());
     p.to_string_lossy().into_owned()
 }
 
 #[test]
 fn gnss_json_lines_and_summary_for_a_real_ubx_log() {
-    let out = gins(&["gnss", &shared("rtklib-walk/gnss_1730.ubx"), "--json"]);
+    let out = gins(&["gnss", &data("rtklib-walk/gnss_1730.ubx"), "--json"]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let text = String::from_utf8(out.stdout).unwrap();
     let lines: Vec<serde_json::Value> = text.lines().map(|l| serde_json::from_str(l).expect("each line is JSON")).collect();
@@ -103,7 +104,7 @@ fn gnss_json_lines_and_summary_for_a_real_ubx_log() {
 
 #[test]
 fn gnss_detects_pos_and_reports_counts_in_text() {
-    let out = gins(&["gnss", &shared("rtklib-drive/gnss_1934_sf.pos")]);
+    let out = gins(&["gnss", &data("rtklib-drive/gnss_1934_sf.pos")]);
     assert!(out.status.success());
     let text = String::from_utf8(out.stdout).unwrap();
     assert!(text.contains("(Pos): 2197 fixes decoded, 0 skipped"), "{}", text.lines().last().unwrap_or(""));
@@ -370,7 +371,7 @@ fn replay_dates_the_drive_imu_and_its_clock_drift_from_its_turn_rates() {
     let stamps = dir.join("drive-stamps-as-they-are.toml");
     let base = std::fs::read_to_string(format!("{root}/config/datasets/rtklib-drive.toml")).unwrap();
     assert!(base.contains("imu_clock_drift_ppm = 291.7\n"));
-    std::fs::write(&stamps, base.replace("imu_clock_drift_ppm = 291.7\n", "").replace("\"../shared", &format!("\"{root}/../shared"))).unwrap();
+    std::fs::write(&stamps, base.replace("imu_clock_drift_ppm = 291.7\n", "").replace("\"data/", &format!("\"{root}/data/"))).unwrap();
     let raw = date(&stamps);
     std::fs::remove_dir_all(&dir).unwrap();
     let found = &raw["clock"];
@@ -422,7 +423,7 @@ fn replay_writes_the_solution_at_imu_rate() {
 fn replay_reads_increments_and_raw_units_as_the_si_rates() {
     let root = env!("CARGO_MANIFEST_DIR");
     let dir = scratch_dir("formats");
-    let si = std::fs::read_to_string(format!("{root}/../shared/data/rtklib-walk/imu_1730_gpst_si.csv")).unwrap();
+    let si = std::fs::read_to_string(format!("{root}/data/rtklib-walk/imu_1730_gpst_si.csv")).unwrap();
     let rows: Vec<Vec<f64>> = si
         .lines()
         .filter(|l| !l.starts_with('#') && !l.trim().is_empty())
@@ -447,7 +448,7 @@ fn replay_reads_increments_and_raw_units_as_the_si_rates() {
     assert!(base.contains("imu_clock_drift_ppm = 141.5\n"));
     let base = base.replace("imu_clock_drift_ppm = 141.5\n", "");
     let run = |imu_line: String| {
-        let text = base.replace("imu = \"../shared/data/rtklib-walk/imu_1730_gpst_si.csv\"", &imu_line);
+        let text = base.replace("imu = \"data/rtklib-walk/imu_1730_gpst_si.csv\"", &imu_line);
         let config = dir.join(format!("walk-{}.toml", imu_line.len()));
         std::fs::write(&config, text).unwrap();
         let out = Command::new(env!("CARGO_BIN_EXE_gins")).current_dir(root).args(["replay", "--json", "--config"]).arg(&config).output().unwrap();
@@ -456,7 +457,7 @@ fn replay_reads_increments_and_raw_units_as_the_si_rates() {
         let figures: Vec<f64> = v["outages"].as_array().unwrap().iter().map(|o| o["mean_max_horizontal_m"].as_f64().unwrap()).collect();
         (figures, v["rms_horizontal_m_with_gnss"].as_f64().unwrap(), v["imu_samples"].as_u64().unwrap())
     };
-    let reference = run(format!("imu = \"{root}/../shared/data/rtklib-walk/imu_1730_gpst_si.csv\""));
+    let reference = run(format!("imu = \"{root}/data/rtklib-walk/imu_1730_gpst_si.csv\""));
     let increments = run(format!("imu = \"{}\"\nimu_layout = \"increments\"", dir.join("inc.txt").display()));
     let raw = run(format!("imu = \"{}\"\nimu_units = {{ time_to_s = 0.001, accel_to_si = {g}, gyro_to_si = {deg} }}", dir.join("raw.txt").display()));
     assert!(!reference.0.is_empty() && reference.2 > 10_000, "{reference:?}");
@@ -511,7 +512,7 @@ fn the_drive_drifts_less_on_the_sensors_clock_and_least_on_its_grid() {
     assert!(base.contains("imu_clock = \"sensor_grid\""));
     let drift = |clock: &str| {
         let config = dir.join(format!("drive-{clock}.toml"));
-        std::fs::write(&config, base.replace("imu_clock = \"sensor_grid\"", &format!("imu_clock = \"{clock}\"")).replace("\"../shared", &format!("\"{root}/../shared"))).unwrap();
+        std::fs::write(&config, base.replace("imu_clock = \"sensor_grid\"", &format!("imu_clock = \"{clock}\"")).replace("\"data/", &format!("\"{root}/data/"))).unwrap();
         let out = Command::new(env!("CARGO_BIN_EXE_gins")).current_dir(root).args(["replay", "--attitude-drift", "20", "--json", "--config"]).arg(&config).output().unwrap();
         assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
         serde_json::from_slice::<serde_json::Value>(&out.stdout).unwrap()

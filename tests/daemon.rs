@@ -554,7 +554,7 @@ async fn echo_prints_states_and_exits_after_count() {
 /// GNSS is fused the published positions sit on the RTK fixes.
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn replay_of_the_recorded_drive_reaches_the_solver_and_sits_on_rtk() {
-    let data = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/rtklib-drive");
+    let data = concat!(env!("CARGO_MANIFEST_DIR"), "/data/rtklib-drive");
     let port = free_tcp_port();
     let body = format!(
         r#"
@@ -625,7 +625,7 @@ speed = 20.0
 /// counted there too, at least all those of the 60 s replayed.
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn replayed_gnss_records_that_cannot_be_read_are_counted() {
-    let data = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/rtklib-drive");
+    let data = concat!(env!("CARGO_MANIFEST_DIR"), "/data/rtklib-drive");
     let text = std::fs::read_to_string(format!("{data}/gnss_1934_sf.pos")).unwrap();
     let (header, body): (Vec<&str>, Vec<&str>) = text.lines().partition(|l| l.starts_with('%'));
     // The first 200 epochs (50 s), with three lines of garbage among them.

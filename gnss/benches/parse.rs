@@ -12,8 +12,8 @@ fn main() {
 }
 
 fn walk_ubx() -> Vec<u8> {
-    let p = concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/data/rtklib-walk/gnss_1730.ubx");
-    std::fs::read(p).unwrap_or_else(|e| panic!("{p}: {e} (the benchmark reads ../shared/data)"))
+    let p = concat!(env!("CARGO_MANIFEST_DIR"), "/../data/rtklib-walk/gnss_1730.ubx");
+    std::fs::read(p).unwrap_or_else(|e| panic!("{p}: {e} (the benchmark reads the repository's data/)"))
 }
 
 #[divan::bench(sample_count = 20)]
@@ -32,7 +32,7 @@ fn nmea(bencher: Bencher) {
 
 #[divan::bench(sample_count = 20)]
 fn rtklib_pos(bencher: Bencher) {
-    let p = concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/data/rtklib-drive/gnss_1934_sf.pos");
+    let p = concat!(env!("CARGO_MANIFEST_DIR"), "/../data/rtklib-drive/gnss_1934_sf.pos");
     let bytes = std::fs::read(p).unwrap();
     bencher.counter(BytesCount::of_slice(&bytes)).bench(|| read_all(black_box(&bytes), Format::Pos).0.len());
 }

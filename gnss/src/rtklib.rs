@@ -1,4 +1,4 @@
-//! RTKLIB `.pos` solution files (rnx2rtkp / rtkpost output, the format of `../shared/data`).
+//! RTKLIB `.pos` solution files (rnx2rtkp / rtkpost output, the format of the recordings in `data/`).
 //!
 //! Supported: geodetic output (`latitude(deg) longitude(deg) height(m)`), time as
 //! `yyyy/mm/dd hh:mm:ss.sss` or `week tow`, in GPST or UTC (the header's time-system word).

@@ -1,4 +1,4 @@
-//! The readers on the real recordings in ../shared/data (see its README). When the data are
+//! The readers on the real recordings in the repository's data/ (see its README). When the data are
 //! absent the tests fail loudly rather than pass: they are part of what gins promises.
 
 use gins_fusion::earth::curvilinear_difference_n;
@@ -8,8 +8,8 @@ use gins_gnss::{FixType, GnssFix};
 use std::path::PathBuf;
 
 fn data(path: &str) -> PathBuf {
-    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/data").join(path);
-    assert!(p.exists(), "recording {} is missing: ../shared/data must sit beside the checkout", p.display());
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../data").join(path);
+    assert!(p.exists(), "recording {} is missing from the repository's data/", p.display());
     p
 }
 

@@ -13,7 +13,7 @@ use std::sync::OnceLock;
 fn walk_ubx() -> &'static [u8] {
     static BYTES: OnceLock<Vec<u8>> = OnceLock::new();
     BYTES.get_or_init(|| {
-        let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/rtklib-walk/gnss_1730.ubx");
+        let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../data/rtklib-walk/gnss_1730.ubx");
         std::fs::read(&p).unwrap_or_else(|e| panic!("{} is needed by this test: {e}", p.display()))
     })
 }
@@ -21,7 +21,7 @@ fn walk_ubx() -> &'static [u8] {
 fn walk_pos() -> &'static str {
     static TEXT: OnceLock<String> = OnceLock::new();
     TEXT.get_or_init(|| {
-        let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/rtklib-walk/gnss_1730_sf.pos");
+        let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../data/rtklib-walk/gnss_1730_sf.pos");
         std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{} is needed by this test: {e}", p.display()))
     })
 }
