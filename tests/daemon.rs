@@ -3,7 +3,7 @@
 //! Each test checks content — positions against the simulation truth, counters against what
 //! was sent — not just receipt.
 
-use gins::bus::{self, Keys};
+use gins::daemon::bus::{self, Keys};
 use gins::config::Origin;
 use gins::daemon::config::DaemonConfig;
 use gins::daemon::messages::{GnssIn, ImuIn, State, Status, IMU_SCHEMA};

@@ -5,7 +5,7 @@
 //! consistency is a statement about its own model.
 
 use gins::config::{load_catalog, load_scenario};
-use gins::experiment::{default_navigator, monte_carlo, modelled_errors_only, run_once, summarize, Experiment};
+use gins::eval::experiment::{default_navigator, monte_carlo, modelled_errors_only, run_once, summarize, Experiment};
 use gins_gnss::outage::{OutageSchedule, Window};
 use gins_gnss::sim::SimReceiverConfig;
 

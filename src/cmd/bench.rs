@@ -7,7 +7,7 @@
 //! `/proc/<pid>/stat` over the measurement window, so the sender and receiver in this process
 //! are not counted. Targets (issue 5): p99 < 1 ms, CPU < 10 % of one core at 1 kHz.
 
-use crate::bus::{self, Keys};
+use crate::daemon::bus::{self, Keys};
 use crate::daemon::messages::{GnssIn, ImuIn, IMU_SCHEMA};
 use crate::report::Table;
 use anyhow::Context;

@@ -54,10 +54,10 @@ pub struct Args {
 fn read_csv(path: &std::path::Path) -> anyhow::Result<Vec<ImuSample>> {
     let mut out = Vec::new();
     let mut refused = 0usize;
-    for row in crate::imu_csv::ImuCsvReader::open(path)? {
+    for row in crate::input::imu_csv::ImuCsvReader::open(path)? {
         match row {
             Ok(s) => out.push(s),
-            Err(e @ crate::imu_csv::ImuCsvError::Io { .. }) => return Err(e.into()),
+            Err(e @ crate::input::imu_csv::ImuCsvError::Io { .. }) => return Err(e.into()),
             Err(e) => {
                 if refused == 0 {
                     eprintln!("warning: {e}");
@@ -188,7 +188,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
 /// Estimates and gain against time over the window; roll, pitch and heading drift against time
 /// after it, raw (dashed) and calibrated.
 fn plots(dir: &std::path::Path, history: &[(f64, [gins_fusion::calibrate::AxisEstimate; 3], f64)], drift: &[(f64, Vec3, Vec3)]) -> anyhow::Result<()> {
-    use crate::plot::{Plot, Series};
+    use crate::report::plot::{Plot, Series};
     std::fs::create_dir_all(dir)?;
     let colors = ["#1f5fbf", "#2e8b57", "#c0392b"];
     Plot {

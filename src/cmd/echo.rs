@@ -1,7 +1,7 @@
 //! `gins echo`: subscribe to a daemon's state (or any gins key) and print it — readably, or as
 //! the raw JSON. With no arguments it connects to the default daemon on tcp/127.0.0.1:7447.
 
-use crate::bus;
+use crate::daemon::bus;
 use crate::daemon::config::DEFAULT_ENDPOINT;
 use crate::daemon::messages::State;
 

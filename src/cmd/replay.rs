@@ -1,9 +1,10 @@
 //! `gins replay`: recorded IMU + GNSS through the navigator, outage bridging scored against
-//! RTK on the schedule of the dataset configuration ([`crate::replay`]).
+//! RTK on the schedule of the dataset configuration ([`crate::eval::replay`]).
 
-use crate::replay::{gnss_span, pass, windows, Dataset, GnssSpan, ReplayMode, WindowScore};
+use crate::eval::dataset::{Dataset, ReplayMode};
+use crate::eval::replay::{gnss_span, pass, windows, GnssSpan, WindowScore};
 use crate::report::{sig, Table};
-use crate::solution::SolutionWriter;
+use crate::report::solution::SolutionWriter;
 use anyhow::Context;
 use gins_gnss::outage::{OutageSchedule, Window};
 use std::io::Write;
@@ -122,7 +123,7 @@ pub struct PassFigures {
     pub imu_repeated_rows: u64,
     /// IMU samples no read saw, restored on the sensor's grid, and the zones of lost samples
     /// restored and left as read (`imu_clock = "sensor_grid"`).
-    pub imu_restored: crate::sensor_grid::GridCounts,
+    pub imu_restored: crate::input::sensor_grid::GridCounts,
     /// GNSS positions fused.
     pub gnss_fused: u64,
     /// GNSS positions not fused, by reason (`not_aligned`: before the filter started, …).
@@ -204,7 +205,7 @@ fn print_time_offset(d: &Dataset, config: &Path, json: bool) -> anyhow::Result<(
 
 /// `--attitude-drift`: the free-inertial attitude drift against the aided solution.
 fn print_attitude_drift(d: &Dataset, nav: gins_fusion::nav::NavigatorConfig, stretch_s: f64, json: bool) -> anyhow::Result<()> {
-    let a = crate::attitude_drift::measure(d, nav, stretch_s)?;
+    let a = crate::eval::attitude_drift::measure(d, nav, stretch_s)?;
     if json {
         println!("{}", serde_json::to_string(&a)?);
     } else {
@@ -233,7 +234,7 @@ fn outage_groups(d: &Dataset, schedule: Option<&OutageSchedule>, span: &GnssSpan
 
 /// `--export-kfgins`.
 fn export_kfgins(d: &Dataset, groups: &[(f64, Vec<Window>)], dir: &Path) -> anyhow::Result<()> {
-    let e = crate::peer::export(d, groups, dir)?;
+    let e = crate::eval::peer::export(d, groups, dir)?;
     println!("{}: {} IMU samples ({} rows refused)", e.imu.0.display(), e.imu.1, e.imu_refused);
     for (l, path, n) in &e.gnss {
         let what = if *l > 0.0 { format!("{l} s outages withheld") } else { "no outages".into() };
@@ -254,7 +255,7 @@ fn score_kfgins(d: &Dataset, groups: &[(f64, Vec<Window>)], runs: &[String], jso
         } else {
             &groups.iter().find(|(g, _)| (g - l).abs() < 1e-9).with_context(|| format!("--score-kfgins {run}: the schedule has no {l} s windows"))?.1
         };
-        let (scores, rms) = crate::peer::score_nav(d, windows, Path::new(file))?;
+        let (scores, rms) = crate::eval::peer::score_nav(d, windows, Path::new(file))?;
         if l == 0.0 {
             rms_with_gnss = Some(rms);
             continue;
@@ -398,14 +399,14 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         }
         csv.flush()?;
         let colors = ["#1f5fbf", "#2e8b57", "#c0392b", "#8e44ad"];
-        crate::plot::Plot {
+        crate::report::plot::Plot {
             title: format!("{}: horizontal error against RTK ({:?} mode)", d.name, mode),
             x_label: "GPS time of week (s)".into(),
             y_label: "horizontal error (m)".into(),
             series: traces
                 .iter()
                 .enumerate()
-                .map(|(i, (l, t))| crate::plot::Series {
+                .map(|(i, (l, t))| crate::report::plot::Series {
                     name: format!("{l} s outages"),
                     points: t.iter().filter(|p| p.1.is_finite()).map(|p| (p.0, p.1)).collect(),
                     color: colors[i % colors.len()],

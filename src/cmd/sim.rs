@@ -2,7 +2,7 @@
 //! simulated receiver and its outages, over Monte Carlo seeds, scored against the truth.
 
 use crate::config::{load_catalog, load_scenario};
-use crate::experiment::{default_navigator, default_outages, monte_carlo, Experiment, Report};
+use crate::eval::experiment::{default_navigator, default_outages, monte_carlo, Experiment, Report};
 use crate::report::{sig, Table};
 use anyhow::Context;
 use gins_gnss::outage::OutageSchedule;
@@ -66,7 +66,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let mut sensor = catalog.resolve(&args.sensor)?;
     match args.errors.as_str() {
         "all" => {}
-        "modelled" => sensor = crate::experiment::modelled_errors_only(&sensor),
+        "modelled" => sensor = crate::eval::experiment::modelled_errors_only(&sensor),
         other => anyhow::bail!("--errors {other}: expected all or modelled"),
     }
     let mut receiver = match args.receiver.as_str() {
@@ -194,8 +194,8 @@ fn print_report(r: &Report, wall_s: f64, x: &Experiment) {
 
 /// Horizontal error of run 0 against time with its ±3σ envelope and the outage windows
 /// shaded; and the outage errors against the outage length.
-fn plots(dir: &std::path::Path, report: &Report, run0: &crate::experiment::RunResult, x: &Experiment) -> anyhow::Result<()> {
-    use crate::plot::{Plot, Series};
+fn plots(dir: &std::path::Path, report: &Report, run0: &crate::eval::experiment::RunResult, x: &Experiment) -> anyhow::Result<()> {
+    use crate::report::plot::{Plot, Series};
     let h = |v: [f64; 3]| v[0].hypot(v[1]);
     let epochs = &run0.epochs;
     Plot {
@@ -209,7 +209,7 @@ fn plots(dir: &std::path::Path, report: &Report, run0: &crate::experiment::RunRe
         bands: run0.outages.iter().map(|o| (o.start_s, o.start_s + o.duration_s)).collect(),
     }
     .write(dir, "horizontal_error")?;
-    let by = |f: fn(&crate::experiment::OutageSummary) -> f64| report.outages.iter().map(|o| (o.duration_s, f(o))).collect::<Vec<_>>();
+    let by = |f: fn(&crate::eval::experiment::OutageSummary) -> f64| report.outages.iter().map(|o| (o.duration_s, f(o))).collect::<Vec<_>>();
     Plot {
         title: format!("{}: error at outage end over {} runs", x.scenario.name, report.runs),
         x_label: "outage length (s)".into(),

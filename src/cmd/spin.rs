@@ -8,7 +8,7 @@
 //! The simulation has no Earth rate (a flight of seconds: 15 °/h is far below the effects
 //! shown), so the rest period measures the gyro biases alone.
 
-use crate::plot::{Plot, Series};
+use crate::report::plot::{Plot, Series};
 use crate::report::{sig, Table};
 use anyhow::Context;
 use gins_fusion::calibrate::ScalarKalman;

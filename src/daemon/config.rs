@@ -4,7 +4,7 @@
 //! anything starts.
 
 use crate::config::{parse_toml, ConfigError, Origin};
-use crate::imu_csv::{ImuClock, ImuLayout, ImuUnits};
+use crate::input::imu_csv::{ImuClock, ImuLayout, ImuUnits};
 use gins_fusion::nav::HeadingSource;
 use gins_fusion::sim::Vehicle;
 use serde::Deserialize;
@@ -129,7 +129,7 @@ impl Default for PublishSettings {
 }
 
 /// Navigator settings; what is not given follows `gins sim`'s defaults for the sensor
-/// ([`crate::experiment::default_navigator`]).
+/// ([`crate::eval::experiment::default_navigator`]).
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct NavigatorSettings {
@@ -198,7 +198,7 @@ pub enum SourceConfig {
         #[serde(default = "real_time")]
         speed: Speed,
     },
-    /// Recorded files: an IMU text file ([`crate::imu_csv`]) and a GNSS file (RTKLIB .pos,
+    /// Recorded files: an IMU text file ([`crate::input::imu_csv`]) and a GNSS file (RTKLIB .pos,
     /// UBX, NMEA).
     Replay {
         /// IMU file.
@@ -214,7 +214,7 @@ pub enum SourceConfig {
         #[serde(default)]
         imu_time_offset_s: f64,
         /// How fast the IMU file's time stamps run against GNSS time (ppm; positive: fast),
-        /// taken out about the first row ([`crate::imu_csv::ImuCsvReader::with_clock_drift`]).
+        /// taken out about the first row ([`crate::input::imu_csv::ImuCsvReader::with_clock_drift`]).
         #[serde(default)]
         imu_clock_drift_ppm: f64,
         /// `rates` (t, accel, gyro) or `increments` (t, Δθ, Δv: KF-GINS).
@@ -224,8 +224,8 @@ pub enum SourceConfig {
         #[serde(default)]
         imu_units: ImuUnits,
         /// `as_logged`, `polled` (rows of a polled sensor, repeats dropped and the times put
-        /// on the sensor's clock, [`crate::sensor_clock`]) or `sensor_grid` (as `polled`, the
-        /// samples no read saw restored, [`crate::sensor_grid`]; up to a second later). Rate
+        /// on the sensor's clock, [`crate::input::sensor_clock`]) or `sensor_grid` (as `polled`, the
+        /// samples no read saw restored, [`crate::input::sensor_grid`]; up to a second later). Rate
         /// files only.
         #[serde(default)]
         imu_clock: ImuClock,

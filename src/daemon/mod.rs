@@ -18,13 +18,14 @@
 //! processed, or when every source has ended (a replayed file, a finished scenario). It then
 //! publishes a final status, withdraws the liveliness token and closes the session.
 
+pub mod bus;
 pub mod config;
 pub mod input;
 pub mod messages;
 pub mod solver;
 pub mod source;
 
-use crate::bus::{self, Keys};
+use bus::Keys;
 use crate::config::load_catalog;
 use anyhow::{anyhow, Context};
 use config::{DaemonConfig, NavigatorSettings, SourceConfig};
@@ -57,7 +58,7 @@ pub struct Summary {
 /// with the settings' overrides.
 pub fn navigator_config(s: &NavigatorSettings) -> anyhow::Result<NavigatorConfig> {
     let sensor = load_catalog(None)?.resolve(&s.sensor)?;
-    let mut c = crate::experiment::default_navigator(&sensor, s.vehicle);
+    let mut c = crate::eval::experiment::default_navigator(&sensor, s.vehicle);
     if let Some(h) = s.heading {
         c.alignment.heading = h;
     }
@@ -93,7 +94,7 @@ async fn prepare(s: &SourceConfig) -> anyhow::Result<Prepared> {
             Prepared::Sim(Box::new(source::sim::SimSource::new(scenario, sensor, *gnss_rate_hz, outages.as_deref(), *latency_s, *seed, *speed)?))
         }
         SourceConfig::Replay { imu, gnss, sensor_to_body, imu_time_offset_s, imu_clock_drift_ppm, imu_layout, imu_units, imu_clock, speed } => {
-            let format = crate::imu_csv::ImuFormat { layout: *imu_layout, units: *imu_units, clock: *imu_clock, clock_drift_ppm: *imu_clock_drift_ppm };
+            let format = crate::input::imu_csv::ImuFormat { layout: *imu_layout, units: *imu_units, clock: *imu_clock, clock_drift_ppm: *imu_clock_drift_ppm };
             Prepared::Replay(Box::new(source::replay::ReplaySource::new(imu.clone(), gnss.clone(), format, *sensor_to_body, *imu_time_offset_s, *speed)?))
         }
         SourceConfig::Zenoh {} => Prepared::Zenoh,

@@ -1,16 +1,19 @@
 //! The replay source: a recorded IMU file (rates or increments) and a GNSS file (RTKLIB .pos,
-//! UBX or NMEA, detected from its first bytes), both read as streams so memory stays flat on a
-//! recording of any length, and merged: a fix is delivered once the IMU stream has reached its
-//! time of validity. Fixes come in file order; one out of order is the navigator's to refuse
+//! UBX or NMEA, detected from its first bytes), merged in time order by the one recording reader
+//! that `gins replay` uses too ([`crate::input::recording`]): the same samples and fixes in the
+//! same order, so a fix goes to the solver before the first sample later than it and is fused
+//! without a rewind. Fixes come in file order; one out of order is the navigator's to refuse
 //! (and count), as from a live receiver. GNSS records the readers cannot decode are counted
 //! in this source's status as `gnss record unreadable`; IMU rows that a polled sensor repeated
-//! (`imu_clock = "polled"`, [`crate::sensor_clock`]) as `imu csv row repeated (polled clock)`.
+//! (`imu_clock = "polled"`, [`crate::input::sensor_clock`]) as `imu csv row repeated (polled clock)`.
 
 use super::Pacer;
 use crate::daemon::config::Speed;
 use crate::daemon::input::{Input, InputSender};
-use crate::imu_csv::{ImuCsvError, ImuFormat, Mounting};
-use crate::replay::GnssStream;
+use crate::input::gnss_file::GnssStream;
+use crate::input::imu_csv::{ImuCsvError, ImuFormat};
+use crate::input::mounting::Mounting;
+use crate::input::recording::{Event, Recording};
 use std::path::PathBuf;
 
 /// Recorded files to play.
@@ -42,43 +45,38 @@ impl ReplaySource {
     /// Play the files into the queue.
     pub async fn run(self, out: InputSender) -> anyhow::Result<()> {
         let mut pacer = Pacer::new(self.speed);
-        let mut fixes = GnssStream::open(&self.gnss)?;
-        let mut refusals_counted = 0;
-        let mut rows = self.format.open(&self.imu)?;
-        let mut repeats_counted = 0;
-        #[allow(clippy::while_let_on_iterator, reason = "the reader's repeat count is read inside the loop")]
-        while let Some(row) = rows.next() {
-            // Rows a polled sensor repeated (imu_clock = "polled"), dropped by the reader.
-            for _ in repeats_counted..rows.repeated_rows() {
-                out.stats.refuse("imu csv row repeated (polled clock)");
-            }
-            repeats_counted = rows.repeated_rows();
-            let sample = match row {
-                Ok(s) => self.mounting.apply(&s),
-                Err(e @ ImuCsvError::Io { .. }) => return Err(e.into()),
-                Err(ImuCsvError::Row { reason, .. }) => {
+        let mut recording = Recording::new(self.format.open(&self.imu)?, self.mounting, &self.gnss)?;
+        let (mut repeats_counted, mut refusals_counted) = (0, 0);
+        while let Some(event) = recording.next() {
+            let input = match event? {
+                Event::Imu(sample) => {
+                    pacer.wait(sample.t_s).await;
+                    Input::Imu(sample)
+                }
+                Event::Gnss(f) | Event::TrailingGnss(f) => Input::Gnss(f),
+                Event::ImuRefused(ImuCsvError::Row { reason, .. }) => {
                     out.stats.refuse(&format!("imu csv {reason}"));
                     continue;
                 }
+                Event::ImuRefused(e) => return Err(e.into()),
             };
-            pacer.wait(sample.t_s).await;
-            if out.send(Input::Imu(sample)).await.is_err() {
+            if out.send(input).await.is_err() {
                 return Ok(());
             }
-            while fixes.peek()?.is_some_and(|f| f.t_s <= sample.t_s) {
-                let Some(f) = fixes.next_fix()? else { break };
-                if out.send(Input::Gnss(f)).await.is_err() {
-                    return Ok(());
-                }
+            // Rows a polled sensor repeated (imu_clock = "polled"), dropped by the reader, and
+            // GNSS records that cannot be decoded.
+            for _ in repeats_counted..recording.imu().repeated_rows() {
+                out.stats.refuse("imu csv row repeated (polled clock)");
             }
-            for _ in refusals_counted..fixes.refused {
+            repeats_counted = recording.imu().repeated_rows();
+            for _ in refusals_counted..recording.gnss().refused {
                 out.stats.refuse("gnss record unreadable");
             }
-            refusals_counted = fixes.refused;
+            refusals_counted = recording.gnss().refused;
         }
-        fixes.log_refusals();
-        let grid = rows.restored_samples();
-        if grid != crate::sensor_grid::GridCounts::default() {
+        recording.gnss().log_refusals();
+        let grid = recording.imu().restored_samples();
+        if grid != crate::input::sensor_grid::GridCounts::default() {
             tracing::info!(restored = grid.restored, zones_restored = grid.zones_restored, zones_left_as_read = grid.zones_left, "IMU samples the logger never read, restored on the sensor grid");
         }
         Ok(())

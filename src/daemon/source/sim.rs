@@ -36,7 +36,7 @@ impl SimSource {
         receiver.latency_s = latency_s;
         receiver.outages = match outages {
             Some(spec) => spec.parse::<OutageSchedule>()?,
-            None => crate::experiment::default_outages(scenario.duration_s()),
+            None => crate::eval::experiment::default_outages(scenario.duration_s()),
         };
         receiver.validate()?;
         Ok(Self { scenario, sensor, receiver, seed, speed })

@@ -36,8 +36,8 @@
 //! restarted from the RTK-aided solution every 20 s drifts from it by 0.49° RMS in roll and
 //! 0.98° in pitch with the rows as logged, 0.48° and 0.65° on this clock (30 s: 0.75° / 1.26°
 //! against 0.59° / 0.81°; `gins replay --config config/datasets/rtklib-drive.toml
-//! --attitude-drift 20`, [`crate::attitude_drift`]). The unread samples still lose their
-//! rotation here; [`crate::sensor_grid`] finds them and puts them back, and halves the pitch
+//! --attitude-drift 20`, [`crate::eval::attitude_drift`]). The unread samples still lose their
+//! rotation here; [`crate::input::sensor_grid`] finds them and puts them back, and halves the pitch
 //! drift again. (Earlier attempts at a rebuilt grid drifted as much or more than this clock:
 //! they placed each loss by the read times or by the predictor alone, without the strict
 //! alternation of repeats and losses that pins it to one interval, and a restored sample in
@@ -113,7 +113,7 @@ impl PolledClock {
     }
 
     /// Track a new sample read at `read_s`, `periods` sensor periods after the previous one
-    /// (1, or more when samples between them went unread: [`crate::sensor_grid`]): the
+    /// (1, or more when samples between them went unread: [`crate::input::sensor_grid`]): the
     /// α–β update with a k-step prediction, t⁻ = t + k·T, T ← T + h·e/k.
     pub fn track(&mut self, read_s: f64, periods: u32) -> Clocked {
         let k = f64::from(periods.max(1));

@@ -4,12 +4,13 @@
 //! at the stretch's end. The RMS of those differences over the whole recording measures what
 //! the IMU data themselves are worth — their noise, their timing — independent of the outage
 //! windows and their scoring: the criterion by which a way of reading the data (e.g.
-//! [`crate::imu_csv::ImuClock`]) is chosen.
+//! [`crate::input::imu_csv::ImuClock`]) is chosen.
 //!
 //! The aided attitude is not truth: its own error (a few tenths of a degree in roll and pitch
 //! on the drive while RTK is fused) is in every difference, the same for any way of reading.
 
-use crate::replay::{Dataset, GnssStream};
+use crate::eval::dataset::Dataset;
+use crate::input::recording::Event;
 use gins_fusion::attitude::Euler;
 use gins_fusion::eskf::state::Nominal;
 use gins_fusion::nav::{Mode, Navigator, NavigatorConfig};
@@ -42,22 +43,24 @@ fn wrapped_deg(a_rad: f64, b_rad: f64) -> f64 {
 /// restarted from it every `stretch_s` seconds while it navigates (module docs).
 pub fn measure(d: &Dataset, nav: NavigatorConfig, stretch_s: f64) -> anyhow::Result<AttitudeDrift> {
     anyhow::ensure!(stretch_s.is_finite() && stretch_s > 0.0, "the stretch must be a positive number of seconds, not {stretch_s}");
-    let mounting = d.mounting()?;
     let mut navigator = Navigator::new(nav);
-    let mut fixes = GnssStream::open(&d.gnss)?;
     let mut free: Option<(Nominal, Strapdown)> = None;
     let (mut sum_sq, mut stretches) = (Vec3::zeros(), 0usize);
-    for row in d.imu_reader()? {
-        // A refused row is the reader's to report (gins replay counts them); here it only ends
-        // the stretch, which would otherwise integrate across it.
-        let Some(sample) = mounting.apply_row(row)? else {
-            free = None;
-            continue;
+    for event in d.recording()? {
+        let sample = match event? {
+            Event::Gnss(f) => {
+                navigator.push_gnss(&f);
+                continue;
+            }
+            Event::TrailingGnss(_) => continue,
+            // A refused row is the reader's to report (gins replay counts them); here it only
+            // ends the stretch, which would otherwise integrate across it.
+            Event::ImuRefused(_) => {
+                free = None;
+                continue;
+            }
+            Event::Imu(sample) => sample,
         };
-        while fixes.peek()?.is_some_and(|f| f.t_s < sample.t_s) {
-            let f = fixes.next_fix()?.expect("peeked");
-            navigator.push_gnss(&f);
-        }
         if navigator.push_imu(&sample).is_err() {
             free = None;
             continue;

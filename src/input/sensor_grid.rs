@@ -1,5 +1,5 @@
 //! The sensor's own sample grid, rebuilt from the rows of a logger that polls it, with the
-//! samples no read saw put back. [`crate::sensor_clock`] describes the logger: it reads a
+//! samples no read saw put back. [`crate::input::sensor_clock`] describes the logger: it reads a
 //! free-running sensor slightly slower than the sensor samples, so the read phase sweeps
 //! through the sample period once per beat, and near the sample instant the read jitter puts
 //! reads on either side of it. A read that falls before the next sample repeats the row (seen:
@@ -40,9 +40,9 @@
 //!
 //! On the drive of data/rtklib-drive (1138 repeats in 281 zones, 1419 losses, 2.6 a
 //! second, of a pitch gyro vibrating at 6–7 °/s RMS while driving) this halves the
-//! free-inertial pitch drift ([`crate::attitude_drift`]); the dataset config gives the figures.
+//! free-inertial pitch drift ([`crate::eval::attitude_drift`]); the dataset config gives the figures.
 
-use crate::sensor_clock::{Clocked, PolledClock};
+use crate::input::sensor_clock::{Clocked, PolledClock};
 use nalgebra::{SMatrix, SVector};
 use std::collections::VecDeque;
 
@@ -391,7 +391,7 @@ mod tests {
 
     /// Uniform in [−½, ½) from a seed: reproducible noise and timer jitter.
     fn uniform(state: &mut u64) -> f64 {
-        0.5 * crate::sensor_clock::tests::jitter(state)
+        0.5 * crate::input::sensor_clock::tests::jitter(state)
     }
 
     /// A 6-channel signal like the drive's: a slow motion plus vibration lines near 30 Hz of

@@ -341,7 +341,7 @@ mod tests {
         use gins_fusion::eskf::state::N;
         use gins_fusion::eskf::Nominal;
         use gins_fusion::strapdown::NavState;
-        let catalog: gins_fusion::imu::spec::Catalog = toml::from_str(include_str!("../config/sensors.toml")).unwrap();
+        let catalog: gins_fusion::imu::spec::Catalog = toml::from_str(include_str!("../../config/sensors.toml")).unwrap();
         let noise = ProcessNoise::from_spec(&catalog.resolve("icm42688p").unwrap(), 1.0, true);
         let nav = NavState {
             t_s,

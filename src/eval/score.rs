@@ -9,7 +9,7 @@
 //!
 //! The solution and the reference epochs are pushed in time order and only the epochs not yet
 //! passed are kept, so memory stays flat on inputs of any length. The same scorer serves gins's
-//! own replay ([`crate::replay::pass`]) and solutions of other programs (`gins replay
+//! own replay ([`crate::eval::replay::pass`]) and solutions of other programs (`gins replay
 //! --score-nav`).
 
 use gins_fusion::earth::{curvilinear_difference_n, displaced, Geodetic};

@@ -1,6 +1,6 @@
 //! Side by side with KF-GINS (i2Nav-WHU's loosely coupled filter, the peer of issue 7): a
 //! dataset written out in its input formats, and its navigation result scored exactly as
-//! `gins replay` scores gins ([`crate::score`]), so that the two filters are compared on the
+//! `gins replay` scores gins ([`crate::eval::score`]), so that the two filters are compared on the
 //! same inputs, the same schedule and the same scorer.
 //!
 //! - IMU: one line per sample as gins reads it — after the dataset's clock handling, time
@@ -14,8 +14,10 @@
 //!
 //! KF-GINS itself is not part of gins (GPL-3): it is built and run beside it.
 
-use crate::replay::{Dataset, GnssStream};
-use crate::score::{Scorer, SolutionSample, WindowScore};
+use crate::eval::dataset::Dataset;
+use crate::input::gnss_file::GnssStream;
+use crate::input::recording::Event;
+use crate::eval::score::{Scorer, SolutionSample, WindowScore};
 use anyhow::Context;
 use gins_fusion::earth::Geodetic;
 use gins_fusion::eskf::control::check_quality;
@@ -43,27 +45,29 @@ pub fn export(d: &Dataset, groups: &[(f64, Vec<Window>)], dir: &Path) -> anyhow:
         let file = std::fs::File::create(&path).with_context(|| format!("cannot create {}", path.display()))?;
         Ok((path, std::io::BufWriter::with_capacity(1 << 16, file)))
     };
-    let mounting = d.mounting()?;
     let (imu_path, mut imu) = create("imu.txt".into())?;
     let (mut lines, mut refused) = (0u64, 0u64);
-    for row in d.imu_reader()? {
-        let Some(s) = mounting.apply_row(row)? else {
-            refused += 1;
-            continue;
-        };
-        let (a, v) = (s.dtheta_b_rad, s.dv_b_m_per_s);
-        writeln!(imu, "{:.6} {:.9e} {:.9e} {:.9e} {:.9e} {:.9e} {:.9e}", s.t_s, a.x, a.y, a.z, v.x, v.y, v.z)
-            .with_context(|| format!("cannot write {}", imu_path.display()))?;
-        lines += 1;
-    }
-    imu.flush().with_context(|| format!("cannot write {}", imu_path.display()))?;
     let mut files = vec![(0.0, create("gnss.txt".into())?, 0u64, &[][..])];
     for (l, w) in groups {
         files.push((*l, create(format!("gnss_{l}s.txt"))?, 0, w.as_slice()));
     }
-    let quality = d.navigator(crate::replay::ReplayMode::General)?.gnss;
-    let mut fixes = GnssStream::open(&d.gnss)?;
-    while let Some(f) = fixes.next_fix()? {
+    let quality = d.navigator(crate::eval::dataset::ReplayMode::General)?.gnss;
+    let mut recording = d.recording()?;
+    for event in recording.by_ref() {
+        let f = match event? {
+            Event::Imu(s) => {
+                let (a, v) = (s.dtheta_b_rad, s.dv_b_m_per_s);
+                writeln!(imu, "{:.6} {:.9e} {:.9e} {:.9e} {:.9e} {:.9e} {:.9e}", s.t_s, a.x, a.y, a.z, v.x, v.y, v.z)
+                    .with_context(|| format!("cannot write {}", imu_path.display()))?;
+                lines += 1;
+                continue;
+            }
+            Event::ImuRefused(_) => {
+                refused += 1;
+                continue;
+            }
+            Event::Gnss(f) | Event::TrailingGnss(f) => f,
+        };
         if check_quality(&f, &quality).is_err() {
             continue;
         }
@@ -77,7 +81,8 @@ pub fn export(d: &Dataset, groups: &[(f64, Vec<Window>)], dir: &Path) -> anyhow:
             *n += 1;
         }
     }
-    fixes.log_refusals();
+    imu.flush().with_context(|| format!("cannot write {}", imu_path.display()))?;
+    recording.gnss().log_refusals();
     let mut gnss = Vec::new();
     for (l, (path, mut out), n, _) in files {
         out.flush().with_context(|| format!("cannot write {}", path.display()))?;
@@ -153,8 +158,9 @@ pub fn score_nav(d: &Dataset, windows: &[Window], nav: &Path) -> anyhow::Result<
             return Err(NavResultError::TimeBackwards { path: nav.to_path_buf(), line: k + 1, t_s: s.t_s, previous_s }.into());
         }
         previous_s = s.t_s;
-        while fixes.peek()?.is_some_and(|f| f.t_s <= s.t_s) {
-            let f = fixes.next_fix()?.expect("peeked");
+        // The reference epochs before this sample, as the recording's merge orders them
+        // ([`crate::input::recording`]); one at the sample's own time is scored with the next.
+        while let Some(f) = fixes.next_before(s.t_s)? {
             if f.fix == gins_fusion::gnss_fix::FixType::RtkFixed {
                 scorer.push_reference(f);
             }

@@ -1,0 +1,216 @@
+//! Replay of recorded data through the navigator and its scoring against RTK (issue 7's
+//! schedule, so figures compare with the peer filters'):
+//!
+//! - outage windows of L s start at `first_start_s` and then every `every_s`, as long as a
+//!   window ends at least `end_margin_s` before the last RTK epoch; GNSS epochs in (a, b] are
+//!   withheld from the filter;
+//! - the solution is scored at the RTK-fixed epochs ([`crate::eval::score`]): per window the maximum
+//!   and RMS horizontal error at the antenna and the filter's predicted σ; per L the mean of the
+//!   per-window maxima; with GNSS, the RMS over the fixed epochs that were fused (a pass without
+//!   outages).
+//!
+//! The IMU file is read as a stream and nothing per sample is kept, so memory stays flat on
+//! inputs of any length.
+
+use crate::eval::dataset::Dataset;
+use crate::eval::score::{Scorer, SolutionSample};
+pub use crate::eval::score::WindowScore;
+use crate::input::gnss_file::GnssStream;
+use crate::input::recording::Event;
+use crate::report::solution::SolutionWriter;
+use anyhow::Context;
+use gins_fusion::eskf::control::Outcome;
+use gins_fusion::eskf::state::POS;
+use gins_fusion::eskf::MeasurementKind;
+use gins_fusion::gnss_fix::{FixType, GnssFix};
+use gins_fusion::nav::{Mode, Navigator, NavigatorConfig};
+use gins_fusion::Vec3;
+use gins_gnss::outage::Window;
+use std::path::Path;
+
+/// What a pass finds in the GNSS file: the first fix's time and the last RTK-fixed epoch's.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GnssSpan {
+    /// Time of the first fix (s).
+    pub first_s: f64,
+    /// Time of the last RTK-fixed fix (s); −∞ if there is none.
+    pub last_rtk_s: f64,
+}
+
+impl Default for GnssSpan {
+    /// Nothing seen yet.
+    fn default() -> Self {
+        Self { first_s: f64::NAN, last_rtk_s: f64::NEG_INFINITY }
+    }
+}
+
+impl GnssSpan {
+    /// Widen the span to take in `f`.
+    pub fn include(&mut self, f: &GnssFix) {
+        if self.first_s.is_nan() {
+            self.first_s = f.t_s;
+        }
+        if f.fix == FixType::RtkFixed {
+            self.last_rtk_s = self.last_rtk_s.max(f.t_s);
+        }
+    }
+}
+
+/// The span of the GNSS file `path`, read through once.
+pub fn gnss_span(path: &Path) -> anyhow::Result<GnssSpan> {
+    let mut fixes = GnssStream::open(path)?;
+    let mut span = GnssSpan::default();
+    while let Some(f) = fixes.next_fix()? {
+        span.include(&f);
+    }
+    fixes.log_refusals();
+    anyhow::ensure!(span.first_s.is_finite(), "{}: no usable fixes", path.display());
+    Ok(span)
+}
+
+/// The windows of one length under the schedule.
+pub fn windows(s: &crate::eval::dataset::OutageScoring, duration_s: f64, last_rtk_s: f64) -> Vec<Window> {
+    (0..)
+        .map(|k| Window { start_s: s.first_start_s + k as f64 * s.every_s, duration_s })
+        .take_while(|w| w.end_s() <= last_rtk_s - s.end_margin_s + 1e-9)
+        .collect()
+}
+
+/// One pass over the data.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Pass {
+    /// Per window.
+    pub windows: Vec<WindowScore>,
+    /// RMS horizontal error at fused RTK epochs outside windows, while navigating (m).
+    pub rms_with_gnss_m: f64,
+    /// IMU samples processed.
+    pub imu_samples: u64,
+    /// IMU rows refused.
+    pub imu_refused: u64,
+    /// IMU rows dropped as repeats of the previous row (`imu_clock = "polled"` or
+    /// `"sensor_grid"`).
+    pub imu_repeated: u64,
+    /// IMU samples no read saw, restored on the sensor's grid (`imu_clock = "sensor_grid"`).
+    pub imu_restored: crate::input::sensor_grid::GridCounts,
+    /// The navigator's counters.
+    pub counters: gins_fusion::nav::NavCounters,
+    /// GNSS positions not fused, by reason ([`gins_fusion::eskf::control::RejectReason::name`]):
+    /// the navigator's `gnss_rejected`, broken down.
+    pub gnss_rejected_by_reason: std::collections::BTreeMap<&'static str, u64>,
+    /// The fused GNSS positions' innovations: how many, Σ NIS and Σ log-likelihood
+    /// −½ (NIS + ln det S + 3 ln 2π) (Harvey 1989, eq. 3.4.7).
+    pub gnss_innovations: gins_fusion::eskf::control::InnovationSums,
+    /// 1 Hz trace: (t, horizontal error to the latest RTK epoch or NaN, predicted σ_h, in window).
+    pub trace: Vec<(f64, f64, f64, bool)>,
+    /// The GNSS file's span.
+    pub span: GnssSpan,
+}
+
+/// Replay the data once with `windows` withheld.
+///
+/// With `solution`, every IMU sample once navigating is written there ([`crate::report::solution`]).
+pub fn pass(
+    d: &Dataset,
+    nav: NavigatorConfig,
+    windows: &[Window],
+    mut solution: Option<&mut SolutionWriter<Box<dyn std::io::Write + Send>>>,
+    mut progress: impl FnMut(f64),
+) -> anyhow::Result<Pass> {
+    let lever = Vec3::from(d.lever_arm_b_m);
+    let mut navigator = Navigator::new(nav);
+    // The recording streamed once: each fix is fused (unless withheld) and, if RTK-fixed, kept
+    // until the solution has passed its time to be scored. Memory stays flat whatever the
+    // files' length.
+    let mut scorer = Scorer::new(windows, lever);
+    let (mut samples, mut refused) = (0u64, 0u64);
+    let mut rejected_by_reason = std::collections::BTreeMap::new();
+    let mut innovations = gins_fusion::eskf::control::InnovationSums::default();
+    let mut trace = Vec::new();
+    let mut next_trace_s = f64::NEG_INFINITY;
+    let mut span = GnssSpan::default();
+    let imu_bytes = std::fs::metadata(&d.imu).map_or(0, |m| m.len()).max(1) as f64;
+    let mut recording = d.recording()?;
+    while let Some(event) = recording.next() {
+        let sample = match event? {
+            Event::Gnss(f) => {
+                if !windows.iter().any(|w| w.contains(f.t_s)) {
+                    navigator.push_gnss(&f);
+                }
+                span.include(&f);
+                if f.fix == FixType::RtkFixed {
+                    scorer.push_reference(f);
+                }
+                continue;
+            }
+            // Fixes after the last IMU sample are not fused, but they belong to the file's span.
+            Event::TrailingGnss(f) => {
+                span.include(&f);
+                continue;
+            }
+            Event::ImuRefused(_) => {
+                refused += 1;
+                continue;
+            }
+            Event::Imu(sample) => sample,
+        };
+        if navigator.push_imu(&sample).is_err() {
+            refused += 1;
+            continue;
+        }
+        samples += 1;
+        for diagnostic in navigator.drain_diagnostics() {
+            match (diagnostic.kind, diagnostic.outcome) {
+                (MeasurementKind::GnssPosition, Outcome::Rejected(reason)) => {
+                    *rejected_by_reason.entry(reason.name()).or_insert(0) += 1;
+                }
+                (MeasurementKind::GnssPosition, Outcome::Fused) => innovations.add(&diagnostic),
+                _ => {}
+            }
+        }
+        if let (Some(w), Some(f)) = (solution.as_deref_mut(), navigator.filter()) {
+            w.write(f).context("cannot write the solution")?;
+        }
+        let Some(filter) = navigator.filter() else { continue };
+        let n = &filter.nominal().nav;
+        let sigma_h = || filter.sigma(POS.start).hypot(filter.sigma(POS.start + 1));
+        let here = SolutionSample { t_s: n.t_s, position: n.position, q_nb: n.q_nb };
+        scorer.push_solution(here, sigma_h, navigator.mode() == Mode::Navigating);
+        if n.t_s >= next_trace_s {
+            next_trace_s = n.t_s + 1.0;
+            trace.push((n.t_s, scorer.last_error_m(), sigma_h(), windows.iter().any(|w| w.contains(n.t_s))));
+            progress((recording.imu().bytes_read() as f64 / imu_bytes).clamp(0.0, 1.0));
+        }
+    }
+    recording.gnss().log_refusals();
+    anyhow::ensure!(span.first_s.is_finite(), "{}: no usable fixes", d.gnss.display());
+    let (window_scores, rms_with_gnss_m) = scorer.finish();
+    Ok(Pass {
+        span,
+        windows: window_scores,
+        rms_with_gnss_m,
+        imu_samples: samples,
+        imu_refused: refused,
+        imu_repeated: recording.imu().repeated_rows(),
+        imu_restored: recording.imu().restored_samples(),
+        counters: navigator.counters(),
+        gnss_rejected_by_reason: rejected_by_reason,
+        gnss_innovations: innovations,
+        trace,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::eval::dataset::OutageScoring;
+
+    #[test]
+    fn the_drive_schedule_has_six_six_and_five_windows() {
+        // The recorded drive's last RTK-fixed epoch is at 243807.5 s of week.
+        let s = OutageScoring { first_start_s: 243_323.0, every_s: 90.0, durations_s: vec![10.0, 30.0, 60.0], end_margin_s: 1.0 };
+        let counts: Vec<usize> = s.durations_s.iter().map(|&l| windows(&s, l, 243_807.5).len()).collect();
+        assert_eq!(counts, [6, 6, 5]);
+        let w = windows(&s, 60.0, 243_807.5);
+        assert_eq!((w[0].start_s, w[4].start_s, w[4].end_s()), (243_323.0, 243_683.0, 243_743.0));
+    }
+}
