@@ -1,0 +1,142 @@
+//! GNSS aiding: when a fix is fused (its quality and order checked, too old refused, before
+//! alignment handed to it), and the fusion itself — position with lever arm and the v·Δt of its
+//! time of validity, velocity when configured — with the controlled reset to the fix after
+//! prolonged gating. One diagnostic record per update attempt.
+
+use crate::earth::displaced;
+use crate::eskf::control::{check_quality, Diagnostic, Outcome, RejectReason};
+use crate::eskf::measurement::{GnssPosition, GnssVelocity, Linearized, MeasurementKind};
+use crate::eskf::state::{POS, VEL};
+use crate::gnss_fix::GnssFix;
+use crate::nav::Navigator;
+
+impl Navigator {
+    /// Feed one GNSS fix (in arrival order). Its diagnostics (position and, when fused,
+    /// velocity) are appended to the queue [`Self::drain_diagnostics`] returns.
+    pub fn push_gnss(&mut self, fix: &GnssFix) {
+        let before = self.diagnostics.len();
+        self.gnss(fix);
+        for d in &self.diagnostics[before..] {
+            if d.kind == MeasurementKind::GnssPosition {
+                match d.outcome {
+                    Outcome::Fused => self.counters.gnss_fused += 1,
+                    Outcome::Rejected(_) => self.counters.gnss_rejected += 1,
+                    Outcome::Reset => self.counters.resets += 1,
+                }
+            }
+        }
+    }
+
+    pub(in crate::nav) fn reject(&mut self, t_s: f64, reason: RejectReason) {
+        self.diagnostics.push(Diagnostic::rejected_early(t_s, MeasurementKind::GnssPosition, reason));
+    }
+
+    fn gnss(&mut self, fix: &GnssFix) {
+        if let Err(reason) = check_quality(fix, &self.config.gnss) {
+            return self.reject(fix.t_s, reason);
+        }
+        if self.core.state.last_gnss_t_s.is_some_and(|t| fix.t_s <= t) {
+            return self.reject(fix.t_s, RejectReason::OutOfOrder);
+        }
+        if self.core.filter.is_none() {
+            return self.align_with_fix(fix);
+        }
+        let now = self.core.state.last_imu_t_s.unwrap_or(fix.t_s);
+        if now - fix.t_s > self.config.gnss.max_delay_s {
+            return self.reject(fix.t_s, RejectReason::TooOld);
+        }
+        self.fuse_in_order(fix);
+    }
+
+    /// Fuse a fix that passed the quality checks into the current state (at or just after its
+    /// time of validity).
+    pub(in crate::nav) fn fuse_gnss(&mut self, fix: &GnssFix) {
+        let config = self.config;
+        let core = &mut self.core;
+        core.state.last_gnss_t_s = Some(fix.t_s);
+        let filter = core.filter.as_mut().expect("checked by the caller");
+        let scale = config.gnss.sigma_scale;
+        let dt = fix.t_s - filter.nominal().nav.t_s;
+        let mut pos = GnssPosition { position: fix.position, sigma_n_m: fix.sigma_pos_n_m * scale, lever_b_m: config.lever_arm_b_m }
+            .linearize(filter.nominal());
+        // The state is at most one IMU interval before the fix: move the prediction by v·Δt.
+        pos.innovation -= filter.nominal().nav.v_eb_n * dt;
+        for i in 0..3 {
+            pos.h[(i, VEL.start + i)] += dt;
+        }
+        let gate = self.gates[3];
+        let stats = filter.update(&pos, Some(gate));
+        let mut record = to_diagnostic(fix.t_s, &pos, stats.as_ref(), gate);
+        match stats {
+            Some(s) if s.applied => {
+                core.state.gated_since_s = None;
+                core.state.last_gnss_fused_s = Some(fix.t_s);
+            }
+            Some(_) => {
+                let since = *core.state.gated_since_s.get_or_insert(fix.t_s);
+                if fix.t_s - since >= config.gnss.reset_after_s {
+                    // Controlled reset: position and velocity to the fix, correlations dropped.
+                    let mut nominal = *filter.nominal();
+                    let lever_n = nominal.nav.q_nb.transform_vector(&config.lever_arm_b_m);
+                    let v = fix.velocity.map(|v| v.v_eb_n_m_per_s).unwrap_or(nominal.nav.v_eb_n);
+                    nominal.nav.position = displaced(&fix.position, &(-lever_n - v * dt));
+                    let mut resets = Vec::new();
+                    for i in 0..3 {
+                        resets.push((POS.start + i, (fix.sigma_pos_n_m[i] * scale).powi(2)));
+                    }
+                    if let Some(vel) = fix.velocity {
+                        nominal.nav.v_eb_n = vel.v_eb_n_m_per_s;
+                        for i in 0..3 {
+                            resets.push((VEL.start + i, (vel.sigma_n_m_per_s[i] * scale).powi(2).max(1e-4)));
+                        }
+                    }
+                    filter.reset(nominal, &resets);
+                    core.state.gated_since_s = None;
+                    core.state.last_gnss_fused_s = Some(fix.t_s);
+                    record.outcome = Outcome::Reset;
+                }
+            }
+            None => {}
+        }
+        self.diagnostics.push(record);
+        let fused = matches!(record.outcome, Outcome::Fused);
+        if !(fused && config.gnss.fuse_velocity) {
+            return;
+        }
+        let Some(v) = fix.velocity else { return };
+        let model = GnssVelocity { v_n_m_per_s: v.v_eb_n_m_per_s, sigma_n_m_per_s: v.sigma_n_m_per_s * scale, lever_b_m: config.lever_arm_b_m };
+        let omega = filter.omega_ib_b();
+        if v.has_down {
+            let m = model.linearize(filter.nominal(), &omega);
+            let gate = self.gates[3];
+            let s = filter.update(&m, Some(gate));
+            self.diagnostics.push(to_diagnostic(fix.t_s, &m, s.as_ref(), gate));
+        } else {
+            let m = model.linearize_horizontal(filter.nominal(), &omega);
+            let gate = self.gates[2];
+            let s = filter.update(&m, Some(gate));
+            self.diagnostics.push(to_diagnostic(fix.t_s, &m, s.as_ref(), gate));
+        }
+    }
+}
+
+fn to_diagnostic<const M: usize>(
+    t_s: f64,
+    m: &Linearized<M>,
+    stats: Option<&crate::eskf::filter::UpdateStats<M>>,
+    gate: f64,
+) -> Diagnostic {
+    let mut innovation = [f64::NAN; 3];
+    let mut sigma = [f64::NAN; 3];
+    for i in 0..M {
+        innovation[i] = m.innovation[i];
+        sigma[i] = stats.map_or(f64::NAN, |s| s.innovation_sigma[i]);
+    }
+    let (nis, outcome) = match stats {
+        Some(s) if s.applied => (s.nis, Outcome::Fused),
+        Some(s) => (s.nis, Outcome::Rejected(RejectReason::Gate)),
+        None => (f64::NAN, Outcome::Rejected(RejectReason::Singular)),
+    };
+    let ln_det_s = stats.map_or(f64::NAN, |s| s.ln_det_s);
+    Diagnostic { t_s, kind: m.kind, dims: M, innovation, innovation_sigma: sigma, nis, ln_det_s, test_ratio: nis / gate, outcome }
+}

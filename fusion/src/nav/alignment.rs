@@ -1,0 +1,204 @@
+//! Alignment (Groves 2013 §5.6): static levelling from the mean specific force, roll =
+//! atan2(−f_y, −f_z), pitch = atan2(f_x, √(f_y² + f_z²)) (eq. 5.101); heading from
+//! configuration, by gyrocompassing (eq. 5.103: ψ from the levelled mean angular rate, for gyros
+//! whose bias is well below ω_ie cos L), or from the GNSS course once the speed exceeds a
+//! threshold — then position, velocity and heading are reset to the fix, with σ_ψ from the
+//! velocity σ over the speed plus a sideslip allowance, so the heading uncertainty the filter
+//! carries is the real one. Position comes from configuration or the first usable fix. The gyro
+//! bias starts at the mean rest rate less the Earth rate (only its vertical part when the
+//! heading is still unknown), with σ from what that cannot resolve.
+
+use super::{Mode, Navigator};
+use crate::attitude::{exp_rotation_vector, Euler};
+use crate::earth::{displaced, Geodetic, LocalEarth, OMEGA_IE_RAD_PER_S};
+use crate::eskf::control::{Diagnostic, Outcome, RejectReason};
+use crate::eskf::measurement::MeasurementKind;
+use crate::eskf::state::{Nominal, ATT, BA, BG, N, POS, SA, SG, VEL};
+use crate::eskf::ErrorStateFilter;
+use crate::gnss_fix::GnssFix;
+use crate::imu::ImuSample;
+use crate::strapdown::NavState;
+use crate::Vec3;
+
+/// Where the initial heading comes from.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(tag = "source", rename_all = "snake_case", deny_unknown_fields)]
+pub enum HeadingSource {
+    /// A known heading.
+    Fixed {
+        /// Yaw (°).
+        yaw_deg: f64,
+        /// Its σ (°).
+        sigma_deg: f64,
+    },
+    /// The GNSS course over ground once moving.
+    GnssCourse {
+        /// Speed above which the course is trusted (m/s).
+        min_speed_m_per_s: f64,
+        /// Allowance for sideslip / crab between course and heading (°, 1σ).
+        sideslip_sigma_deg: f64,
+    },
+    /// From the Earth rate seen by levelled gyros (needs gyros far better than 15 °/h).
+    Gyrocompass,
+}
+
+/// Alignment settings.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AlignmentConfig {
+    /// How long the IMU is averaged at rest before levelling (s).
+    pub static_s: f64,
+    /// Heading source.
+    pub heading: HeadingSource,
+    /// Start position, when known without GNSS.
+    #[serde(default)]
+    pub position: Option<Geodetic>,
+}
+
+/// Roll and pitch of the mean specific force at rest (Groves 2013 eq. 5.101).
+pub(super) fn mean_level(dv: &Vec3) -> (f64, f64) {
+    // f_b at rest is −g resolved in b: roll = atan2(−f_y, −f_z), pitch = atan2(f_x, √(f_y² + f_z²)).
+    let roll = (-dv.y).atan2(-dv.z);
+    let pitch = dv.x.atan2((dv.y * dv.y + dv.z * dv.z).sqrt());
+    (roll, pitch)
+}
+
+impl Navigator {
+    /// One sample before the filter starts: averaged while at rest, then (levelled) the
+    /// coarse attitude propagated until a heading is known; the filter starts once heading and
+    /// position are.
+    pub(super) fn align(&mut self, raw: &ImuSample) {
+        let core = &mut self.core;
+        core.state.mode = Mode::Aligning;
+        if !core.state.leveled {
+            core.state.align_dv += raw.dv_b_m_per_s;
+            core.state.align_dtheta += raw.dtheta_b_rad;
+            core.state.align_rate_batches.push(raw.dtheta_b_rad, raw.dt_s);
+            core.state.align_s += raw.dt_s;
+            core.state.leveled = core.state.align_s >= self.config.alignment.static_s;
+        } else {
+            // Savage 1998 eq. 7.2.2.1-5 with the rest rate (bias + Earth rate) removed.
+            let (roll, pitch) = mean_level(&core.state.align_dv);
+            let q = core.state.coarse_q_nb.get_or_insert_with(|| Euler { yaw_rad: 0.0, pitch_rad: pitch, roll_rad: roll }.to_q_nb());
+            let rest_rate = core.state.align_dtheta / core.state.align_s;
+            *q *= exp_rotation_vector(&(raw.dtheta_b_rad - rest_rate * raw.dt_s));
+            core.state.coarse_s += raw.dt_s;
+        }
+        if core.state.leveled {
+            let known_heading = match self.config.alignment.heading {
+                HeadingSource::Fixed { yaw_deg, sigma_deg } => Some((yaw_deg.to_radians(), sigma_deg.to_radians())),
+                HeadingSource::Gyrocompass => Some(self.gyrocompass()),
+                HeadingSource::GnssCourse { .. } => None,
+            };
+            if let (Some((yaw, sigma_yaw)), Some(position)) = (known_heading, self.core.state.position) {
+                let sigma_pos = self.core.state.position_sigma_m;
+                self.start(position, sigma_pos, Vec3::zeros(), Vec3::repeat(0.05), yaw, sigma_yaw, raw.t_s);
+            }
+        }
+    }
+
+    /// A fix before the filter exists gives the alignment its position — and, with the
+    /// course as heading source, starts the filter once the vehicle moves fast enough.
+    pub(super) fn align_with_fix(&mut self, fix: &GnssFix) {
+        self.core.state.position = Some(fix.position);
+        self.core.state.position_sigma_m = fix.sigma_pos_n_m * self.config.gnss.sigma_scale;
+        self.core.state.last_gnss_t_s = Some(fix.t_s);
+        if let HeadingSource::GnssCourse { min_speed_m_per_s, sideslip_sigma_deg } = self.config.alignment.heading {
+            let moving = fix.velocity.filter(|v| v.v_eb_n_m_per_s.xy().norm() >= min_speed_m_per_s);
+            if let (true, Some(v)) = (self.core.state.leveled, moving) {
+                let speed = v.v_eb_n_m_per_s.xy().norm();
+                let course = v.v_eb_n_m_per_s.y.atan2(v.v_eb_n_m_per_s.x);
+                let sigma_course = v.sigma_n_m_per_s.xy().norm() / speed + sideslip_sigma_deg.to_radians();
+                let scale = self.config.gnss.sigma_scale;
+                let t = self.core.state.last_imu_t_s.unwrap_or(fix.t_s);
+                let position = displaced(&fix.position, &(v.v_eb_n_m_per_s * (t - fix.t_s)));
+                self.start(position, fix.sigma_pos_n_m * scale, v.v_eb_n_m_per_s, v.sigma_n_m_per_s * scale, course, sigma_course, t);
+                self.core.state.last_gnss_fused_s = Some(fix.t_s);
+                self.core.state.mode = Mode::Navigating;
+                let mut d = Diagnostic::rejected_early(fix.t_s, MeasurementKind::GnssPosition, RejectReason::NotAligned);
+                d.outcome = Outcome::Reset;
+                self.diagnostics.push(d);
+                return;
+            }
+        }
+        self.reject(fix.t_s, RejectReason::NotAligned);
+    }
+
+    /// Heading and its σ by gyrocompassing the rest period (Groves 2013 eq. 5.103).
+    pub(super) fn gyrocompass(&self) -> (f64, f64) {
+        let core = &self.core;
+        let (roll, pitch) = mean_level(&core.state.align_dv);
+        let c_level = Euler { yaw_rad: 0.0, pitch_rad: pitch, roll_rad: roll }.to_c_nb();
+        let w = c_level * (core.state.align_dtheta / core.state.align_s);
+        // Levelled, the Earth rate is (ω cos L cos ψ, −ω cos L sin ψ, ·) in the yaw-free frame.
+        let yaw = (-w.y).atan2(w.x);
+        let cos_lat = core.state.position.map_or(1.0, |p| p.lat_rad.cos());
+        // The horizontal gyros see the Earth rate; the less certain one bounds the heading.
+        let e = self.rest_rate_error();
+        let sigma = (self.config.noise.gyro_bias_initial_sigma.hypot(e.x.max(e.y)) / (OMEGA_IE_RAD_PER_S * cos_lat)).min(std::f64::consts::PI);
+        (yaw, sigma)
+    }
+
+    /// The error of the mean rest rate per body axis (rad/s): from the spread of its 1 s batch
+    /// means when the rest had 20 or more (the estimate's own relative σ, 1/√(2(k − 1)), is
+    /// then 16 % or less), else the white noise over the rest's length.
+    fn rest_rate_error(&self) -> Vec3 {
+        let core = &self.core;
+        match core.state.align_rate_batches.standard_error() {
+            Some(e) if core.state.align_rate_batches.batches() >= 20 => e,
+            _ => self.config.noise.gyro_white / core.state.align_s.sqrt(),
+        }
+    }
+
+    /// Start the filter: attitude from the levelled rest period and the given heading, the
+    /// gyro bias from the rest rate less the Earth rate, position and velocity as given.
+    #[allow(clippy::too_many_arguments)]
+    pub(super) fn start(&mut self, position: Geodetic, sigma_pos: Vec3, velocity: Vec3, sigma_vel: Vec3, yaw: f64, sigma_yaw: f64, t_s: f64) {
+        let averaging = self.rest_rate_error();
+        let core = &mut self.core;
+        // Roll and pitch: levelled at rest, or as propagated since then (3-2-1 pitch and roll do
+        // not depend on yaw, so the arbitrary yaw of the propagation drops out).
+        let (roll, pitch) = match core.state.coarse_q_nb {
+            Some(q) => {
+                let e = Euler::from_q_nb(&q);
+                (e.roll_rad, e.pitch_rad)
+            }
+            None => mean_level(&core.state.align_dv),
+        };
+        let noise = self.config.noise;
+        let earth = LocalEarth::at(position.lat_rad, position.h_m);
+        let q_nb = Euler { yaw_rad: yaw, pitch_rad: pitch, roll_rad: roll }.to_q_nb();
+        let lever_n = q_nb.transform_vector(&self.config.lever_arm_b_m);
+        let nav = NavState { t_s, position: displaced(&position, &(-lever_n)), v_eb_n: velocity, q_nb };
+        // Gyro bias: the mean rest rate less the Earth rate; what remains unknown is the error
+        // of that mean (`rest_rate_error`), the Earth rate's share of the heading error, and
+        // the bias wander.
+        let c_bn = q_nb.to_rotation_matrix().inverse();
+        let mean_rate_b = core.state.align_dtheta / core.state.align_s;
+        let heading_share = sigma_yaw.min(1.0) * OMEGA_IE_RAD_PER_S * earth.cos_lat;
+        let gyro_bias_sigma = averaging.map(|a| (a.powi(2) + heading_share.powi(2) + noise.gyro_bias_psd * core.state.align_s).sqrt());
+        // The levelling error is the accelerometer bias over g (they are fully correlated at
+        // rest; the filter learns them apart once the vehicle manoeuvres).
+        // Propagated since levelling, the tilt also carries the noise and bias of the horizontal
+        // gyros over that time (the larger of the two, for both tilt axes).
+        let (white_h, bias_h) = (noise.gyro_white.x.max(noise.gyro_white.y), gyro_bias_sigma.x.max(gyro_bias_sigma.y));
+        let propagated = (white_h.powi(2) * core.state.coarse_s + (bias_h * core.state.coarse_s).powi(2)).sqrt();
+        let tilt = (noise.accel_bias_initial_sigma / earth.g_n.z).max(1e-4).hypot(propagated);
+        let mut p0 = [0.0; N];
+        let mut set = |b: std::ops::Range<usize>, v: Vec3| b.zip(v.iter()).for_each(|(i, s)| p0[i] = s * s);
+        set(POS, sigma_pos);
+        set(VEL, sigma_vel);
+        set(ATT, Vec3::new(tilt, tilt, sigma_yaw));
+        set(BG, gyro_bias_sigma);
+        set(BA, Vec3::repeat(noise.accel_bias_initial_sigma));
+        if noise.scale_states {
+            set(SG, Vec3::repeat(noise.gyro_scale_sigma));
+            set(SA, Vec3::repeat(noise.accel_scale_sigma));
+        }
+        let mut nominal = Nominal::new(nav);
+        nominal.gyro_bias_rad_per_s = mean_rate_b - c_bn * earth.omega_ie_n();
+        core.filter = Some(ErrorStateFilter::new(nominal, &p0, noise, self.config.covariance_every));
+        core.state.mode = Mode::Coasting;
+    }
+
+}

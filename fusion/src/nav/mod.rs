@@ -1,0 +1,295 @@
+//! The navigator: the mode machine around the ESKF, and what the daemon, `gins sim` and `gins
+//! replay` drive. One file per job:
+//!
+//! - here: the modes and the navigator's state — `waiting` (no IMU data yet) → `aligning` (at
+//!   rest: averaging specific force and angular rate; waiting for a position) → `navigating`
+//!   (GNSS fused within `coast_after_s`) ↔ `coasting` (inertial only), reported with every
+//!   state;
+//! - [`alignment`]: levelling, heading and the filter's start;
+//! - [`stillness`]: the detector that says the vehicle is at rest;
+//! - [`rewind`]: delayed fixes fused at their time of validity by buffer-and-replay;
+//! - [`aid`]: when each source is fused — GNSS, zero-velocity updates, the non-holonomic
+//!   constraint.
+
+use crate::error::InputError;
+use crate::eskf::control::{gate_threshold, Diagnostic, GnssControlConfig};
+use crate::eskf::process::ProcessNoise;
+use crate::eskf::state::{Nominal, ATT, POS, VEL};
+use crate::eskf::ErrorStateFilter;
+use crate::earth::Geodetic;
+use crate::imu::ImuSample;
+use crate::stats::BatchMeans;
+use crate::Quat;
+use crate::Vec3;
+use rewind::Event;
+use stillness::StillDetector;
+use std::collections::VecDeque;
+
+pub mod aid;
+pub mod alignment;
+pub mod rewind;
+pub mod stillness;
+
+pub use aid::zupt::ZuptConfig;
+pub use alignment::{AlignmentConfig, HeadingSource};
+
+/// Navigation mode, as published.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Mode {
+    /// No IMU data yet.
+    Waiting,
+    /// At rest, levelling; or waiting for a position or heading.
+    Aligning,
+    /// GNSS aided.
+    Navigating,
+    /// Inertial only (no GNSS fused for a while).
+    Coasting,
+}
+
+/// Everything the navigator needs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NavigatorConfig {
+    /// Process model.
+    pub noise: ProcessNoise,
+    /// Covariance propagation every this many IMU samples.
+    pub covariance_every: u32,
+    /// IMU → GNSS antenna in the body frame (m).
+    pub lever_arm_b_m: Vec3,
+    /// Alignment.
+    pub alignment: AlignmentConfig,
+    /// GNSS fusion.
+    pub gnss: GnssControlConfig,
+    /// Zero-velocity updates, if any.
+    pub zupt: Option<ZuptConfig>,
+    /// Non-holonomic constraint σ (m/s), if applied (ground vehicles).
+    pub nhc_sigma_m_per_s: Option<f64>,
+    /// Apply the non-holonomic constraint every this many samples.
+    pub nhc_every: u32,
+    /// σ of the IMU-to-vehicle mounting angles (rad): the constraint's σ grows to
+    /// √(σ² + (V·δ)²) with speed V (Groves 2013 §15.4.1 on the misalignment the constraint
+    /// must allow for).
+    pub nhc_mounting_sigma_rad: f64,
+    /// Without a fused fix for this long, the mode is `coasting` (s).
+    pub coast_after_s: f64,
+}
+
+/// The mutable navigation state: what a rewind restores — the filter, and the plain data
+/// around it, one `Copy` struct, so a field added later is restored with the rest.
+#[derive(Debug, Clone)]
+struct Core {
+    filter: Option<ErrorStateFilter>,
+    state: CoreState,
+}
+
+/// The navigator's state beside the filter (see [`Core`]).
+#[derive(Debug, Clone, Copy)]
+struct CoreState {
+    mode: Mode,
+    /// Alignment sums: Δv, Δθ, time; the last sample time.
+    align_dv: Vec3,
+    align_dtheta: Vec3,
+    align_s: f64,
+    /// The error of the mean rest rate, by 1 s batches (the rest's vibration averages out of
+    /// each batch; per-sample σ/√n would count it).
+    align_rate_batches: BatchMeans,
+    last_imu_t_s: Option<f64>,
+    position: Option<Geodetic>,
+    position_sigma_m: Vec3,
+    /// The rest period has been averaged (alignment waits only for a position or heading).
+    leveled: bool,
+    /// After levelling, while waiting for a heading: the attitude propagated by the gyros
+    /// (bias-compensated by the mean rest rate) from the levelled roll and pitch with yaw 0,
+    /// so that the vehicle's tilt when the heading arrives is known (a car may have driven up
+    /// a hill meanwhile); and the time it has been propagated.
+    coarse_q_nb: Option<Quat>,
+    coarse_s: f64,
+    last_gnss_fused_s: Option<f64>,
+    last_gnss_t_s: Option<f64>,
+    gated_since_s: Option<f64>,
+    still: StillDetector,
+    samples: u64,
+}
+
+impl Core {
+    /// Copy `other` into this one without allocating (the filter's covariance is copied in
+    /// place).
+    fn restore_from(&mut self, other: &Core) {
+        match (&mut self.filter, &other.filter) {
+            (Some(mine), Some(theirs)) => mine.restore_from(theirs),
+            (mine, theirs) => *mine = theirs.clone(),
+        }
+        self.state = other.state;
+    }
+}
+
+/// The published navigation solution.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NavSolution {
+    /// Mode.
+    pub mode: Mode,
+    /// Nominal state (position, velocity, attitude, sensor errors).
+    pub nominal: Nominal,
+    /// σ of position N, E, D (m).
+    pub sigma_pos_n_m: Vec3,
+    /// σ of velocity N, E, D (m/s).
+    pub sigma_vel_n_m_per_s: Vec3,
+    /// σ of the attitude error about N, E, D (rad).
+    pub sigma_att_rad: Vec3,
+}
+
+/// Counters of everything the navigator refused or did.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct NavCounters {
+    /// IMU samples processed.
+    pub imu_samples: u64,
+    /// IMU samples refused (non-finite, bad interval, time not increasing).
+    pub imu_rejected: u64,
+    /// GNSS position fixes fused.
+    pub gnss_fused: u64,
+    /// GNSS fixes rejected (any reason).
+    pub gnss_rejected: u64,
+    /// Controlled resets to GNSS.
+    pub resets: u64,
+    /// Fixes fused after a rewind.
+    pub delayed_fused: u64,
+    /// Zero-velocity updates applied.
+    pub zupts: u64,
+}
+
+/// The navigator (module docs).
+#[derive(Debug)]
+pub struct Navigator {
+    config: NavigatorConfig,
+    core: Core,
+    /// Input events of the last `max_delay_s`, with the state before each one for every
+    /// [`rewind::SNAPSHOT_EVERY`]-th IMU sample and every fix.
+    history: VecDeque<(Option<Box<Core>>, Event)>,
+    recorded: u64,
+    #[allow(clippy::vec_box, reason = "cores move between history and pool as pointers")]
+    spare: Vec<Box<Core>>,
+    diagnostics: Vec<Diagnostic>,
+    replaying: bool,
+    counters: NavCounters,
+    /// Chi-square gate thresholds by measurement dimension (0–3), computed once.
+    gates: [f64; 4],
+}
+
+impl Navigator {
+    /// A navigator waiting for data.
+    pub fn new(config: NavigatorConfig) -> Self {
+        let position = config.alignment.position;
+        Self {
+            core: Core {
+                filter: None,
+                state: CoreState {
+                    mode: Mode::Waiting,
+                    align_dv: Vec3::zeros(),
+                    align_dtheta: Vec3::zeros(),
+                    align_s: 0.0,
+                    align_rate_batches: BatchMeans::new(1.0),
+                    last_imu_t_s: None,
+                    position,
+                    position_sigma_m: Vec3::repeat(1.0),
+                    leveled: false,
+                    coarse_q_nb: None,
+                    coarse_s: 0.0,
+                    last_gnss_fused_s: None,
+                    last_gnss_t_s: None,
+                    gated_since_s: None,
+                    still: StillDetector::new(),
+                    samples: 0,
+                },
+            },
+            config,
+            history: VecDeque::new(),
+            recorded: 0,
+            spare: Vec::new(),
+            diagnostics: Vec::new(),
+            replaying: false,
+            counters: NavCounters::default(),
+            gates: [0, 1, 2, 3].map(|k| gate_threshold(config.gnss.gate_probability, k)),
+        }
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &NavigatorConfig {
+        &self.config
+    }
+
+    /// Counters so far.
+    pub fn counters(&self) -> NavCounters {
+        self.counters
+    }
+
+    /// The current mode.
+    pub fn mode(&self) -> Mode {
+        self.core.state.mode
+    }
+
+    /// The diagnostics of the update attempts since the last call.
+    pub fn drain_diagnostics(&mut self) -> std::vec::Drain<'_, Diagnostic> {
+        self.diagnostics.drain(..)
+    }
+
+    /// The solution, once aligned.
+    pub fn solution(&self) -> Option<NavSolution> {
+        let f = self.core.filter.as_ref()?;
+        let s3 = |b: std::ops::Range<usize>| Vec3::new(f.sigma(b.start), f.sigma(b.start + 1), f.sigma(b.start + 2));
+        Some(NavSolution {
+            mode: self.core.state.mode,
+            nominal: *f.nominal(),
+            sigma_pos_n_m: s3(POS),
+            sigma_vel_n_m_per_s: s3(VEL),
+            sigma_att_rad: s3(ATT),
+        })
+    }
+
+    /// The filter, once aligned (for covariance inspection).
+    pub fn filter(&self) -> Option<&ErrorStateFilter> {
+        self.core.filter.as_ref()
+    }
+
+    /// Feed one raw IMU sample. Refused samples leave everything unchanged and are counted.
+    pub fn push_imu(&mut self, raw: &ImuSample) -> Result<(), InputError> {
+        let r = self.imu(raw);
+        match r {
+            Ok(()) => self.counters.imu_samples += 1,
+            Err(_) => self.counters.imu_rejected += 1,
+        }
+        r
+    }
+
+    fn imu(&mut self, raw: &ImuSample) -> Result<(), InputError> {
+        raw.validate()?;
+        if let Some(previous_s) = self.core.state.last_imu_t_s {
+            if raw.t_s <= previous_s {
+                return Err(InputError::TimeNotIncreasing { t_s: raw.t_s, previous_s });
+            }
+        }
+        if self.core.filter.is_some() {
+            self.record(Event::Imu(*raw));
+        }
+        self.apply_imu(raw)
+    }
+
+    fn apply_imu(&mut self, raw: &ImuSample) -> Result<(), InputError> {
+        self.core.state.last_imu_t_s = Some(raw.t_s);
+        self.core.state.samples += 1;
+        let still = self.detect_stillness(raw);
+        let Some(filter) = self.core.filter.as_mut() else {
+            self.align(raw);
+            return Ok(());
+        };
+        filter.propagate(raw)?;
+        self.aid_zero_velocity(&still);
+        self.aid_non_holonomic();
+        let core = &mut self.core;
+        let aided = core.state.last_gnss_fused_s.is_some_and(|t| raw.t_s - t <= self.config.coast_after_s);
+        core.state.mode = if aided { Mode::Navigating } else { Mode::Coasting };
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,122 @@
+//! Delayed fixes, fused at their time of validity by buffer-and-replay: the navigator keeps,
+//! for the last `max_delay_s`, every input event with the filter state before it; a fix valid
+//! at t rewinds to the last state before t, is fused there (with the position moved by v·Δt to
+//! t exactly), and every later event is replayed. Fixes older than the buffer are rejected with
+//! a reason (in [`super::aid::gnss`]). The buffer's filter copies are recycled: no allocation
+//! once warm.
+
+use super::{Core, Navigator};
+use crate::gnss_fix::GnssFix;
+use crate::imu::ImuSample;
+
+/// Every this many IMU samples the history keeps a full snapshot (a rewind restores the last
+/// one before the fix and replays at most this many samples more): copying the covariance at
+/// every sample would cost more than the filter itself.
+pub(super) const SNAPSHOT_EVERY: u64 = 8;
+
+/// One input event, as kept for replays.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) enum Event {
+    Imu(ImuSample),
+    Gnss(GnssFix),
+}
+
+impl Event {
+    fn t_s(&self) -> f64 {
+        match self {
+            Event::Imu(s) => s.t_s,
+            Event::Gnss(f) => f.t_s,
+        }
+    }
+}
+
+impl Navigator {
+    /// Keep `event` in the history (with a snapshot of the state before it when due), and drop
+    /// what has fallen out of the last `max_delay_s`. Nothing is kept while replaying.
+    pub(super) fn record(&mut self, event: Event) {
+        if self.replaying {
+            return;
+        }
+        self.recorded += 1;
+        let keep = matches!(event, Event::Gnss(_)) || self.recorded.is_multiple_of(SNAPSHOT_EVERY) || self.history.is_empty();
+        let snapshot = keep.then(|| self.snapshot());
+        self.history.push_back((snapshot, event));
+        // Keep max_delay_s (and a margin); the oldest entry must carry a snapshot, since a rewind
+        // starts from one: drop whole groups up to the next snapshot once that is old too.
+        let horizon = event.t_s() - self.config.gnss.max_delay_s - 0.1;
+        loop {
+            let next_snapshot = self.history.iter().skip(1).position(|(c, _)| c.is_some()).map(|p| p + 1);
+            match next_snapshot {
+                Some(j) if self.history[j].1.t_s() < horizon => {
+                    for _ in 0..j {
+                        if let Some((Some(c), _)) = self.history.pop_front() {
+                            self.spare.push(c);
+                        }
+                    }
+                }
+                _ => break,
+            }
+        }
+    }
+
+    /// A copy of the current state, in a recycled box when one is spare.
+    pub(super) fn snapshot(&mut self) -> Box<Core> {
+        match self.spare.pop() {
+            Some(mut c) => {
+                c.restore_from(&self.core);
+                c
+            }
+            None => Box::new(self.core.clone()),
+        }
+    }
+
+    /// Fuse `fix` at its time of validity: rewind to the last snapshot before it, replay up to
+    /// it, fuse, replay the rest; a fix newer than every event is fused directly.
+    pub(super) fn fuse_in_order(&mut self, fix: &GnssFix) {
+        let split = self.history.iter().position(|(_, e)| e.t_s() > fix.t_s);
+        let start = split.and_then(|i| (0..=i).rev().find(|&j| self.history[j].0.is_some()));
+        match (split, start) {
+            (Some(i), Some(j)) => {
+                let from = self.history[j].0.as_ref().expect("found with a snapshot");
+                self.core.restore_from(from);
+                self.replaying = true;
+                for k in j..i {
+                    self.replay(k);
+                }
+                // The fix becomes part of the history (with the state before it), is fused,
+                // and everything after it is replayed.
+                let snapshot = self.snapshot();
+                self.history.insert(i, (Some(snapshot), Event::Gnss(*fix)));
+                self.fuse_gnss(fix);
+                self.counters.delayed_fused += 1;
+                for k in (i + 1)..self.history.len() {
+                    if let Some(c) = self.history[k].0.as_mut() {
+                        c.restore_from(&self.core);
+                    }
+                    self.replay(k);
+                }
+                self.replaying = false;
+            }
+            _ => {
+                self.record(Event::Gnss(*fix));
+                self.fuse_gnss(fix);
+            }
+        }
+    }
+
+    /// Re-apply history event `k` to the current state (its diagnostics were reported the
+    /// first time).
+    fn replay(&mut self, k: usize) {
+        match self.history[k].1 {
+            Event::Imu(s) => {
+                let _ = self.apply_imu(&s);
+            }
+            Event::Gnss(f) => {
+                let before = self.diagnostics.len();
+                self.fuse_gnss(&f);
+                self.diagnostics.truncate(before);
+            }
+        }
+    }
+
+}

@@ -1,0 +1,209 @@
+//! The navigator's tests: alignment, rejection, stillness, rewinds.
+
+use super::stillness::StillDetector;
+use super::*;
+use crate::attitude::Euler;
+use crate::eskf::control::{GnssControlConfig, Outcome, RejectReason};
+use crate::eskf::MeasurementKind;
+use crate::gnss_fix::{FixType, GnssFix, ReportedAccuracy, Velocity};
+use crate::imu::model::ImuErrorModel;
+use crate::imu::spec::ImuSpec;
+use crate::sim::{body_rates, Kinematics};
+
+fn config(heading: HeadingSource) -> NavigatorConfig {
+    let mut spec = ImuSpec::ideal();
+    spec.gyro.noise_density = 1e-6;
+    spec.accel.noise_density = 1e-5;
+    NavigatorConfig {
+        noise: ProcessNoise::from_spec(&spec, 1.0, false),
+        covariance_every: 1,
+        lever_arm_b_m: Vec3::zeros(),
+        alignment: AlignmentConfig { static_s: 10.0, heading, position: Some(Geodetic::from_deg(54.2, 37.6, 200.0)) },
+        gnss: GnssControlConfig::default(),
+        zupt: None,
+        nhc_sigma_m_per_s: None,
+        nhc_every: 1,
+        nhc_mounting_sigma_rad: 0.0,
+        coast_after_s: 2.0,
+    }
+}
+
+/// Exact increments of an IMU at rest with the given yaw.
+fn at_rest(yaw_deg: f64, k: u64) -> ImuSample {
+    let kin = Kinematics { v_eb_n: Vec3::zeros(), a_eb_n: Vec3::zeros(), euler: Euler::from_deg(yaw_deg, 0.0, 0.0), euler_rates: Vec3::zeros() };
+    let (w, f) = body_rates(&kin, &Geodetic::from_deg(54.2, 37.6, 200.0));
+    ImuSample::from_rates(k as f64 * 0.01, 0.01, w, f)
+}
+
+#[test]
+fn bad_imu_samples_are_refused_counted_and_harmless() {
+    let mut nav = Navigator::new(config(HeadingSource::Fixed { yaw_deg: 0.0, sigma_deg: 1.0 }));
+    for k in 1..=1500 {
+        nav.push_imu(&at_rest(0.0, k)).unwrap();
+    }
+    assert_eq!(nav.mode(), Mode::Coasting, "aligned after 10 s, no GNSS");
+    let before = nav.solution().unwrap();
+    let mut nan = at_rest(0.0, 1501);
+    nan.dv_b_m_per_s.y = f64::NAN;
+    assert!(matches!(nav.push_imu(&nan), Err(InputError::NonFinite { .. })));
+    assert!(matches!(nav.push_imu(&at_rest(0.0, 1400)), Err(InputError::TimeNotIncreasing { .. })));
+    assert!(matches!(nav.push_imu(&at_rest(0.0, 1500)), Err(InputError::TimeNotIncreasing { .. })), "duplicate time");
+    assert_eq!(nav.counters().imu_rejected, 3);
+    assert_eq!(nav.solution().unwrap(), before, "refused samples change nothing");
+    nav.push_imu(&at_rest(0.0, 1501)).unwrap();
+}
+
+#[test]
+fn gnss_fixes_out_of_order_too_old_or_poor_are_rejected_with_reasons() {
+    let mut nav = Navigator::new(config(HeadingSource::Fixed { yaw_deg: 0.0, sigma_deg: 1.0 }));
+    for k in 1..=1200 {
+        nav.push_imu(&at_rest(0.0, k)).unwrap();
+    }
+    let fix = |t_s: f64, fix: FixType, sats: u8| GnssFix {
+        t_s,
+        week: None,
+        position: Geodetic::from_deg(54.2, 37.6, 200.0),
+        sigma_pos_n_m: Vec3::repeat(1.0),
+        velocity: Some(Velocity { v_eb_n_m_per_s: Vec3::zeros(), sigma_n_m_per_s: Vec3::repeat(0.1), has_down: true }),
+        fix,
+        satellites: Some(sats),
+        geoid_height_m: None,
+        reported: ReportedAccuracy::default(),
+    };
+    let outcome = |nav: &mut Navigator, f: GnssFix| {
+        nav.push_gnss(&f);
+        nav.drain_diagnostics().find(|d| d.kind == MeasurementKind::GnssPosition).unwrap().outcome
+    };
+    assert_eq!(outcome(&mut nav, fix(11.9, FixType::Fix3d, 10)), Outcome::Fused);
+    assert_eq!(outcome(&mut nav, fix(11.8, FixType::Fix3d, 10)), Outcome::Rejected(RejectReason::OutOfOrder));
+    assert_eq!(outcome(&mut nav, fix(11.95, FixType::Fix2d, 10)), Outcome::Rejected(RejectReason::FixType));
+    assert_eq!(outcome(&mut nav, fix(11.96, FixType::Fix3d, 2)), Outcome::Rejected(RejectReason::Satellites));
+    let mut far = fix(11.97, FixType::Fix3d, 10);
+    far.position.lat_rad += 1e-3;
+    assert_eq!(outcome(&mut nav, far), Outcome::Rejected(RejectReason::Gate), "6 km off");
+    let mut nan = fix(11.98, FixType::Fix3d, 10);
+    nan.position.h_m = f64::NAN;
+    assert_eq!(outcome(&mut nav, nan), Outcome::Rejected(RejectReason::Invalid));
+    for k in 1201..=1300 {
+        nav.push_imu(&at_rest(0.0, k)).unwrap();
+    }
+    assert_eq!(outcome(&mut nav, fix(12.0, FixType::Fix3d, 10)), Outcome::Rejected(RejectReason::TooOld), "1 s behind the IMU");
+    assert_eq!(nav.counters().gnss_rejected, 6);
+}
+
+/// A car braking gently (0.8 m/s²) passes the magnitude tests — |f| − g = a²/2g — but not
+/// the navigation-frame one; at rest a strong 31 Hz vibration (±1 m/s², ±0.05 rad/s, as the
+/// recorded car's engine) averages out of the mean and the car is still.
+#[test]
+fn braking_is_not_rest_and_vibration_at_rest_is() {
+    let z = ZuptConfig { sigma_m_per_s: 0.02, window: 100, max_rate_rad_per_s: 0.05, max_accel_m_per_s2: 0.3, max_nav_accel_m_per_s2: 0.3, every: 1, during_navigation: true };
+    let g = 9.81;
+    let (mut braking, mut resting) = (StillDetector::new(), StillDetector::new());
+    let (mut b, mut r) = (None, None);
+    for k in 0..300 {
+        let a = 0.8;
+        let f = Vec3::new(-a, 0.0, -g);
+        b = Some(braking.push(0.0, f, g, Vec3::new(-a, 0.0, 0.0), &z));
+        let phase = 2.0 * std::f64::consts::PI * 31.0 * k as f64 * 0.01 + 0.3;
+        let (vib_f, vib_w) = (1.0 * phase.sin(), 0.05 * phase.cos());
+        let f = Vec3::new(vib_f, 0.0, -g);
+        r = Some(resting.push(vib_w.abs(), f, g, Vec3::new(vib_f, 0.0, 0.0), &z));
+    }
+    let (b, r) = (b.unwrap(), r.unwrap());
+    assert!(b.rate < z.max_rate_rad_per_s && b.accel < z.max_accel_m_per_s2, "the magnitude tests alone would call braking rest: {b:?}");
+    assert!(!b.is_still(&z), "{b:?}");
+    assert!((b.accel_n - 0.8).abs() < 1e-9, "{b:?}");
+    assert!(r.is_still(&z), "{r:?}");
+}
+
+/// A rolling stop — braking at 1.5 m/s² to 0 and at once accelerating again — is not rest:
+/// the slow mean of a_n passes through zero, but not for a window, and the fast mean never
+/// drops below twice the threshold. A stop of 3 s after the same braking is rest from its
+/// 2.6th second on (the mean needs ln 5 time constants, 1.6 s, to forget the braking, then
+/// the hold takes one more), and rest ends within 3 samples of a 1.5 m/s² drive-off (the
+/// body-frame change of f_b; the a_n mean alone took 0.22 s). A gentle 0.5 m/s² drive-off
+/// whose a_n the updates have hidden (a_n held at 0) ends the rest within 12 samples.
+#[test]
+fn a_rolling_stop_is_not_rest_and_a_stop_ends_at_the_drive_off() {
+    let z = ZuptConfig { sigma_m_per_s: 0.02, window: 100, max_rate_rad_per_s: 0.05, max_accel_m_per_s2: 0.3, max_nav_accel_m_per_s2: 0.3, every: 1, during_navigation: true };
+    let g = 9.81;
+    // The samples, counted from the end of the braking, that are rest; `hidden`: a_n is 0
+    // once the car has stopped, as if the updates had explained the drive-off away.
+    let run = |stop_samples: usize, drive_off: f64, hidden: bool| {
+        let mut d = StillDetector::new();
+        let profile = std::iter::repeat_n(-1.5, 200).chain(std::iter::repeat_n(0.0, stop_samples)).chain(std::iter::repeat_n(drive_off, 200));
+        let mut still = Vec::new();
+        for (k, a) in profile.enumerate() {
+            let f = Vec3::new(a, 0.0, -g);
+            let a_n = if hidden && k >= 200 { 0.0 } else { a };
+            if d.push(0.0, f, g, Vec3::new(a_n, 0.0, 0.0), &z).is_still(&z) {
+                still.push(k as i64 - 200);
+            }
+        }
+        still
+    };
+    assert!(run(0, 1.5, false).is_empty(), "rolling stop: {:?} still", run(0, 1.5, false));
+    let still = run(300, 1.5, false);
+    let (first, last) = (*still.first().unwrap(), *still.last().unwrap());
+    assert!((255..=270).contains(&first), "rest from sample {first} of the stop");
+    assert!((300..303).contains(&last), "rest until sample {last}: the drive-off is at 300");
+    assert_eq!(still.len() as i64, last - first + 1, "one stretch of rest");
+    // Only the onset shows in f_b (a steady acceleration looks like a tilt to an
+    // accelerometer): what is checked is that rest ends there, so no update hides more.
+    let still = run(300, 0.5, true);
+    let end = (300..).find(|k| !still.contains(k)).unwrap();
+    assert!(end <= 312, "gentle drive-off, a_n hidden: rest until sample {end}");
+}
+
+/// Fixes that arrive late rewind the navigator and re-run the samples after them; the
+/// zero-velocity updates of those samples are applied again but counted once.
+#[test]
+fn a_rewind_does_not_count_zero_velocity_updates_twice() {
+    let run = |late_fixes: bool| {
+        let mut cfg = config(HeadingSource::Fixed { yaw_deg: 0.0, sigma_deg: 1.0 });
+        cfg.zupt = Some(ZuptConfig { sigma_m_per_s: 0.02, window: 100, max_rate_rad_per_s: 0.05, max_accel_m_per_s2: 0.3, max_nav_accel_m_per_s2: 0.3, every: 1, during_navigation: true });
+        let mut nav = Navigator::new(cfg);
+        for k in 1..=1600 {
+            nav.push_imu(&at_rest(0.0, k)).unwrap();
+            if late_fixes && k > 1100 && k % 25 == 0 {
+                // Valid 5 samples ago: the navigator rewinds to the snapshot before that.
+                let t_s = (k - 5) as f64 * 0.01 - 0.001;
+                nav.push_gnss(&GnssFix {
+                    t_s,
+                    week: None,
+                    position: Geodetic::from_deg(54.2, 37.6, 200.0),
+                    sigma_pos_n_m: Vec3::repeat(1.0),
+                    velocity: None,
+                    fix: FixType::Fix3d,
+                    satellites: Some(10),
+                    geoid_height_m: None,
+                    reported: ReportedAccuracy::default(),
+                });
+            }
+        }
+        nav.counters()
+    };
+    let (plain, rewound) = (run(false), run(true));
+    assert!(rewound.delayed_fused >= 15, "{rewound:?}");
+    assert!(plain.zupts > 500, "{plain:?}");
+    assert_eq!(rewound.zupts, plain.zupts);
+}
+
+/// With a navigation-grade gyro (bias 0.01 °/h) gyrocompassing finds the heading; the
+/// error is within 3σ of its predicted σ.
+#[test]
+fn gyrocompassing_finds_the_heading() {
+    let mut cfg = config(HeadingSource::Gyrocompass);
+    cfg.alignment.static_s = 300.0;
+    cfg.noise.gyro_bias_initial_sigma = 0.01 * crate::units::DEG_PER_H;
+    let mut unit = ImuErrorModel::new(&ImuSpec::ideal(), 1);
+    let mut nav = Navigator::new(cfg);
+    for k in 1..=30_100 {
+        nav.push_imu(&unit.apply(&at_rest(63.0, k)).unwrap()).unwrap();
+    }
+    let s = nav.solution().unwrap();
+    let yaw = Euler::from_q_nb(&s.nominal.nav.q_nb).yaw_rad.to_degrees();
+    let sigma = s.sigma_att_rad.z.to_degrees();
+    assert!((yaw - 63.0).abs() < 3.0 * sigma.max(0.01), "yaw {yaw}°, σ {sigma}°");
+    assert!(sigma < 1.0, "σ {sigma}°");
+}
