@@ -108,6 +108,12 @@ fn read(path: &Path) -> Result<(String, Origin), ConfigError> {
     std::fs::read_to_string(path).map(|t| (t, origin.clone())).map_err(|source| ConfigError::Read { origin, source })
 }
 
+/// A navigator settings file (the schema of the daemon's `[navigator]`), for `gins sim`.
+pub fn load_navigator_settings(path: &Path) -> Result<gins_fusion::nav::settings::NavigatorSettings, ConfigError> {
+    let (text, origin) = read(path)?;
+    parse_toml(&text, &origin)
+}
+
 /// The sensor catalog from `path`, or the embedded one; validated entry by entry.
 pub fn load_catalog(path: Option<&Path>) -> Result<Catalog, ConfigError> {
     let (text, origin) = match path {

@@ -5,7 +5,8 @@
 //! consistency is a statement about its own model.
 
 use gins::config::{load_catalog, load_scenario};
-use gins::eval::experiment::{default_navigator, monte_carlo, modelled_errors_only, run_once, summarize, Experiment};
+use gins::eval::experiment::{monte_carlo, modelled_errors_only, run_once, summarize, Experiment};
+use gins_fusion::nav::NavigatorConfig;
 use gins_gnss::outage::{OutageSchedule, Window};
 use gins_gnss::sim::SimReceiverConfig;
 
@@ -17,7 +18,7 @@ fn experiment(outages: Vec<(f64, f64)>) -> Experiment {
         windows: outages.into_iter().map(|(start_s, duration_s)| Window { start_s, duration_s }).collect(),
     };
     Experiment {
-        navigator: default_navigator(&sensor, scenario.vehicle),
+        navigator: NavigatorConfig::for_sensor(&sensor, scenario.vehicle),
         scenario,
         sensor,
         receiver,

@@ -21,7 +21,7 @@ fn main() {
 fn filter(covariance_every: u32) -> ErrorStateFilter {
     let catalog: Catalog = toml::from_str(include_str!("../../config/sensors.toml")).unwrap();
     let spec = catalog.resolve("icm42688p").unwrap();
-    let noise = ProcessNoise::from_spec(&spec, 1.0, true);
+    let noise = ProcessNoise::from_spec(&spec, true);
     let nominal = Nominal::new(NavState {
         t_s: 0.0,
         position: Geodetic::from_deg(54.2, 37.6, 300.0),

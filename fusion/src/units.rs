@@ -7,6 +7,8 @@ use std::f64::consts::PI;
 
 /// Degree → radian.
 pub const DEG: f64 = PI / 180.0;
+/// Radian → degree (for output; 180/π, not 1/[`DEG`], which differs in the last bit).
+pub const RAD_TO_DEG: f64 = 180.0 / PI;
 /// Standard gravity g₀ = 9.80665 m/s² (the unit "g" of accelerometer datasheets; CGPM 1901).
 pub const G0: f64 = 9.80665;
 /// Seconds in an hour.
@@ -36,6 +38,8 @@ pub const MICRO_G_PER_SQRT_HZ: f64 = MICRO_G;
 pub const M_PER_S_PER_SQRT_H: f64 = 1.0 / 60.0;
 /// µg/√h (acceleration random walk) → m/s²/√s.
 pub const MICRO_G_PER_SQRT_H: f64 = MICRO_G / 60.0;
+/// mGal (accelerometer bias, as geodesists and the peer filters write it) → m/s².
+pub const MILLI_GAL: f64 = 1e-5;
 /// ppm → dimensionless ratio.
 pub const PPM: f64 = 1e-6;
 /// % → dimensionless ratio.

@@ -49,7 +49,7 @@ fn strapdown_sensor_model_and_filter_do_not_allocate_per_sample() {
     assert_eq!(after - before, 0, "allocations during 10 000 strapdown samples");
 
     let spec = catalog.resolve("bmi088").unwrap();
-    let mut filter = ErrorStateFilter::new(Nominal::new(epochs[0].state), &[1e-2; N], ProcessNoise::from_spec(&spec, 1.0, true), 1);
+    let mut filter = ErrorStateFilter::new(Nominal::new(epochs[0].state), &[1e-2; N], ProcessNoise::from_spec(&spec, true), 1);
     // The first product may set up faer's kernel dispatch once; per sample, nothing.
     filter.propagate(&epochs[1].imu).unwrap();
     let before = ALLOCATIONS.load(Ordering::Relaxed);

@@ -427,7 +427,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let written = single.solution_lines.map_or_else(String::new, |n| format!(", {n} solution lines written"));
     let rss = report.peak_rss_kb.map_or_else(String::new, |kb| format!("; peak memory {:.1} MB", kb as f64 / 1024.0));
     println!("pass without outages: {} samples in {:.3} s ({:.0} samples/s{written}){rss}", single.imu_samples, single.wall_s, single.samples_per_s);
-    if d.white_noise_from_rest {
+    if d.navigator.white_noise_from_rest() {
         // The values the navigator uses (measured once, in `Dataset::navigator`).
         let (arw, vrw) = (nav.noise.gyro_white, nav.noise.accel_white);
         let axes = |v: gins_fusion::Vec3, unit: f64, decimals: usize| v.iter().map(|x| format!("{:.decimals$}", x / unit)).collect::<Vec<_>>().join(" / ");

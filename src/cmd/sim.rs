@@ -2,9 +2,11 @@
 //! simulated receiver and its outages, over Monte Carlo seeds, scored against the truth.
 
 use crate::config::{load_catalog, load_scenario};
-use crate::eval::experiment::{default_navigator, default_outages, monte_carlo, Experiment, Report};
+use crate::eval::experiment::{default_outages, monte_carlo, Experiment, Report};
 use crate::report::{sig, Table};
 use anyhow::Context;
+use gins_fusion::nav::settings::NavigatorSettings;
+use gins_fusion::nav::NavigatorConfig;
 use gins_gnss::outage::OutageSchedule;
 use gins_gnss::sim::SimReceiverConfig;
 use std::io::Write;
@@ -35,18 +37,21 @@ pub struct Args {
     /// GNSS latency (s): fixes arrive this long after their time of validity.
     #[arg(long, default_value_t = 0.0)]
     pub latency: f64,
-    /// Receiver noise: `white` (what the filter models: the consistency experiment) or
-    /// `correlated` (white plus 1 m Gauss–Markov wander with τ = 60 s, like a real receiver).
-    #[arg(long, default_value = "white")]
-    pub receiver: String,
-    /// Sensor errors simulated: `all` of the catalog model, or `modelled` — only those the
-    /// filter estimates or models as noise (biases, instability, white noise, scale factors;
-    /// no misalignment, nonlinearity or quantization), for consistency experiments.
-    #[arg(long, default_value = "all")]
-    pub errors: String,
-    /// Propagate the covariance every N IMU samples (1 = at IMU rate).
-    #[arg(long, default_value_t = 4)]
-    pub covariance_every: u32,
+    /// Receiver noise.
+    #[arg(long, value_enum, default_value_t = Receiver::White)]
+    pub receiver: Receiver,
+    /// Sensor errors simulated.
+    #[arg(long, value_enum, default_value_t = Errors::All)]
+    pub errors: Errors,
+    /// The navigator's settings: a TOML file of the schema of the daemon's `[navigator]` and a
+    /// dataset's (docs/daemon.md). Its `sensor`, if given, is the filter's noise model; the
+    /// simulated IMU is always `--sensor`.
+    #[arg(long, value_name = "FILE")]
+    pub navigator: Option<PathBuf>,
+    /// Propagate the covariance every N IMU samples (1 = at IMU rate; default: the navigator's,
+    /// 4), over the navigator file's.
+    #[arg(long)]
+    pub covariance_every: Option<u32>,
     /// Fraction of fixes that are outliers (50 m multipath jumps).
     #[arg(long, default_value_t = 0.0)]
     pub outliers: f64,
@@ -58,21 +63,39 @@ pub struct Args {
     pub json: bool,
 }
 
+/// The receiver noise of `gins sim --receiver`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Receiver {
+    /// What the filter models: the consistency experiment.
+    White,
+    /// White plus 1 m Gauss–Markov wander with τ = 60 s, like a real receiver.
+    Correlated,
+}
+
+/// The sensor errors of `gins sim --errors`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Errors {
+    /// Every error of the catalog model.
+    All,
+    /// Only those the filter estimates or models as noise (biases, instability, white noise,
+    /// scale factors; no misalignment, nonlinearity or quantization), for consistency
+    /// experiments.
+    Modelled,
+}
+
 /// Run the experiment and report.
 pub fn run(args: &Args) -> anyhow::Result<()> {
     anyhow::ensure!(args.runs >= 1 && args.runs <= 10_000, "--runs must be in 1..=10000");
     let scenario = load_scenario(&args.scenario)?;
     let catalog = load_catalog(None)?;
     let mut sensor = catalog.resolve(&args.sensor)?;
-    match args.errors.as_str() {
-        "all" => {}
-        "modelled" => sensor = crate::eval::experiment::modelled_errors_only(&sensor),
-        other => anyhow::bail!("--errors {other}: expected all or modelled"),
+    let model = sensor.clone();
+    if args.errors == Errors::Modelled {
+        sensor = crate::eval::experiment::modelled_errors_only(&sensor);
     }
-    let mut receiver = match args.receiver.as_str() {
-        "white" => SimReceiverConfig::white(args.gnss_rate),
-        "correlated" => SimReceiverConfig::typical(args.gnss_rate),
-        other => anyhow::bail!("--receiver {other}: expected white or correlated"),
+    let mut receiver = match args.receiver {
+        Receiver::White => SimReceiverConfig::white(args.gnss_rate),
+        Receiver::Correlated => SimReceiverConfig::typical(args.gnss_rate),
     };
     receiver.latency_s = args.latency;
     receiver.outlier_probability = args.outliers;
@@ -82,9 +105,17 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         None => default_outages(scenario.duration_s()),
     };
     receiver.validate()?;
-    anyhow::ensure!((1..=100).contains(&args.covariance_every), "--covariance-every must be in 1..=100");
-    let mut navigator = default_navigator(&sensor, scenario.vehicle);
-    navigator.covariance_every = args.covariance_every;
+    let mut settings = match &args.navigator {
+        Some(path) => crate::config::load_navigator_settings(path)?,
+        None => NavigatorSettings::default(),
+    };
+    settings.covariance_every = args.covariance_every.or(settings.covariance_every);
+    let model = match &settings.sensor {
+        Some(name) => catalog.resolve(name)?,
+        None => model,
+    };
+    let mut navigator = NavigatorConfig::for_sensor(&model, scenario.vehicle);
+    settings.apply(&mut navigator).context("navigator")?;
     let experiment = Experiment {
         navigator,
         scenario,

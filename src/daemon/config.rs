@@ -5,8 +5,6 @@
 
 use crate::config::{parse_toml, ConfigError, Origin};
 use crate::input::imu_csv::{ImuClock, ImuLayout, ImuUnits};
-use gins_fusion::nav::HeadingSource;
-use gins_fusion::sim::Vehicle;
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 
@@ -63,6 +61,9 @@ pub struct DaemonConfig {
     /// What is published how often.
     #[serde(default)]
     pub publish: PublishSettings,
+    /// A sensor catalog file for `navigator.sensor` (default: the shipped config/sensors.toml).
+    #[serde(default)]
+    pub catalog: Option<PathBuf>,
     /// The navigator.
     pub navigator: NavigatorSettings,
     /// Queue sizes.
@@ -128,31 +129,9 @@ impl Default for PublishSettings {
     }
 }
 
-/// Navigator settings; what is not given follows `gins sim`'s defaults for the sensor
-/// ([`crate::eval::experiment::default_navigator`]).
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct NavigatorSettings {
-    /// Catalog IMU whose datasheet figures set the process noise.
-    pub sensor: String,
-    /// `aircraft` (no vehicle constraints) or `ground` (non-holonomic constraint).
-    #[serde(default = "default_vehicle")]
-    pub vehicle: Vehicle,
-    /// Initial heading source (default: GNSS course above 5 m/s).
-    pub heading: Option<HeadingSource>,
-    /// Static alignment time (s).
-    pub static_s: Option<f64>,
-    /// GNSS antenna position in the body frame (m, FRD).
-    pub lever_arm_b_m: Option<[f64; 3]>,
-    /// Covariance propagation every N IMU samples.
-    pub covariance_every: Option<u32>,
-    /// Longest GNSS latency buffered and fused at the time of validity (s).
-    pub max_delay_s: Option<f64>,
-}
-
-fn default_vehicle() -> Vehicle {
-    Vehicle::Aircraft
-}
+/// Navigator settings: the one schema of `gins_fusion::nav::settings`, shared with the
+/// datasets and `gins sim`; `sensor` is required here.
+pub use gins_fusion::nav::settings::NavigatorSettings;
 
 /// Queue sizes (messages).
 #[derive(Debug, Clone, Copy, Deserialize)]

@@ -28,9 +28,8 @@ pub mod source;
 use bus::Keys;
 use crate::config::load_catalog;
 use anyhow::{anyhow, Context};
-use config::{DaemonConfig, NavigatorSettings, SourceConfig};
+use config::{DaemonConfig, SourceConfig};
 use gins_fusion::nav::{NavCounters, NavigatorConfig};
-use gins_fusion::Vec3;
 use input::{Input, InputSender, SourceStats};
 use messages::{unix_now_s, InputCounts, SourceStatus, Status, STATUS_SCHEMA};
 use solver::{Output, Solver};
@@ -54,28 +53,29 @@ pub struct Summary {
     pub final_status: Status,
 }
 
-/// The navigator configuration for the settings: `gins sim`'s defaults for the catalog sensor,
-/// with the settings' overrides.
-pub fn navigator_config(s: &NavigatorSettings) -> anyhow::Result<NavigatorConfig> {
-    let sensor = load_catalog(None)?.resolve(&s.sensor)?;
-    let mut c = crate::eval::experiment::default_navigator(&sensor, s.vehicle);
-    if let Some(h) = s.heading {
-        c.alignment.heading = h;
-    }
-    if let Some(t) = s.static_s {
-        anyhow::ensure!(t.is_finite() && t > 0.0, "navigator.static_s = {t}: must be > 0");
-        c.alignment.static_s = t;
-    }
-    if let Some(l) = s.lever_arm_b_m {
-        c.lever_arm_b_m = Vec3::from(l);
-    }
-    if let Some(k) = s.covariance_every {
-        anyhow::ensure!((1..=100).contains(&k), "navigator.covariance_every = {k}: must be in 1..=100");
-        c.covariance_every = k;
-    }
-    if let Some(d) = s.max_delay_s {
-        anyhow::ensure!((0.0..=5.0).contains(&d), "navigator.max_delay_s = {d}: must be in 0..=5");
-        c.gnss.max_delay_s = d;
+/// The navigator configuration: the catalog sensor's defaults
+/// ([`NavigatorConfig::for_sensor`]) with the settings applied. `white_noise_from_rest` measures
+/// the rest period of the replay source's IMU file, as a dataset does; a live source has no
+/// recording to measure before it starts, so it is refused there.
+pub fn navigator_config(config: &DaemonConfig) -> anyhow::Result<NavigatorConfig> {
+    let s = &config.navigator;
+    let name = s.sensor.as_deref().context("navigator.sensor: name the catalog IMU (gins sensors lists them)")?;
+    let sensor = load_catalog(config.catalog.as_deref())?.resolve(name)?;
+    let mut c = NavigatorConfig::for_sensor(&sensor, s.vehicle());
+    s.apply(&mut c).context("navigator")?;
+    if s.white_noise_from_rest() {
+        let replay = config.sources.iter().find_map(|source| match source {
+            SourceConfig::Replay { imu, sensor_to_body, imu_time_offset_s, imu_clock_drift_ppm, imu_layout, imu_units, imu_clock, .. } => {
+                let format = crate::input::imu_csv::ImuFormat { layout: *imu_layout, units: *imu_units, clock: *imu_clock, clock_drift_ppm: *imu_clock_drift_ppm };
+                Some((imu.clone(), format, *sensor_to_body, *imu_time_offset_s))
+            }
+            _ => None,
+        });
+        let (imu, format, rotation, offset) = replay.context("navigator.white_noise_from_rest needs a recording to measure: a replay source")?;
+        let mounting = crate::input::mounting::Mounting::new(rotation, offset)?;
+        let (arw, vrw) = crate::input::rest::white_noise(format.open(&imu)?, &mounting, c.alignment.static_s).with_context(|| imu.display().to_string())?;
+        c.noise.gyro_white = arw;
+        c.noise.accel_white = vrw;
     }
     Ok(c)
 }
@@ -202,7 +202,7 @@ pub async fn run(config: DaemonConfig, shutdown: impl Future<Output = ()>) -> an
     let started = std::time::Instant::now();
     let keys = Keys::new(&config.prefix());
     // Everything that can fail on configuration fails here, before the bus is touched.
-    let nav_config = navigator_config(&config.navigator)?;
+    let nav_config = navigator_config(&config)?;
     let mut prepared = Vec::new();
     for s in &config.sources {
         prepared.push((s.label(), prepare(s).await.with_context(|| format!("source {}", s.label()))?));
@@ -355,4 +355,28 @@ pub async fn run(config: DaemonConfig, shutdown: impl Future<Output = ()>) -> an
     session.close().await.map_err(|e| anyhow!("zenoh: cannot close the session: {e}"))?;
     tracing::info!("gins daemon stopped");
     Ok(Summary { navigator: solver.counters(), sources: final_status.sources.clone(), states: solver.states(), final_status })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::Origin;
+
+    /// The daemon's `[navigator]` takes the dataset's keys (one schema): a replay's tuning
+    /// arrives in the navigator; the rest-period noise needs a recording, and a live source
+    /// has none.
+    #[test]
+    fn the_daemon_is_tuned_as_a_replay_is() {
+        let tuned = config::EMBEDDED_DAEMON_CONFIG.replacen(
+            "vehicle = \"aircraft\"\n",
+            "vehicle = \"aircraft\"\nsigma_scale = 3\nmin_fix = \"rtk_fixed\"\ngate_probability = 1.0\n[navigator.noise]\narw_deg_per_sqrt_h = 9.0\nvrw_m_per_s_per_sqrt_h = 0.6\ngyro_bias_deg_per_h = 50.0\naccel_bias_mgal = 2000.0\nscale_ppm = 1000.0\ncorrelation_s = 3600.0\n",
+            1,
+        );
+        let c = navigator_config(&DaemonConfig::parse(&tuned, &Origin::Embedded("test")).unwrap()).unwrap();
+        assert_eq!((c.gnss.sigma_scale, c.gnss.min_fix, c.gnss.gate_probability), (3.0, gins_fusion::gnss_fix::FixType::RtkFixed, 1.0));
+        assert!((c.noise.gyro_white.x - 9.0 * gins_fusion::units::DEG_PER_SQRT_H).abs() < 1e-15);
+        let rest = config::EMBEDDED_DAEMON_CONFIG.replacen("vehicle = \"aircraft\"\n", "vehicle = \"aircraft\"\nwhite_noise_from_rest = true\n", 1);
+        let err = navigator_config(&DaemonConfig::parse(&rest, &Origin::Embedded("test")).unwrap()).unwrap_err();
+        assert!(format!("{err:#}").contains("replay source"), "{err:#}");
+    }
 }

@@ -9,10 +9,9 @@ use crate::input::imu_csv::{ImuClock, ImuCsvReader, ImuFormat, ImuLayout, ImuUni
 use crate::input::mounting::Mounting;
 use crate::input::recording::Recording;
 use anyhow::Context;
-use gins_fusion::gnss_fix::FixType;
+use gins_fusion::nav::settings::NavigatorSettings;
 use gins_fusion::nav::NavigatorConfig;
 use gins_fusion::time_offset::{ClockEstimate, TimeOffsetError, TimeOffsetEstimate};
-use gins_fusion::units;
 use gins_fusion::Vec3;
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
@@ -58,80 +57,14 @@ pub struct Dataset {
     /// GNSS antenna in the body frame (m).
     #[serde(default)]
     pub lever_arm_b_m: [f64; 3],
-    /// Catalog IMU for the noise model (overridden by `[noise]`).
-    pub sensor: String,
-    /// Explicit noise tuning (datasheet units).
-    #[serde(default)]
-    pub noise: Option<NoiseTuning>,
-    /// Take the white-noise terms (ARW, VRW) from the recording's rest period instead: per body
-    /// axis, the standard deviation of the rate and specific force over the first `static_s`
-    /// seconds, times √dt. This is the vibration the installed IMU really sees (engine running:
-    /// far above the datasheet, and far from equal on the three axes), measured once per
-    /// recording — no per-window tuning.
-    #[serde(default)]
-    pub white_noise_from_rest: bool,
-    /// Worst fix type fused (e.g. `rtk_fixed`).
-    #[serde(default = "default_min_fix")]
-    pub min_fix: FixType,
-    /// Fuse the GNSS velocity.
-    #[serde(default)]
-    pub fuse_velocity: bool,
-    /// Multiplies the receiver's σ.
-    #[serde(default = "crate::config::one")]
-    pub sigma_scale: f64,
-    /// The innovation gate's probability (the navigator's default if absent); 1 turns the gate
-    /// off, as in filters that fuse every fix (KF-GINS).
-    #[serde(default)]
-    pub gate_probability: Option<f64>,
-    /// σ of the IMU's mounting angles relative to the vehicle (°), for the ground mode's
-    /// non-holonomic constraint: a recorded installation's rotation is known only to a degree
-    /// or two, which at speed V lets the body-frame lateral velocity be V·δ.
-    #[serde(default = "default_mounting_sigma")]
-    pub nhc_mounting_sigma_deg: f64,
-    /// Propagate the covariance every this many IMU samples (the navigator's default if
-    /// absent; the strapdown runs at every sample regardless).
-    #[serde(default)]
-    pub covariance_every: Option<u32>,
-    /// Static alignment (s).
-    #[serde(default = "default_static")]
-    pub static_s: f64,
-    /// Initial heading source (default: GNSS course above 5 m/s, 1° sideslip).
-    #[serde(default)]
-    pub heading: Option<gins_fusion::nav::HeadingSource>,
+    /// The navigator's settings: the same schema as the daemon's `[navigator]`
+    /// ([`NavigatorSettings`]); `sensor` is required here. With `white_noise_from_rest` the
+    /// white-noise terms (ARW, VRW) come from the recording's rest period: per body axis, the
+    /// standard deviation of the rate and specific force over the first `static_s` seconds,
+    /// times √dt — the vibration the installed IMU really sees, measured once per recording.
+    pub navigator: NavigatorSettings,
     /// The scoring schedule.
     pub outages: OutageScoring,
-}
-
-fn default_min_fix() -> FixType {
-    FixType::Fix3d
-}
-
-/// 2°: a mounting rotation measured separately (the drive's comes from its source
-/// repository's configuration), not estimated with the vehicle.
-fn default_mounting_sigma() -> f64 {
-    2.0
-}
-
-fn default_static() -> f64 {
-    30.0
-}
-
-/// Noise tuning in datasheet units.
-#[derive(Debug, Clone, Copy, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct NoiseTuning {
-    /// Angle random walk (°/√h).
-    pub arw_deg_per_sqrt_h: f64,
-    /// Velocity random walk (m/s/√h).
-    pub vrw_m_per_s_per_sqrt_h: f64,
-    /// Gyro bias σ (°/h), Gauss–Markov.
-    pub gyro_bias_deg_per_h: f64,
-    /// Accelerometer bias σ (mGal), Gauss–Markov.
-    pub accel_bias_mgal: f64,
-    /// Scale-factor σ, gyro and accelerometer (ppm).
-    pub scale_ppm: f64,
-    /// Correlation time of the biases and scale factors (s).
-    pub correlation_s: f64,
 }
 
 /// The outage schedule of the scoring.
@@ -170,32 +103,9 @@ impl Dataset {
         parse_toml(&text, &origin)
     }
 
-    /// White noise of the rest period per body axis: (ARW rad/√s, VRW m/s/√s), the standard
-    /// deviations of each axis's rate and specific force times √dt.
-    pub fn rest_white_noise(&self) -> anyhow::Result<(Vec3, Vec3)> {
-        let mounting = self.mounting()?;
-        let (mut n, mut sum_w, mut sum_w2, mut sum_f, mut sum_f2, mut sum_dt) = (0usize, Vec3::zeros(), Vec3::zeros(), Vec3::zeros(), Vec3::zeros(), 0.0);
-        let mut start = None;
-        for row in self.imu_reader()? {
-            let Ok(raw) = row else { continue };
-            let s = mounting.apply(&raw);
-            let t0 = *start.get_or_insert(s.t_s);
-            if s.t_s - t0 > self.static_s {
-                break;
-            }
-            let (w, f) = (s.dtheta_b_rad / s.dt_s, s.dv_b_m_per_s / s.dt_s);
-            sum_w += w;
-            sum_w2 += w.component_mul(&w);
-            sum_f += f;
-            sum_f2 += f.component_mul(&f);
-            sum_dt += s.dt_s;
-            n += 1;
-        }
-        anyhow::ensure!(n > 10, "{}: too few samples in the first {} s to measure the rest noise", self.imu.display(), self.static_s);
-        let k = n as f64;
-        let std = |sum: Vec3, sum2: Vec3| (sum2 / k - (sum / k).component_mul(&(sum / k))).map(|v| v.max(0.0).sqrt());
-        let dt = sum_dt / k;
-        Ok((std(sum_w, sum_w2) * dt.sqrt(), std(sum_f, sum_f2) * dt.sqrt()))
+    /// White noise of the rest period per body axis ([`crate::input::rest::white_noise`]).
+    pub fn rest_white_noise(&self, static_s: f64) -> anyhow::Result<(Vec3, Vec3)> {
+        crate::input::rest::white_noise(self.imu_reader()?, &self.mounting()?, static_s).with_context(|| self.imu.display().to_string())
     }
 
     /// The IMU clock's offset from GNSS time, estimated from the turn rates of the recording
@@ -209,6 +119,7 @@ impl Dataset {
         // Slower, the course of even RTK positions is noisy (2 cm over the 1 m between the
         // neighbours of a 4 Hz epoch: 0.02 rad); the estimate's σ says what is left.
         const MIN_SPEED_M_PER_S: f64 = 2.0;
+        let min_fix = self.base_navigator(gins_fusion::sim::Vehicle::Aircraft)?.gnss.min_fix;
         let rotation = Mounting::new(self.sensor_to_body, 0.0)?;
         let mut imu = Vec::new();
         for row in self.imu_reader()? {
@@ -220,7 +131,7 @@ impl Dataset {
         let mut gnss = Vec::new();
         let mut origin = None;
         while let Some(f) = fixes.next_fix()? {
-            if f.fix >= self.min_fix {
+            if f.fix >= min_fix {
                 let o = *origin.get_or_insert(f.position);
                 gnss.push((f.t_s, gins_fusion::earth::curvilinear_difference_n(&f.position, &o)));
             }
@@ -231,60 +142,35 @@ impl Dataset {
         Ok((one, gins_fusion::time_offset::estimate_clock(&imu, &gnss, SEGMENT_S, SEARCH_S, MIN_SPEED_M_PER_S)))
     }
 
-    /// The navigator settings for a mode.
+    /// The navigator's settings applied to the sensor's defaults, with the dataset's lever
+    /// arm; no rest-period noise yet.
+    fn base_navigator(&self, vehicle: gins_fusion::sim::Vehicle) -> anyhow::Result<NavigatorConfig> {
+        let settings = &self.navigator;
+        let name = settings.sensor.as_deref().context("navigator.sensor: a dataset names its catalog IMU")?;
+        anyhow::ensure!(settings.lever_arm_b_m.is_none(), "navigator.lever_arm_b_m: a dataset gives its lever arm once, as the top-level lever_arm_b_m");
+        let sensor = crate::config::load_catalog(None)?.resolve(name)?;
+        let mut c = NavigatorConfig::for_sensor(&sensor, vehicle);
+        settings.apply(&mut c).context("navigator")?;
+        c.lever_arm_b_m = Vec3::from(self.lever_arm_b_m);
+        Ok(c)
+    }
+
+    /// The navigator settings for a mode: the dataset's settings ([`Self::base_navigator`]),
+    /// the rest period's white noise if asked for, and the mode's constraints (the mode, not
+    /// `navigator.vehicle`, decides the vehicle).
     pub fn navigator(&self, mode: ReplayMode) -> anyhow::Result<NavigatorConfig> {
-        let sensor = crate::config::load_catalog(None)?.resolve(&self.sensor)?;
         let vehicle = match mode {
             ReplayMode::General | ReplayMode::Pedestrian => gins_fusion::sim::Vehicle::Aircraft,
             ReplayMode::Ground => gins_fusion::sim::Vehicle::Ground,
         };
-        let mut c = crate::eval::experiment::default_navigator(&sensor, vehicle);
-        c.alignment.static_s = self.static_s;
-        if let Some(k) = self.covariance_every {
-            anyhow::ensure!(k >= 1, "covariance_every must be at least 1");
-            c.covariance_every = k;
-        }
-        if let Some(h) = self.heading {
-            c.alignment.heading = h;
-        }
-        c.lever_arm_b_m = Vec3::from(self.lever_arm_b_m);
-        c.gnss.min_fix = self.min_fix;
-        c.gnss.fuse_velocity = self.fuse_velocity;
-        c.gnss.sigma_scale = self.sigma_scale;
-        if let Some(p) = self.gate_probability {
-            anyhow::ensure!(p > 0.0 && p <= 1.0, "gate_probability must be in (0, 1], not {p}");
-            c.gnss.gate_probability = p;
-        }
-        if let Some(n) = self.noise {
-            let gm_psd = |sigma: f64, tau: f64| 2.0 * sigma * sigma / tau;
-            c.noise.gyro_white = Vec3::repeat(n.arw_deg_per_sqrt_h * units::DEG_PER_SQRT_H);
-            c.noise.accel_white = Vec3::repeat(n.vrw_m_per_s_per_sqrt_h * units::M_PER_S_PER_SQRT_H);
-            c.noise.gyro_bias_initial_sigma = n.gyro_bias_deg_per_h * units::DEG_PER_H;
-            c.noise.gyro_bias_tau_s = n.correlation_s;
-            c.noise.gyro_bias_psd = gm_psd(c.noise.gyro_bias_initial_sigma, n.correlation_s);
-            // 1 mGal = 1e-5 m/s².
-            c.noise.accel_bias_initial_sigma = n.accel_bias_mgal * 1e-5;
-            c.noise.accel_bias_tau_s = n.correlation_s;
-            c.noise.accel_bias_psd = gm_psd(c.noise.accel_bias_initial_sigma, n.correlation_s);
-            c.noise.gyro_scale_sigma = n.scale_ppm * 1e-6;
-            c.noise.accel_scale_sigma = n.scale_ppm * 1e-6;
-            c.noise.scale_tau_s = n.correlation_s;
-        }
-        if self.white_noise_from_rest {
-            let (arw, vrw) = self.rest_white_noise()?;
+        let mut c = self.base_navigator(vehicle)?;
+        if self.navigator.white_noise_from_rest() {
+            let (arw, vrw) = self.rest_white_noise(c.alignment.static_s)?;
             c.noise.gyro_white = arw;
             c.noise.accel_white = vrw;
         }
-        if mode == ReplayMode::Ground {
-            anyhow::ensure!(
-                self.nhc_mounting_sigma_deg.is_finite() && self.nhc_mounting_sigma_deg >= 0.0,
-                "nhc_mounting_sigma_deg = {}: must be finite and not negative",
-                self.nhc_mounting_sigma_deg
-            );
-            c.nhc_mounting_sigma_rad = self.nhc_mounting_sigma_deg.to_radians();
-        }
         if matches!(mode, ReplayMode::Ground | ReplayMode::Pedestrian) {
-            // The default detector (see `experiment::default_navigator`), also while navigating.
+            // The default detector (see `NavigatorConfig::for_sensor`), also while navigating.
             if let Some(z) = c.zupt.as_mut() {
                 z.during_navigation = true;
             }

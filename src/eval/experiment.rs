@@ -352,40 +352,6 @@ pub fn monte_carlo(x: &Experiment, runs: usize, first_seed: u64, mut progress: i
     Ok((summarize(&results), results))
 }
 
-/// The navigator settings `gins sim` uses for a catalog sensor: process noise from the
-/// datasheet, covariance at a quarter of the IMU rate, 30 s static alignment with heading from
-/// the GNSS course (the shipped scenarios start at rest and move off forwards), ZUPT while at
-/// rest before the heading is known, the non-holonomic constraint for ground vehicles.
-pub fn default_navigator(sensor: &ImuSpec, vehicle: gins_fusion::sim::Vehicle) -> NavigatorConfig {
-    use gins_fusion::eskf::control::GnssControlConfig;
-    use gins_fusion::eskf::process::ProcessNoise;
-    use gins_fusion::nav::{AlignmentConfig, HeadingSource, ZuptConfig};
-    NavigatorConfig {
-        noise: ProcessNoise::from_spec(sensor, 1.0, true),
-        covariance_every: 4,
-        lever_arm_b_m: Vec3::zeros(),
-        alignment: AlignmentConfig {
-            static_s: 30.0,
-            heading: HeadingSource::GnssCourse { min_speed_m_per_s: 5.0, sideslip_sigma_deg: 1.0 },
-            position: None,
-        },
-        gnss: GnssControlConfig::default(),
-        zupt: Some(ZuptConfig {
-            sigma_m_per_s: 0.02,
-            window: 100,
-            max_rate_rad_per_s: 0.05,
-            max_accel_m_per_s2: 0.3,
-            max_nav_accel_m_per_s2: 0.3,
-            every: 10,
-            during_navigation: false,
-        }),
-        nhc_sigma_m_per_s: matches!(vehicle, gins_fusion::sim::Vehicle::Ground).then_some(0.1),
-        nhc_every: 10,
-        nhc_mounting_sigma_rad: 0.0,
-        coast_after_s: 2.0,
-    }
-}
-
 /// Three outage windows of 10, 30 and 60 s spread over the moving part of a scenario (after
 /// alignment and take-off, a fifth of the way in, then at two fifths and three fifths).
 pub fn default_outages(duration_s: f64) -> gins_gnss::outage::OutageSchedule {

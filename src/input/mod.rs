@@ -6,6 +6,7 @@
 //! - [`sensor_grid`]: a polled sensor's rows rebuilt on its own sample grid, the samples no read
 //!   saw restored.
 //! - [`mounting`]: the IMU's rotation into the body frame and its time offset.
+//! - [`rest`]: the white noise of a recording's rest period.
 //! - [`gnss_file`]: a GNSS file (RTKLIB `.pos`, UBX, NMEA) read as a stream of fixes.
 //! - [`recording`]: the one time-ordered reader of IMU and GNSS that every consumer shares.
 
@@ -13,5 +14,6 @@ pub mod gnss_file;
 pub mod imu_csv;
 pub mod mounting;
 pub mod recording;
+pub mod rest;
 pub mod sensor_clock;
 pub mod sensor_grid;

@@ -9,6 +9,7 @@
 //! decimals are chosen below its meaning's resolution (0.1 mm in latitude and longitude,
 //! 0.1 mm/s, 10⁻⁵ °).
 
+use gins_fusion::units::{MILLI_GAL, RAD_TO_DEG};
 use gins_fusion::attitude::Euler;
 use gins_fusion::eskf::state::{ATT, BA, BG, POS, SA, SG, VEL};
 use gins_fusion::eskf::ErrorStateFilter;
@@ -24,11 +25,6 @@ sigma_pos_n_m,sigma_pos_e_m,sigma_pos_d_m,sigma_vel_n_m_per_s,sigma_vel_e_m_per_
 sigma_att_n_deg,sigma_att_e_deg,sigma_att_d_deg,sigma_bg_x_deg_per_h,sigma_bg_y_deg_per_h,sigma_bg_z_deg_per_h,\
 sigma_ba_x_mgal,sigma_ba_y_mgal,sigma_ba_z_mgal,sigma_sg_x_ppm,sigma_sg_y_ppm,sigma_sg_z_ppm,\
 sigma_sa_x_ppm,sigma_sa_y_ppm,sigma_sa_z_ppm";
-
-/// m/s² per mGal.
-const MGAL: f64 = 1e-5;
-
-const RAD_TO_DEG: f64 = 180.0 / std::f64::consts::PI;
 
 /// Columns of a line, as in [`HEADER`].
 const COLUMNS: usize = 43;
@@ -146,7 +142,7 @@ fn record(filter: &ErrorStateFilter) -> Record {
     r[..10].copy_from_slice(&[nav.t_s, lat, lon, nav.position.h_m, v.x, v.y, v.z, attitude[0], attitude[1], attitude[2]]);
     let errors = [
         (x.gyro_bias_rad_per_s, 1.0 / units::DEG_PER_H),
-        (x.accel_bias_m_per_s2, 1.0 / MGAL),
+        (x.accel_bias_m_per_s2, 1.0 / MILLI_GAL),
         (x.gyro_scale, 1e6),
         (x.accel_scale, 1e6),
     ];
@@ -155,7 +151,7 @@ fn record(filter: &ErrorStateFilter) -> Record {
             r[10 + 3 * k + i] = value[i] * scale;
         }
     }
-    let sigmas = [(POS, 1.0), (VEL, 1.0), (ATT, RAD_TO_DEG), (BG, 1.0 / units::DEG_PER_H), (BA, 1.0 / MGAL), (SG, 1e6), (SA, 1e6)];
+    let sigmas = [(POS, 1.0), (VEL, 1.0), (ATT, RAD_TO_DEG), (BG, 1.0 / units::DEG_PER_H), (BA, 1.0 / MILLI_GAL), (SG, 1e6), (SA, 1e6)];
     for (k, (block, scale)) in sigmas.into_iter().enumerate() {
         for i in 0..3 {
             r[22 + 3 * k + i] = filter.sigma(block.start + i) * scale;
@@ -342,7 +338,7 @@ mod tests {
         use gins_fusion::eskf::Nominal;
         use gins_fusion::strapdown::NavState;
         let catalog: gins_fusion::imu::spec::Catalog = toml::from_str(include_str!("../../config/sensors.toml")).unwrap();
-        let noise = ProcessNoise::from_spec(&catalog.resolve("icm42688p").unwrap(), 1.0, true);
+        let noise = ProcessNoise::from_spec(&catalog.resolve("icm42688p").unwrap(), true);
         let nav = NavState {
             t_s,
             position: gins_fusion::earth::Geodetic::from_deg(54.2, 37.6, 300.0),

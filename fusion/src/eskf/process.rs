@@ -72,20 +72,24 @@ pub struct ProcessNoise {
 /// The filter's default bias correlation time (s): long against any outage.
 pub const DEFAULT_BIAS_TAU_S: f64 = 3600.0;
 
+/// The driving-noise PSD 2σ²/τ of a first-order Gauss–Markov process of steady-state σ and
+/// correlation time τ (Groves 2013 eq. B.115; Maybeck 1979 §4.11), in σ's unit²/s.
+pub fn gauss_markov_psd(sigma: f64, tau_s: f64) -> f64 {
+    2.0 * sigma * sigma / tau_s
+}
+
 impl ProcessNoise {
-    /// The densities a datasheet implies (type docs). `inflation` multiplies the white
-    /// densities (vibration on a real vehicle is not in the datasheet; 1 = datasheet).
-    pub fn from_spec(spec: &ImuSpec, inflation: f64, scale_states: bool) -> Self {
+    /// The densities a datasheet implies (type docs).
+    pub fn from_spec(spec: &ImuSpec, scale_states: bool) -> Self {
         let g = &spec.gyro;
         let a = &spec.accel;
         let psd = |m: &crate::imu::spec::AxisModel| {
-            let s = m.gauss_markov_sigma();
-            2.0 * s * s / m.bias_correlation_s + m.bias_random_walk * m.bias_random_walk
+            gauss_markov_psd(m.gauss_markov_sigma(), m.bias_correlation_s) + m.bias_random_walk * m.bias_random_walk
         };
         let initial = |m: &crate::imu::spec::AxisModel| m.bias_sigma.hypot(m.gauss_markov_sigma());
         Self {
-            accel_white: Vec3::repeat(a.noise_density * inflation),
-            gyro_white: Vec3::repeat(g.noise_density * inflation),
+            accel_white: Vec3::repeat(a.noise_density),
+            gyro_white: Vec3::repeat(g.noise_density),
             gyro_bias_psd: psd(g),
             gyro_bias_tau_s: DEFAULT_BIAS_TAU_S,
             gyro_bias_initial_sigma: initial(g),
@@ -102,7 +106,6 @@ impl ProcessNoise {
     /// Q_c at attitude `c_nb`: its seven 3×3 diagonal blocks in the order of
     /// [`super::state::BLOCKS`] (units²/s; module docs).
     pub fn density_blocks(&self, c_nb: &Mat3) -> [Mat3; BLOCK_COUNT] {
-        let gm = |sigma: f64, tau: f64| 2.0 * sigma * sigma / tau;
         let rotated = |sigma_b: &Vec3| c_nb * Mat3::from_diagonal(&sigma_b.component_mul(sigma_b)) * c_nb.transpose();
         let mut q = [Mat3::zeros(); BLOCK_COUNT];
         q[VEL.start / 3] = rotated(&self.accel_white);
@@ -110,8 +113,8 @@ impl ProcessNoise {
         q[BG.start / 3] = Mat3::from_diagonal_element(self.gyro_bias_psd);
         q[BA.start / 3] = Mat3::from_diagonal_element(self.accel_bias_psd);
         if self.scale_states {
-            q[SG.start / 3] = Mat3::from_diagonal_element(gm(self.gyro_scale_sigma, self.scale_tau_s));
-            q[SA.start / 3] = Mat3::from_diagonal_element(gm(self.accel_scale_sigma, self.scale_tau_s));
+            q[SG.start / 3] = Mat3::from_diagonal_element(gauss_markov_psd(self.gyro_scale_sigma, self.scale_tau_s));
+            q[SA.start / 3] = Mat3::from_diagonal_element(gauss_markov_psd(self.accel_scale_sigma, self.scale_tau_s));
         }
         q
     }

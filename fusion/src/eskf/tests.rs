@@ -27,7 +27,7 @@ fn maneuvering_nominal() -> Nominal {
 }
 
 fn noise() -> ProcessNoise {
-    let mut n = ProcessNoise::from_spec(&ImuSpec::ideal(), 1.0, true);
+    let mut n = ProcessNoise::from_spec(&ImuSpec::ideal(), true);
     n.gyro_bias_tau_s = 300.0;
     n.accel_bias_tau_s = 300.0;
     n.scale_tau_s = 500.0;

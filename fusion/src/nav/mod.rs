@@ -8,6 +8,7 @@
 //! - [`alignment`]: levelling, heading and the filter's start;
 //! - [`stillness`]: the detector that says the vehicle is at rest;
 //! - [`rewind`]: delayed fixes fused at their time of validity by buffer-and-replay;
+//! - [`settings`]: the navigator's settings as a user writes them, and the defaults;
 //! - [`aid`]: when each source is fused — GNSS, zero-velocity updates, the non-holonomic
 //!   constraint.
 
@@ -28,6 +29,7 @@ use std::collections::VecDeque;
 pub mod aid;
 pub mod alignment;
 pub mod rewind;
+pub mod settings;
 pub mod stillness;
 
 pub use aid::zupt::ZuptConfig;

@@ -15,7 +15,7 @@ fn config(heading: HeadingSource) -> NavigatorConfig {
     spec.gyro.noise_density = 1e-6;
     spec.accel.noise_density = 1e-5;
     NavigatorConfig {
-        noise: ProcessNoise::from_spec(&spec, 1.0, false),
+        noise: ProcessNoise::from_spec(&spec, false),
         covariance_every: 1,
         lever_arm_b_m: Vec3::zeros(),
         alignment: AlignmentConfig { static_s: 10.0, heading, position: Some(Geodetic::from_deg(54.2, 37.6, 200.0)) },

@@ -1,0 +1,224 @@
+//! The navigator's settings as a user writes them: one schema, in datasheet units, every field
+//! optional, for every front end — the daemon's `[navigator]` table, a dataset's `[navigator]`
+//! table and `gins sim --navigator FILE`. What is not given keeps the default of
+//! [`NavigatorConfig::for_sensor`], written once here; [`NavigatorSettings::apply`] validates
+//! and converts to SI in one step (the ripgrep "low args → high args" pattern).
+
+use super::{AlignmentConfig, HeadingSource, NavigatorConfig, ZuptConfig};
+use crate::eskf::control::GnssControlConfig;
+use crate::eskf::process::{gauss_markov_psd, ProcessNoise};
+use crate::gnss_fix::FixType;
+use crate::imu::spec::ImuSpec;
+use crate::sim::Vehicle;
+use crate::units;
+use crate::Vec3;
+use serde::Deserialize;
+
+impl NavigatorConfig {
+    /// The defaults for a catalog sensor on a vehicle: process noise from the datasheet, the
+    /// covariance every 4th sample, 30 s static alignment with the heading from the GNSS
+    /// course above 5 m/s, the stillness detector for zero-velocity updates at the start, and
+    /// the non-holonomic constraint for a ground vehicle.
+    pub fn for_sensor(sensor: &ImuSpec, vehicle: Vehicle) -> Self {
+        NavigatorConfig {
+            noise: ProcessNoise::from_spec(sensor, true),
+            covariance_every: 4,
+            lever_arm_b_m: Vec3::zeros(),
+            alignment: AlignmentConfig {
+                static_s: 30.0,
+                heading: HeadingSource::GnssCourse { min_speed_m_per_s: 5.0, sideslip_sigma_deg: 1.0 },
+                position: None,
+            },
+            gnss: GnssControlConfig::default(),
+            zupt: Some(ZuptConfig {
+                sigma_m_per_s: 0.02,
+                window: 100,
+                max_rate_rad_per_s: 0.05,
+                max_accel_m_per_s2: 0.3,
+                max_nav_accel_m_per_s2: 0.3,
+                every: 10,
+                during_navigation: false,
+            }),
+            nhc_sigma_m_per_s: matches!(vehicle, Vehicle::Ground).then_some(0.1),
+            nhc_every: 10,
+            nhc_mounting_sigma_rad: 0.0,
+            coast_after_s: 2.0,
+        }
+    }
+}
+
+/// Process-noise tuning in datasheet units; replaces the catalog's figures.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NoiseTuning {
+    /// Angle random walk (°/√h).
+    pub arw_deg_per_sqrt_h: f64,
+    /// Velocity random walk (m/s/√h).
+    pub vrw_m_per_s_per_sqrt_h: f64,
+    /// Gyro bias σ (°/h), Gauss–Markov.
+    pub gyro_bias_deg_per_h: f64,
+    /// Accelerometer bias σ (mGal), Gauss–Markov.
+    pub accel_bias_mgal: f64,
+    /// Scale-factor σ, gyro and accelerometer (ppm).
+    pub scale_ppm: f64,
+    /// Correlation time of the biases and scale factors (s).
+    pub correlation_s: f64,
+}
+
+impl NoiseTuning {
+    /// Set `noise` to this tuning (SI, the Gauss–Markov PSD from σ and τ).
+    pub fn apply(&self, noise: &mut ProcessNoise) {
+        noise.gyro_white = Vec3::repeat(self.arw_deg_per_sqrt_h * units::DEG_PER_SQRT_H);
+        noise.accel_white = Vec3::repeat(self.vrw_m_per_s_per_sqrt_h * units::M_PER_S_PER_SQRT_H);
+        noise.gyro_bias_initial_sigma = self.gyro_bias_deg_per_h * units::DEG_PER_H;
+        noise.gyro_bias_tau_s = self.correlation_s;
+        noise.gyro_bias_psd = gauss_markov_psd(noise.gyro_bias_initial_sigma, self.correlation_s);
+        noise.accel_bias_initial_sigma = self.accel_bias_mgal * units::MILLI_GAL;
+        noise.accel_bias_tau_s = self.correlation_s;
+        noise.accel_bias_psd = gauss_markov_psd(noise.accel_bias_initial_sigma, self.correlation_s);
+        noise.gyro_scale_sigma = self.scale_ppm * units::PPM;
+        noise.accel_scale_sigma = self.scale_ppm * units::PPM;
+        noise.scale_tau_s = self.correlation_s;
+    }
+}
+
+/// The settings (module docs). The keys and their units are listed in docs/daemon.md.
+#[derive(Debug, Clone, Default, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NavigatorSettings {
+    /// Catalog IMU whose datasheet figures set the process noise (the front end may give it
+    /// another way, e.g. `gins sim --sensor`).
+    pub sensor: Option<String>,
+    /// `aircraft` (no vehicle constraints; the default) or `ground` (non-holonomic
+    /// constraint). `gins replay --mode` decides it for a dataset.
+    pub vehicle: Option<Vehicle>,
+    /// Explicit process-noise tuning in datasheet units, instead of the catalog's.
+    pub noise: Option<NoiseTuning>,
+    /// Take the white noise (ARW, VRW) of each body axis from the recording's rest period (a
+    /// recording's front ends only: the dataset and the daemon's replay source).
+    pub white_noise_from_rest: Option<bool>,
+    /// Multiplies the receiver's σ (1 = as reported).
+    pub sigma_scale: Option<f64>,
+    /// Worst fix type fused (`none`, `fix2d`, `fix3d`, `dgnss`, `rtk_float`, `rtk_fixed`).
+    pub min_fix: Option<FixType>,
+    /// Fuse the GNSS velocity too.
+    pub fuse_velocity: Option<bool>,
+    /// The innovation gate's probability, in (0, 1]; 1 turns the gate off.
+    pub gate_probability: Option<f64>,
+    /// σ of the IMU's mounting angles relative to the vehicle (°), for the non-holonomic
+    /// constraint: at speed V the body-frame lateral velocity may be V·δ.
+    pub nhc_mounting_sigma_deg: Option<f64>,
+    /// Propagate the covariance every this many IMU samples (1..=100).
+    pub covariance_every: Option<u32>,
+    /// Static alignment time (s).
+    pub static_s: Option<f64>,
+    /// Initial heading source.
+    pub heading: Option<HeadingSource>,
+    /// GNSS antenna in the body frame (m, FRD).
+    pub lever_arm_b_m: Option<[f64; 3]>,
+    /// Longest GNSS latency buffered and fused at the time of validity (s, 0..=5).
+    pub max_delay_s: Option<f64>,
+}
+
+/// A setting out of its range: the key, the value and what it must be.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{key} = {value}: must be {must}")]
+pub struct SettingError {
+    /// The key, as written in the file.
+    pub key: &'static str,
+    /// The value given.
+    pub value: f64,
+    /// The range, for the message.
+    pub must: &'static str,
+}
+
+impl NavigatorSettings {
+    /// The vehicle, `aircraft` when not given.
+    pub fn vehicle(&self) -> Vehicle {
+        self.vehicle.unwrap_or(Vehicle::Aircraft)
+    }
+
+    /// Whether the white noise is to be measured on the rest period.
+    pub fn white_noise_from_rest(&self) -> bool {
+        self.white_noise_from_rest.unwrap_or(false)
+    }
+
+    /// Apply the settings that are given to `c` (module docs), each checked against its range.
+    /// `white_noise_from_rest` is the front end's, which has the recording.
+    pub fn apply(&self, c: &mut NavigatorConfig) -> Result<(), SettingError> {
+        let check = |key, value: f64, ok: bool, must| if ok { Ok(value) } else { Err(SettingError { key, value, must }) };
+        if let Some(n) = self.noise {
+            let all = [n.arw_deg_per_sqrt_h, n.vrw_m_per_s_per_sqrt_h, n.gyro_bias_deg_per_h, n.accel_bias_mgal, n.scale_ppm];
+            let worst = all.iter().copied().find(|v| !(v.is_finite() && *v >= 0.0)).unwrap_or(0.0);
+            check("noise", worst, all.iter().all(|v| v.is_finite() && *v >= 0.0), "finite and not negative")?;
+            check("noise.correlation_s", n.correlation_s, n.correlation_s.is_finite() && n.correlation_s > 0.0, "> 0")?;
+            n.apply(&mut c.noise);
+        }
+        if let Some(k) = self.sigma_scale {
+            c.gnss.sigma_scale = check("sigma_scale", k, k.is_finite() && k > 0.0, "> 0")?;
+        }
+        if let Some(f) = self.min_fix {
+            c.gnss.min_fix = f;
+        }
+        if let Some(v) = self.fuse_velocity {
+            c.gnss.fuse_velocity = v;
+        }
+        if let Some(p) = self.gate_probability {
+            c.gnss.gate_probability = check("gate_probability", p, p > 0.0 && p <= 1.0, "in (0, 1]")?;
+        }
+        if let Some(d) = self.nhc_mounting_sigma_deg {
+            c.nhc_mounting_sigma_rad = check("nhc_mounting_sigma_deg", d, d.is_finite() && d >= 0.0, "finite and not negative")?.to_radians();
+        }
+        if let Some(k) = self.covariance_every {
+            check("covariance_every", f64::from(k), (1..=100).contains(&k), "in 1..=100")?;
+            c.covariance_every = k;
+        }
+        if let Some(t) = self.static_s {
+            c.alignment.static_s = check("static_s", t, t.is_finite() && t > 0.0, "> 0")?;
+        }
+        if let Some(h) = self.heading {
+            c.alignment.heading = h;
+        }
+        if let Some(l) = self.lever_arm_b_m {
+            let worst = l.iter().copied().find(|v| !v.is_finite()).unwrap_or(0.0);
+            check("lever_arm_b_m", worst, l.iter().all(|v| v.is_finite()), "finite")?;
+            c.lever_arm_b_m = Vec3::from(l);
+        }
+        if let Some(d) = self.max_delay_s {
+            c.gnss.max_delay_s = check("max_delay_s", d, (0.0..=5.0).contains(&d), "in 0..=5")?;
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// What is not given keeps the sensor's default; what is given arrives in SI; a value out
+    /// of range is refused naming its key.
+    #[test]
+    fn settings_override_the_defaults_in_si_and_refuse_what_is_out_of_range() {
+        let spec = ImuSpec::ideal();
+        let defaults = NavigatorConfig::for_sensor(&spec, Vehicle::Aircraft);
+        let mut c = defaults;
+        NavigatorSettings::default().apply(&mut c).unwrap();
+        assert_eq!(c, defaults);
+        let text = "sigma_scale = 3\nmin_fix = \"rtk_fixed\"\ncovariance_every = 10\nnhc_mounting_sigma_deg = 2.0\n\
+                    [noise]\narw_deg_per_sqrt_h = 0.2\nvrw_m_per_s_per_sqrt_h = 0.05\ngyro_bias_deg_per_h = 50.0\n\
+                    accel_bias_mgal = 2000.0\nscale_ppm = 1000.0\ncorrelation_s = 3600.0\n";
+        let s: NavigatorSettings = toml::from_str(text).unwrap();
+        s.apply(&mut c).unwrap();
+        assert_eq!((c.gnss.sigma_scale, c.gnss.min_fix, c.covariance_every), (3.0, FixType::RtkFixed, 10));
+        assert!((c.nhc_mounting_sigma_rad - 2f64.to_radians()).abs() < 1e-15);
+        assert!((c.noise.gyro_white.x - 0.2 * std::f64::consts::PI / 180.0 / 60.0).abs() < 1e-15);
+        assert!((c.noise.accel_bias_initial_sigma - 0.02).abs() < 1e-15, "2000 mGal = 0.02 m/s²");
+        assert!((c.noise.gyro_bias_psd - 2.0 * c.noise.gyro_bias_initial_sigma.powi(2) / 3600.0).abs() < 1e-30);
+        assert_eq!(c.alignment, defaults.alignment, "untouched");
+        for (text, key) in [("gate_probability = 0.0", "gate_probability"), ("covariance_every = 0", "covariance_every"), ("static_s = -1.0", "static_s"), ("max_delay_s = 9.0", "max_delay_s")] {
+            let s: NavigatorSettings = toml::from_str(text).unwrap();
+            assert_eq!(s.apply(&mut c).unwrap_err().key, key, "{text}");
+        }
+        assert!(toml::from_str::<NavigatorSettings>("sigma_scal = 3").is_err(), "an unknown key is an error");
+    }
+}
