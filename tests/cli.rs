@@ -287,10 +287,10 @@ fn replay_configured_as_the_peer_gives_the_peers_figures() {
     assert!(worst > 10.0, "worst error/σ {worst:.1}");
 }
 
-/// `--export-kfgins` writes the drive in the peer's input formats: a line per IMU sample as gins
+/// `gins peer export` writes the drive in the peer's input formats: a line per IMU sample as gins
 /// reads it (55 128: the 54 858 rows less the first, whose interval is unknown, and the 1138
 /// repeats, and the 1409 samples the logger never read, restored), the 2189 RTK-fixed epochs, and per outage length the epochs outside its windows
-/// (4 Hz × L s × windows withheld: 240, 720, 1200). `--score-kfgins` scores a navigation result
+/// (4 Hz × L s × windows withheld: 240, 720, 1200). `gins peer score` scores a navigation result
 /// as gins's are: the RTK track itself as the IMU's, level and heading north, puts the antenna
 /// 5 cm west of it (the lever arm (0, −0.05, 0) m), so every window's maximum and the RMS with
 /// GNSS are 5 cm; a malformed line is refused with its file and line.
@@ -298,10 +298,10 @@ fn replay_configured_as_the_peer_gives_the_peers_figures() {
 fn replay_exports_the_drive_for_the_peer_and_scores_its_result() {
     let dir = scratch_dir("kfgins");
     let root = env!("CARGO_MANIFEST_DIR");
-    let replay = |extra: &[&str]| {
-        Command::new(env!("CARGO_BIN_EXE_gins")).current_dir(root).args(["replay", "--config", "config/datasets/rtklib-drive.toml"]).args(extra).output().unwrap()
+    let peer = |step: &str, extra: &[&str]| {
+        Command::new(env!("CARGO_BIN_EXE_gins")).current_dir(root).args(["peer", step, "--config", "config/datasets/rtklib-drive.toml"]).args(extra).output().unwrap()
     };
-    let out = replay(&["--export-kfgins", dir.to_str().unwrap()]);
+    let out = peer("export", &["--out", dir.to_str().unwrap()]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let lines = |name: &str| std::fs::read_to_string(dir.join(name)).unwrap().lines().map(str::to_owned).collect::<Vec<_>>();
     let imu = lines("imu.txt");
@@ -322,7 +322,7 @@ fn replay_exports_the_drive_for_the_peer_and_scores_its_result() {
     std::fs::write(dir.join("track.nav"), nav).unwrap();
     let track = format!("60={}", dir.join("track.nav").display());
     let all = format!("0={}", dir.join("track.nav").display());
-    let out = replay(&["--score-kfgins", &track, "--score-kfgins", &all, "--json"]);
+    let out = peer("score", &[&track, &all, "--json"]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let windows = v["outages"][0]["windows"].as_array().unwrap();
@@ -335,14 +335,14 @@ fn replay_exports_the_drive_for_the_peer_and_scores_its_result() {
     assert!(v["outages"][0]["inside_3_sigma"].is_null(), "{v}");
     assert!((v["rms_horizontal_m_with_gnss"].as_f64().unwrap() - 0.05).abs() < 1e-4, "{v}");
     std::fs::write(dir.join("bad.nav"), "0 243300 40.1 -105.1 1600 0 0 0 0 0 0\n0 243300.25 40.1 x 1600 0 0 0 0 0 0\n").unwrap();
-    let out = replay(&["--score-kfgins", &format!("60={}", dir.join("bad.nav").display())]);
+    let out = peer("score", &[&format!("60={}", dir.join("bad.nav").display())]);
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("bad.nav:2") && err.contains("expected 11 numbers"), "{err}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-/// `gins replay --estimate-time-offset` dates the drive's IMU from its turn rates. On its
+/// `gins dataset time-offset` dates the drive's IMU from its turn rates. On its
 /// stamps as they are, the offsets of its 60 s segments drift by the 291.7 ppm the stamps are
 /// stretched against the IMU's own counter (found within 3σ, σ under 50 ppm); with that drift
 /// taken out as the dataset does, none is left (within 3σ), the offset is about −0.11 s (the
@@ -352,7 +352,7 @@ fn replay_exports_the_drive_for_the_peer_and_scores_its_result() {
 fn replay_dates_the_drive_imu_and_its_clock_drift_from_its_turn_rates() {
     let root = env!("CARGO_MANIFEST_DIR");
     let date = |config: &std::path::Path| {
-        let out = Command::new(env!("CARGO_BIN_EXE_gins")).current_dir(root).args(["replay", "--estimate-time-offset", "--json", "--config"]).arg(config).output().unwrap();
+        let out = Command::new(env!("CARGO_BIN_EXE_gins")).current_dir(root).args(["dataset", "time-offset", "--json", "--config"]).arg(config).output().unwrap();
         assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
         serde_json::from_slice::<serde_json::Value>(&out.stdout).unwrap()
     };
@@ -499,7 +499,7 @@ fn replay_drops_the_rows_a_polled_sensor_repeats() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-/// `gins replay --attitude-drift 20` on the drive: the free strapdown, restarted from the aided
+/// `gins dataset attitude-drift --stretch-s 20` on the drive: the free strapdown, restarted from the aided
 /// solution every 20 s, drifts from it by some tenths of a degree in roll and pitch — less in
 /// pitch with the rows on the sensor's clock than as logged (0.65° RMS against 0.98° when
 /// measured), and less again with the samples the logger never read restored on the sensor's
@@ -513,7 +513,7 @@ fn the_drive_drifts_less_on_the_sensors_clock_and_least_on_its_grid() {
     let drift = |clock: &str| {
         let config = dir.join(format!("drive-{clock}.toml"));
         std::fs::write(&config, base.replace("imu_clock = \"sensor_grid\"", &format!("imu_clock = \"{clock}\"")).replace("\"data/", &format!("\"{root}/data/"))).unwrap();
-        let out = Command::new(env!("CARGO_BIN_EXE_gins")).current_dir(root).args(["replay", "--attitude-drift", "20", "--json", "--config"]).arg(&config).output().unwrap();
+        let out = Command::new(env!("CARGO_BIN_EXE_gins")).current_dir(root).args(["dataset", "attitude-drift", "--stretch-s", "20", "--json", "--config"]).arg(&config).output().unwrap();
         assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
         serde_json::from_slice::<serde_json::Value>(&out.stdout).unwrap()
     };

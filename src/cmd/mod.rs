@@ -3,8 +3,10 @@
 pub mod bench;
 pub mod budget;
 pub mod calibrate;
+pub mod dataset;
 pub mod echo;
 pub mod gnss;
+pub mod peer;
 pub mod replay;
 pub mod run;
 pub mod sensors;

@@ -2,7 +2,7 @@
 //! RTK on the schedule of the dataset configuration ([`crate::eval::replay`]).
 
 use crate::eval::dataset::{Dataset, ReplayMode};
-use crate::eval::replay::{gnss_span, pass, windows, GnssSpan, WindowScore};
+use crate::eval::replay::{pass, windows, GnssSpan, Trace, WindowScore};
 use crate::report::{sig, Table};
 use crate::report::solution::SolutionWriter;
 use anyhow::Context;
@@ -10,25 +10,55 @@ use gins_gnss::outage::{OutageSchedule, Window};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-/// Arguments of `gins replay`.
+/// The dataset a command reads: its configuration, with the IMU or GNSS file replaced.
 #[derive(Debug, clap::Args)]
-pub struct Args {
+pub struct DatasetArgs {
     /// Dataset configuration (e.g. config/datasets/rtklib-drive.toml).
     #[arg(long, value_name = "FILE")]
     pub config: PathBuf,
-    /// `general` (no vehicle constraints), `ground` (ZUPT at stops, non-holonomic constraint)
-    /// or `pedestrian` (ZUPT where the walker stops, no non-holonomic constraint).
-    #[arg(long, default_value = "general")]
-    pub mode: String,
-    /// Replace the dataset's outage schedule (gins sim --outages syntax, GNSS time base).
-    #[arg(long, value_name = "SPEC")]
-    pub outages: Option<String>,
     /// Replace the IMU file.
     #[arg(long, value_name = "FILE")]
     pub imu: Option<PathBuf>,
     /// Replace the GNSS file.
     #[arg(long, value_name = "FILE")]
     pub gnss: Option<PathBuf>,
+}
+
+impl DatasetArgs {
+    /// The dataset, with the files replaced.
+    pub fn load(&self) -> anyhow::Result<Dataset> {
+        let mut d = Dataset::load(&self.config)?;
+        if let Some(p) = &self.imu {
+            d.imu = p.clone();
+        }
+        if let Some(p) = &self.gnss {
+            d.gnss = p.clone();
+        }
+        Ok(d)
+    }
+}
+
+/// An outage schedule given on the command line, checked before anything runs.
+pub fn parse_schedule(spec: Option<&str>) -> anyhow::Result<Option<OutageSchedule>> {
+    let schedule: Option<OutageSchedule> = spec.map(str::parse).transpose()?;
+    if let Some(s) = &schedule {
+        s.validate()?;
+    }
+    Ok(schedule)
+}
+
+/// Arguments of `gins replay`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// The dataset.
+    #[command(flatten)]
+    pub dataset: DatasetArgs,
+    /// Which constraints the navigator applies.
+    #[arg(long, value_enum, default_value_t = ReplayMode::General)]
+    pub mode: ReplayMode,
+    /// Replace the dataset's outage schedule (gins sim --outages syntax, GNSS time base).
+    #[arg(long, value_name = "SPEC")]
+    pub outages: Option<String>,
     /// Write report.json, trace.csv and a plot into this directory.
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
@@ -39,24 +69,6 @@ pub struct Args {
     /// CSV file (position, velocity, attitude, sensor errors, σ of all 21 states).
     #[arg(long, value_name = "FILE")]
     pub solution: Option<PathBuf>,
-    /// Only estimate the IMU clock's offset from GNSS time from the turn rates (gyro z against
-    /// the GNSS course rate), print it beside the configured `imu_time_offset_s`, and exit.
-    #[arg(long)]
-    pub estimate_time_offset: bool,
-    /// Only measure how far the IMU's attitude drifts on its own over stretches of this many
-    /// seconds: a free strapdown restarted from the GNSS-aided solution at each stretch's start,
-    /// compared with it at the end; prints the RMS roll, pitch and yaw differences, and exits.
-    #[arg(long, value_name = "SECONDS")]
-    pub attitude_drift: Option<f64>,
-    /// Only write the dataset in the peer filter KF-GINS's input formats into this directory
-    /// (imu.txt: the IMU increments as gins reads them; gnss.txt and gnss_{L}s.txt: the fixes
-    /// of the dataset's quality, without and with each outage length's windows), and exit.
-    #[arg(long, value_name = "DIR")]
-    pub export_kfgins: Option<PathBuf>,
-    /// Only score KF-GINS navigation results as gins is scored, and exit: `L=FILE` for its run
-    /// on gnss_{L}s.txt (`0=FILE`: on gnss.txt, for the RMS with GNSS). Repeatable.
-    #[arg(long, value_name = "L=FILE")]
-    pub score_kfgins: Vec<String>,
 }
 
 /// Per window length.
@@ -75,7 +87,7 @@ pub struct OutageReport {
 
 impl OutageReport {
     /// The report of one length's `windows`; `with_sigma` when the solution predicted a σ.
-    fn new(duration_s: f64, windows: Vec<WindowScore>, with_sigma: bool) -> Self {
+    pub fn new(duration_s: f64, windows: Vec<WindowScore>, with_sigma: bool) -> Self {
         let n = windows.len().max(1) as f64;
         Self {
             duration_s,
@@ -142,84 +154,9 @@ pub fn peak_rss_kb() -> Option<u64> {
     line.split_whitespace().nth(1)?.parse().ok()
 }
 
-/// `--estimate-time-offset`: the IMU clock's offset and drift from the turn rates, beside the
-/// dataset's.
-fn print_time_offset(d: &Dataset, config: &Path, json: bool) -> anyhow::Result<()> {
-    let (e, clock) = d.estimate_time_offset().with_context(|| format!("{}: cannot estimate the IMU time offset", config.display()))?;
-    if json {
-        let clock = match &clock {
-            Ok(c) => serde_json::json!({
-                "offset_at_first_sample_s": c.offset_s,
-                "sigma_offset_s": c.sigma_offset_s,
-                "first_sample_t_s": c.reference_t_s,
-                "drift_beyond_configured_ppm": c.drift_ppm,
-                "sigma_drift_ppm": c.sigma_drift_ppm,
-                "chi2_per_dof": c.chi2_per_dof,
-                "segments": c.segments.iter().map(|(t, s)| serde_json::json!({"middle_t_s": t, "offset_s": s.offset_s, "sigma_s": s.sigma_s, "epochs": s.epochs})).collect::<Vec<_>>(),
-                "segments_refused": c.segments_refused,
-            }),
-            Err(why) => serde_json::json!({ "error": why.to_string() }),
-        };
-        let v = serde_json::json!({
-            "offset_s": e.offset_s,
-            "sigma_s": e.sigma_s,
-            "epochs": e.epochs,
-            "rms_turn_rate_difference_rad_per_s": e.rms_rad_per_s,
-            "rms_turn_rate_difference_at_zero_rad_per_s": e.rms_at_zero_rad_per_s,
-            "configured_offset_s": d.imu_time_offset_s,
-            "configured_clock_drift_ppm": d.imu_clock_drift_ppm,
-            "clock": clock,
-        });
-        println!("{v}");
-        return Ok(());
-    }
-    println!(
-        "IMU time offset from turn rates: {:+.3} ± {:.3} s over {} GNSS epochs (RMS turn-rate difference {:.2} °/s, {:.2} °/s at 0); configured: {:+.3} s",
-        e.offset_s,
-        e.sigma_s,
-        e.epochs,
-        e.rms_rad_per_s.to_degrees(),
-        e.rms_at_zero_rad_per_s.to_degrees(),
-        d.imu_time_offset_s
-    );
-    match clock {
-        Ok(c) => {
-            println!(
-                "IMU clock drift from {} segments of 60 s ({} refused): {:+.0} ± {:.0} ppm beyond the configured {:+.1} ppm (χ² per degree of freedom {:.2}); offset at the first sample: {:+.3} ± {:.3} s",
-                c.segments.len(),
-                c.segments_refused,
-                c.drift_ppm,
-                c.sigma_drift_ppm,
-                d.imu_clock_drift_ppm,
-                c.chi2_per_dof,
-                c.offset_s,
-                c.sigma_offset_s
-            );
-            let segments: Vec<String> = c.segments.iter().map(|(t, s)| format!("{:.0} s: {:+.3} ± {:.3}", t - c.reference_t_s, s.offset_s, s.sigma_s)).collect();
-            println!("segment offsets (middle, from the first sample): {}", segments.join(", "));
-        }
-        Err(why) => println!("IMU clock drift: not estimated: {why}"),
-    }
-    Ok(())
-}
-
-/// `--attitude-drift`: the free-inertial attitude drift against the aided solution.
-fn print_attitude_drift(d: &Dataset, nav: gins_fusion::nav::NavigatorConfig, stretch_s: f64, json: bool) -> anyhow::Result<()> {
-    let a = crate::eval::attitude_drift::measure(d, nav, stretch_s)?;
-    if json {
-        println!("{}", serde_json::to_string(&a)?);
-    } else {
-        println!(
-            "{}: free-inertial attitude drift over {} stretches of {} s, RMS against the aided solution: roll {:.3}°, pitch {:.3}°, yaw {:.3}°",
-            d.name, a.stretches, a.stretch_s, a.rms_roll_deg, a.rms_pitch_deg, a.rms_yaw_deg
-        );
-    }
-    Ok(())
-}
-
 /// The groups of windows to score, by length: the dataset's schedule, or the one given, laid
 /// on the GNSS file's span.
-fn outage_groups(d: &Dataset, schedule: Option<&OutageSchedule>, span: &GnssSpan) -> Vec<(f64, Vec<Window>)> {
+pub fn outage_groups(d: &Dataset, schedule: Option<&OutageSchedule>, span: &GnssSpan) -> Vec<(f64, Vec<Window>)> {
     match schedule {
         Some(schedule) => {
             let set = schedule.windows(span.first_s, span.last_rtk_s);
@@ -232,91 +169,13 @@ fn outage_groups(d: &Dataset, schedule: Option<&OutageSchedule>, span: &GnssSpan
     }
 }
 
-/// `--export-kfgins`.
-fn export_kfgins(d: &Dataset, groups: &[(f64, Vec<Window>)], dir: &Path) -> anyhow::Result<()> {
-    let e = crate::eval::peer::export(d, groups, dir)?;
-    println!("{}: {} IMU samples ({} rows refused)", e.imu.0.display(), e.imu.1, e.imu_refused);
-    for (l, path, n) in &e.gnss {
-        let what = if *l > 0.0 { format!("{l} s outages withheld") } else { "no outages".into() };
-        println!("{}: {n} fixes ({what})", path.display());
-    }
-    Ok(())
-}
-
-/// `--score-kfgins`: KF-GINS's results scored as gins's are.
-fn score_kfgins(d: &Dataset, groups: &[(f64, Vec<Window>)], runs: &[String], json: bool) -> anyhow::Result<()> {
-    let mut outages = Vec::new();
-    let mut rms_with_gnss = None;
-    for run in runs {
-        let (l, file) = run.split_once('=').with_context(|| format!("--score-kfgins {run}: expected L=FILE"))?;
-        let l: f64 = l.trim().parse().with_context(|| format!("--score-kfgins {run}: {l} is not a number of seconds"))?;
-        let windows: &[Window] = if l == 0.0 {
-            &[]
-        } else {
-            &groups.iter().find(|(g, _)| (g - l).abs() < 1e-9).with_context(|| format!("--score-kfgins {run}: the schedule has no {l} s windows"))?.1
-        };
-        let (scores, rms) = crate::eval::peer::score_nav(d, windows, Path::new(file))?;
-        if l == 0.0 {
-            rms_with_gnss = Some(rms);
-            continue;
-        }
-        outages.push(OutageReport::new(l, scores, false));
-    }
-    if json {
-        println!("{}", serde_json::json!({ "outages": outages, "rms_horizontal_m_with_gnss": rms_with_gnss }));
-        return Ok(());
-    }
-    let mut t = Table::new(["outage (s)", "windows", "mean max horizontal (m)", "worst window (m)"]);
-    for o in &outages {
-        let worst = o.windows.iter().map(|w| w.max_horizontal_m).fold(0.0, f64::max);
-        t.row([format!("{}", o.duration_s), o.windows.len().to_string(), sig(o.mean_max_horizontal_m, 3), sig(worst, 3)]);
-    }
-    println!("KF-GINS on {}, scored as gins replay scores (horizontal error at the antenna, RTK-fixed epochs):", d.name);
-    print!("{}", t.render());
-    if let Some(rms) = rms_with_gnss {
-        println!("\nRMS horizontal error with GNSS: {} m", sig(rms, 3));
-    }
-    Ok(())
-}
-
 /// Run the replay and report.
 pub fn run(args: &Args) -> anyhow::Result<()> {
-    let mut d = Dataset::load(&args.config)?;
-    if let Some(p) = &args.imu {
-        d.imu = p.clone();
-    }
-    if let Some(p) = &args.gnss {
-        d.gnss = p.clone();
-    }
-    if args.estimate_time_offset {
-        return print_time_offset(&d, &args.config, args.json);
-    }
-    let mode = match args.mode.as_str() {
-        "general" => ReplayMode::General,
-        "ground" => ReplayMode::Ground,
-        "pedestrian" => ReplayMode::Pedestrian,
-        other => anyhow::bail!("--mode {other}: expected general, ground or pedestrian"),
-    };
+    let d = args.dataset.load()?;
+    let mode = args.mode;
     let nav = d.navigator(mode)?;
-    if let Some(stretch_s) = args.attitude_drift {
-        return print_attitude_drift(&d, nav, stretch_s, args.json);
-    }
     let started = std::time::Instant::now();
-    // A given schedule is checked before anything runs.
-    let schedule: Option<OutageSchedule> = args.outages.as_deref().map(str::parse).transpose()?;
-    if let Some(s) = &schedule {
-        s.validate()?;
-    }
-    if args.export_kfgins.is_some() || !args.score_kfgins.is_empty() {
-        let groups = outage_groups(&d, schedule.as_ref(), &gnss_span(&d.gnss)?);
-        if let Some(dir) = &args.export_kfgins {
-            export_kfgins(&d, &groups, dir)?;
-        }
-        if !args.score_kfgins.is_empty() {
-            score_kfgins(&d, &groups, &args.score_kfgins, args.json)?;
-        }
-        return Ok(());
-    }
+    let schedule = parse_schedule(args.outages.as_deref())?;
     // Progress only where someone watches: on a terminal, not into a log file.
     let show = !args.json && std::io::IsTerminal::is_terminal(&std::io::stderr());
     // Progress on stderr, a line rewritten at each whole percent.
@@ -388,11 +247,23 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         peak_rss_kb: peak_rss_kb(),
     };
     if let Some(dir) = &args.out {
+        write_out(&report, &traces, dir)?;
+    }
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+        return Ok(());
+    }
+    print_report(&d, &report, &clean, &nav);
+    Ok(())
+}
+
+/// `--out`: report.json, trace.csv (the 1 Hz traces of each length's pass) and a plot.
+fn write_out(report: &ReplayReport, traces: &[(f64, Trace)], dir: &Path) -> anyhow::Result<()> {
         std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
         std::fs::write(dir.join("report.json"), serde_json::to_string_pretty(&report)?)?;
         let mut csv = std::io::BufWriter::new(std::fs::File::create(dir.join("trace.csv"))?);
         writeln!(csv, "outage_length_s,t_s,horizontal_error_m,predicted_sigma_horizontal_m,in_outage")?;
-        for (l, trace) in &traces {
+        for (l, trace) in traces {
             for (t, e, s, w) in trace {
                 writeln!(csv, "{l},{t:.3},{e:.4},{s:.4},{w}")?;
             }
@@ -400,7 +271,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         csv.flush()?;
         let colors = ["#1f5fbf", "#2e8b57", "#c0392b", "#8e44ad"];
         crate::report::plot::Plot {
-            title: format!("{}: horizontal error against RTK ({:?} mode)", d.name, mode),
+            title: format!("{}: horizontal error against RTK ({:?} mode)", report.dataset, report.mode),
             x_label: "GPS time of week (s)".into(),
             y_label: "horizontal error (m)".into(),
             series: traces
@@ -417,12 +288,12 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             bands: Vec::new(),
         }
         .write(dir, "horizontal_error")?;
-    }
-    if args.json {
-        println!("{}", serde_json::to_string_pretty(&report)?);
-        return Ok(());
-    }
-    println!("{} — {:?} mode, {} IMU samples in {:.2} s ({:.0} samples/s over all passes)", d.name, mode, report.imu_samples, report.wall_s, report.imu_samples as f64 / report.wall_s);
+    Ok(())
+}
+
+/// The report as text.
+fn print_report(d: &Dataset, report: &ReplayReport, clean: &crate::eval::replay::Pass, nav: &gins_fusion::nav::NavigatorConfig) {
+    println!("{} — {:?} mode, {} IMU samples in {:.2} s ({:.0} samples/s over all passes)", d.name, report.mode, report.imu_samples, report.wall_s, report.imu_samples as f64 / report.wall_s);
     let single = &report.pass_without_outages;
     let written = single.solution_lines.map_or_else(String::new, |n| format!(", {n} solution lines written"));
     let rss = report.peak_rss_kb.map_or_else(String::new, |kb| format!("; peak memory {:.1} MB", kb as f64 / 1024.0));
@@ -471,5 +342,4 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         innovations.mean_nis(),
         innovations.mean_log_likelihood()
     );
-    Ok(())
 }

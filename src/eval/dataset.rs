@@ -51,7 +51,7 @@ pub struct Dataset {
     pub imu_time_offset_s: f64,
     /// How fast the IMU file's time stamps run against GNSS time (ppm; positive: fast), taken
     /// out about the first row ([`ImuCsvReader::with_clock_drift`]). Estimated with
-    /// `--estimate-time-offset`.
+    /// `gins dataset time-offset`.
     #[serde(default)]
     pub imu_clock_drift_ppm: f64,
     /// GNSS antenna in the body frame (m).
@@ -83,7 +83,7 @@ pub struct OutageScoring {
 }
 
 /// Which constraints the navigator applies.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, clap::ValueEnum)]
 #[serde(rename_all = "snake_case")]
 pub enum ReplayMode {
     /// UAV-style: no vehicle constraints.

@@ -76,6 +76,10 @@ pub fn windows(s: &crate::eval::dataset::OutageScoring, duration_s: f64, last_rt
         .collect()
 }
 
+/// A pass's 1 Hz trace: (t, horizontal error to the latest RTK epoch or NaN, predicted σ_h,
+/// inside a window).
+pub type Trace = Vec<(f64, f64, f64, bool)>;
+
 /// One pass over the data.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Pass {
@@ -100,8 +104,8 @@ pub struct Pass {
     /// The fused GNSS positions' innovations: how many, Σ NIS and Σ log-likelihood
     /// −½ (NIS + ln det S + 3 ln 2π) (Harvey 1989, eq. 3.4.7).
     pub gnss_innovations: gins_fusion::eskf::control::InnovationSums,
-    /// 1 Hz trace: (t, horizontal error to the latest RTK epoch or NaN, predicted σ_h, in window).
-    pub trace: Vec<(f64, f64, f64, bool)>,
+    /// 1 Hz trace.
+    pub trace: Trace,
     /// The GNSS file's span.
     pub span: GnssSpan,
 }

@@ -35,8 +35,8 @@
 //! ±17 ms sawtooth of the first reads, once taken for the logger's buffering). A free strapdown
 //! restarted from the RTK-aided solution every 20 s drifts from it by 0.49° RMS in roll and
 //! 0.98° in pitch with the rows as logged, 0.48° and 0.65° on this clock (30 s: 0.75° / 1.26°
-//! against 0.59° / 0.81°; `gins replay --config config/datasets/rtklib-drive.toml
-//! --attitude-drift 20`, [`crate::eval::attitude_drift`]). The unread samples still lose their
+//! against 0.59° / 0.81°; `gins dataset attitude-drift --config
+//! config/datasets/rtklib-drive.toml`, [`crate::eval::attitude_drift`]). The unread samples still lose their
 //! rotation here; [`crate::input::sensor_grid`] finds them and puts them back, and halves the pitch
 //! drift again. (Earlier attempts at a rebuilt grid drifted as much or more than this clock:
 //! they placed each loss by the read times or by the predictor alone, without the strict
