@@ -249,6 +249,14 @@ impl SourceConfig {
         }
     }
 
+    /// The pace of a paced source (sim, replay); `None` for a live one.
+    pub fn speed(&self) -> Option<Speed> {
+        match self {
+            SourceConfig::Sim { speed, .. } | SourceConfig::Replay { speed, .. } => Some(*speed),
+            SourceConfig::Zenoh {} | SourceConfig::Mavlink { .. } => None,
+        }
+    }
+
     /// Override the pace of a paced source (sim, replay).
     pub fn set_speed(&mut self, pace: Speed) {
         if let SourceConfig::Sim { speed, .. } | SourceConfig::Replay { speed, .. } = self {

@@ -84,6 +84,14 @@ impl InputSender {
         Ok(())
     }
 
+    /// Wait for room from a thread off the async runtime (the paced sources, which run on
+    /// blocking threads).
+    pub fn send_blocking(&self, input: Input) -> Result<(), SolverGone> {
+        self.tx.blocking_send(input).map_err(|_| SolverGone)?;
+        self.stats.delivered(&input);
+        Ok(())
+    }
+
     /// Offer without waiting (live sources): a full queue drops the input and counts it.
     pub fn offer(&self, input: Input) -> Result<(), SolverGone> {
         match self.tx.try_send(input) {

@@ -147,8 +147,11 @@ pub struct Status {
     pub refused: BTreeMap<String, u64>,
     /// Per input.
     pub sources: Vec<SourceStatus>,
-    /// Publications Zenoh refused (puts block when the network is slow, so none are dropped).
+    /// Publications Zenoh refused.
     pub failed_publications: u64,
+    /// Messages the solver produced that the publisher dropped to keep up (a slow subscriber
+    /// or network; the newest state always wins, statuses are never dropped).
+    pub not_published: NotPublished,
     /// Inputs sources had delivered that were still queued when the daemon stopped (a
     /// shutdown or `duration_s` ends processing between two inputs); zero until the final
     /// status.
@@ -157,6 +160,16 @@ pub struct Status {
     pub gnss_age_s: Option<f64>,
     /// 1σ horizontal position error now (m).
     pub sigma_horizontal_m: Option<f64>,
+}
+
+/// Messages not published, by kind.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NotPublished {
+    /// States superseded by a newer one before they were published.
+    pub states: u64,
+    /// Innovation records dropped.
+    pub innovations: u64,
 }
 
 /// A count of inputs by kind.

@@ -1,18 +1,20 @@
 //! `gins run`: the fusion daemon (DESIGN.md §5).
 //!
 //! ```text
-//!  sources (tasks) ──bounded queue──▶ solver loop ──▶ outlets ──▶ Zenoh: state / status /
-//!  sim | replay | zenoh | mavlink      (owns the navigator,         innovation (+ the latest
-//!                                       1 Hz status, shutdown)      state for the queryable)
+//!  sources ──bounded queue──▶ solver loop ──mailbox──▶ publisher ──▶ Zenoh: state / status /
+//!  sim | replay (threads)      (owns the navigator,       (task)        innovation (+ the latest
+//!  zenoh | mavlink (async)      1 Hz status, shutdown)                  state for the queryable)
 //! ```
 //!
 //! Everything is injected: [`run`] takes the parsed configuration and a shutdown future, so
 //! tests start the real daemon in-process on their own ports. Every refusal and every drop is
 //! counted and published in `status`: sources count what they refuse and what a full queue made
-//! them drop; the solver counts what the navigator refused. Publication blocks rather than
-//! drops (Zenoh congestion control `Block`), so a slow network shows up as a full input queue,
-//! where it is counted. (A separate publisher task was measured: one more thread hand-off per
-//! state, +2–3 % CPU at 1 kHz, for nothing gained.)
+//! them drop; the solver counts what the navigator refused. The solver never waits on the
+//! network: it leaves its messages to a publisher task ([`publisher`]), where the newest state
+//! wins when a subscriber is slow and what is not published is counted. Sources that read files
+//! or compute (replay, sim) run on blocking threads, off the async runtime. The sources are a
+//! `JoinSet` polled in the main loop and stopped by a cancellation token, so a source that is
+//! stopped still reports its counts.
 //!
 //! The daemon ends when the shutdown future completes, when `duration_s` of input time has been
 //! processed, or when every source has ended (a replayed file, a finished scenario). It then
@@ -22,6 +24,7 @@ pub mod bus;
 pub mod config;
 pub mod input;
 pub mod messages;
+pub mod publisher;
 pub mod solver;
 pub mod source;
 
@@ -31,12 +34,15 @@ use anyhow::{anyhow, Context};
 use config::{DaemonConfig, SourceConfig};
 use gins_fusion::nav::{NavCounters, NavigatorConfig};
 use input::{Input, InputSender, SourceStats};
-use messages::{unix_now_s, InputCounts, SourceStatus, Status, STATUS_SCHEMA};
+use messages::{unix_now_s, InputCounts, NotPublished, SourceStatus, Status, STATUS_SCHEMA};
+use publisher::{Mailbox, Outlets, Which};
 use solver::{Output, Solver};
 use std::future::Future;
-use std::sync::{Arc, Mutex};
+use std::sync::Arc;
 use std::time::Duration;
 use tokio::sync::mpsc;
+use tokio::task::JoinSet;
+use tokio_util::sync::CancellationToken;
 use zenoh::bytes::Encoding;
 use zenoh::Wait;
 
@@ -105,84 +111,33 @@ async fn prepare(s: &SourceConfig) -> anyhow::Result<Prepared> {
     })
 }
 
-/// The daemon's outlets: one Zenoh publisher per key, and the latest state for the queryable.
-/// Puts use congestion control `Block`: when the network cannot keep up, the solver slows, its
-/// input queue fills and live sources count what they drop — no message is lost uncounted.
-struct Outlets {
-    state: zenoh::pubsub::Publisher<'static>,
-    status: zenoh::pubsub::Publisher<'static>,
-    innovation: zenoh::pubsub::Publisher<'static>,
-    latest: Arc<Mutex<Option<Vec<u8>>>>,
-    failed: u64,
-}
-
-impl Outlets {
-    async fn declare(session: &zenoh::Session, keys: &Keys, latest: Arc<Mutex<Option<Vec<u8>>>>) -> anyhow::Result<Self> {
-        // State is latency-critical: express, so Zenoh sends it at once instead of batching.
-        let declare = |key: String, express: bool| async move {
-            session
-                .declare_publisher(key.clone())
-                .encoding(Encoding::APPLICATION_JSON)
-                .congestion_control(zenoh::qos::CongestionControl::Block)
-                .express(express)
-                .await
-                .map_err(|e| anyhow!("zenoh: cannot declare {key}: {e}"))
-        };
-        Ok(Self {
-            state: declare(keys.state.clone(), true).await?,
-            status: declare(keys.status.clone(), false).await?,
-            innovation: declare(keys.innovation.clone(), false).await?,
-            latest,
-            failed: 0,
-        })
-    }
-
-    async fn put(&mut self, publisher: Which, payload: Vec<u8>) {
-        let p = match publisher {
-            Which::State => {
-                *self.latest.lock().unwrap_or_else(std::sync::PoisonError::into_inner) = Some(payload.clone());
-                &self.state
-            }
-            Which::Status => &self.status,
-            Which::Innovation => &self.innovation,
-        };
-        if let Err(e) = p.put(payload).await {
-            self.failed += 1;
-            tracing::warn!(error = %e, "zenoh put failed");
-        }
-    }
-
-    async fn output(&mut self, o: Output) {
-        let encoded = match &o {
-            Output::State(s) => serde_json::to_vec(s).map(|b| (Which::State, b)),
-            Output::Innovation(i) => serde_json::to_vec(i).map(|b| (Which::Innovation, b)),
-        };
-        match encoded {
-            Ok((w, b)) => self.put(w, b).await,
-            Err(e) => tracing::error!(error = %e, "cannot encode a message"),
-        }
-    }
-
-    async fn status(&mut self, s: &Status) {
-        match serde_json::to_vec(s) {
-            Ok(b) => self.put(Which::Status, b).await,
-            Err(e) => tracing::error!(error = %e, "cannot encode the status"),
-        }
+/// Encode a message and leave it for the publisher.
+fn post(mailbox: &Mailbox, which: Which, message: &impl serde::Serialize) {
+    match serde_json::to_vec(message) {
+        Ok(b) => mailbox.post(which, b),
+        Err(e) => tracing::error!(error = %e, "cannot encode a message"),
     }
 }
 
-#[derive(Debug, Clone, Copy)]
-enum Which {
-    State,
-    Status,
-    Innovation,
+/// A source task has ended: mark it so in its counters; an error ends that source, never the
+/// daemon.
+fn source_ended(joined: Result<(anyhow::Result<()>, Arc<SourceStats>), tokio::task::JoinError>) {
+    match joined {
+        Ok((Ok(()), st)) => st.end(),
+        Ok((Err(e), st)) => {
+            tracing::error!(error = %format!("{e:#}"), "source failed");
+            st.refuse("source failed");
+            st.end();
+        }
+        Err(e) => tracing::error!(error = %e, "source task panicked"),
+    }
 }
 
 fn log_status(s: &Status, state: Option<&messages::State>) {
     let pos = state.map_or_else(|| "-".to_string(), |x| format!("{:.6}° {:.6}° {:.1} m", x.lat_deg, x.lon_deg, x.h_m));
     let sigma = s.sigma_horizontal_m.map_or_else(|| "-".into(), |v| format!("{v:.2} m"));
     let age = s.gnss_age_s.map_or_else(|| "none".into(), |v| format!("{v:.1} s"));
-    let drops: u64 = s.sources.iter().map(|x| x.dropped_queue_full).sum::<u64>() + s.failed_publications;
+    let drops: u64 = s.sources.iter().map(|x| x.dropped_queue_full).sum::<u64>() + s.failed_publications + s.not_published.states + s.not_published.innovations;
     // Input faults: what sources refused, and IMU samples the navigator refused (GNSS
     // rejections are decisions about good input and are shown on their own).
     let faults: u64 = s.sources.iter().map(|x| x.rejected.values().sum::<u64>()).sum::<u64>()
@@ -210,14 +165,13 @@ pub async fn run(config: DaemonConfig, shutdown: impl Future<Output = ()>) -> an
     let session = bus::open(&config.zenoh).await?;
     let zerr = |what: &'static str| move |e: zenoh::Error| anyhow!("zenoh: cannot declare the {what}: {e}");
 
-    let latest: Arc<Mutex<Option<Vec<u8>>>> = Arc::default();
-    let answer = latest.clone();
+    let mailbox = Arc::new(Mailbox::default());
+    let answer = mailbox.clone();
     let state_key = keys.state.clone();
     let queryable = session
         .declare_queryable(&keys.state)
         .callback(move |query| {
-            let payload = answer.lock().unwrap_or_else(std::sync::PoisonError::into_inner).clone();
-            if let Some(p) = payload {
+            if let Some(p) = answer.state() {
                 if let Err(e) = query.reply(&state_key, p).encoding(Encoding::APPLICATION_JSON).wait() {
                     tracing::warn!(error = %e, "query reply failed");
                 }
@@ -225,68 +179,65 @@ pub async fn run(config: DaemonConfig, shutdown: impl Future<Output = ()>) -> an
         })
         .await
         .map_err(zerr("queryable"))?;
-
-    let mut outlets = Outlets::declare(&session, &keys, latest).await?;
+    let publisher = tokio::spawn(Outlets::declare(&session, &keys).await?.run(mailbox.clone()));
 
     let (tx, mut rx) = mpsc::channel::<Input>(config.queues.input);
+    let cancel = CancellationToken::new();
     let mut stats: Vec<Arc<SourceStats>> = Vec::new();
-    let mut tasks = Vec::new();
+    let mut sources: JoinSet<(anyhow::Result<()>, Arc<SourceStats>)> = JoinSet::new();
     let mut subscribers = Vec::new();
     for (label, p) in prepared {
         let st = SourceStats::new(label.clone());
         stats.push(st.clone());
         let sender = InputSender::new(tx.clone(), st.clone());
-        let done = st.clone();
+        let stop = cancel.clone();
         match p {
-            Prepared::Sim(s) => tasks.push(tokio::spawn(async move { (s.run(sender).await, done) })),
-            Prepared::Replay(r) => tasks.push(tokio::spawn(async move { (r.run(sender).await, done) })),
-            Prepared::Mavlink(socket, raw) => tasks.push(tokio::spawn(async move { (source::mavlink::run(socket, raw, sender).await, done) })),
-            Prepared::Zenoh => subscribers.extend(source::zenoh::subscribe(&session, &config.prefix(), sender).await?),
-        }
+            Prepared::Sim(s) => sources.spawn_blocking(move || (s.run(sender, &stop), st)),
+            Prepared::Replay(r) => sources.spawn_blocking(move || (r.run(sender, &stop), st)),
+            Prepared::Mavlink(socket, raw) => sources.spawn(async move {
+                let result = tokio::select! {
+                    r = source::mavlink::run(socket, raw, sender) => r,
+                    () = stop.cancelled() => Ok(()),
+                };
+                (result, st)
+            }),
+            Prepared::Zenoh => {
+                subscribers.extend(source::zenoh::subscribe(&session, &config.prefix(), sender).await?);
+                continue;
+            }
+        };
         tracing::info!(source = %label, "source started");
     }
     drop(tx);
-    let aborts: Vec<_> = tasks.iter().map(|t| t.abort_handle()).collect();
-    // Sources that end report it; an error ends that source, never the daemon.
-    let watchers: Vec<_> = tasks
-        .into_iter()
-        .map(|t| {
-            tokio::spawn(async move {
-                match t.await {
-                    Ok((Ok(()), st)) => st.end(),
-                    Ok((Err(e), st)) => {
-                        tracing::error!(error = %format!("{e:#}"), "source failed");
-                        st.refuse("source failed");
-                        st.end();
-                    }
-                    Err(e) if e.is_cancelled() => {}
-                    Err(e) => tracing::error!(error = %e, "source task panicked"),
-                }
-            })
-        })
-        .collect();
     // Declared last: a process that sees `alive` knows the inputs are subscribed.
     let token = session.liveliness().declare_token(&keys.alive).await.map_err(zerr("liveliness token"))?;
     tracing::info!(prefix = %config.prefix(), "gins daemon up");
 
+    // Every source as fast as the solver takes it: no real time to keep, so nothing is dropped
+    // on the way out either (the solver waits for the publisher).
+    let lossless = config.sources.iter().all(|s| s.speed() == Some(config::Speed::Max));
     let mut solver = Solver::new(nav_config, config.publish.state_rate_hz, config.publish.innovations);
     let mut pending: Vec<Output> = Vec::with_capacity(4);
     // `unprocessed_at_shutdown` is `Some` only for the final status.
-    let status = |solver: &Solver, failed_publications: u64, unprocessed_at_shutdown: Option<InputCounts>| Status {
-        schema: STATUS_SCHEMA.into(),
-        name: config.name.clone(),
-        t_s: solver.last_t_s(),
-        publish_unix_s: unix_now_s(),
-        uptime_s: started.elapsed().as_secs_f64(),
-        mode: solver.mode(),
-        final_status: unprocessed_at_shutdown.is_some(),
-        navigator: solver.counters(),
-        refused: solver.refused().clone(),
-        sources: stats.iter().map(|s| s.snapshot()).collect(),
-        failed_publications,
-        unprocessed_at_shutdown: unprocessed_at_shutdown.unwrap_or_default(),
-        gnss_age_s: solver.gnss_age_s(),
-        sigma_horizontal_m: solver.state().map(|s| s.sigma_pos_n_m[0].hypot(s.sigma_pos_n_m[1])),
+    let status = |solver: &Solver, unprocessed_at_shutdown: Option<InputCounts>| {
+        let (not_published, failed_publications) = mailbox.counts();
+        Status {
+            schema: STATUS_SCHEMA.into(),
+            name: config.name.clone(),
+            t_s: solver.last_t_s(),
+            publish_unix_s: unix_now_s(),
+            uptime_s: started.elapsed().as_secs_f64(),
+            mode: solver.mode(),
+            final_status: unprocessed_at_shutdown.is_some(),
+            navigator: solver.counters(),
+            refused: solver.refused().clone(),
+            sources: stats.iter().map(|s| s.snapshot()).collect(),
+            failed_publications,
+            not_published,
+            unprocessed_at_shutdown: unprocessed_at_shutdown.unwrap_or_default(),
+            gnss_age_s: solver.gnss_age_s(),
+            sigma_horizontal_m: solver.state().map(|s| s.sigma_pos_n_m[0].hypot(s.sigma_pos_n_m[1])),
+        }
     };
     let mut tick = tokio::time::interval(Duration::from_secs(1));
     tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
@@ -299,20 +250,27 @@ pub async fn run(config: DaemonConfig, shutdown: impl Future<Output = ()>) -> an
                 break;
             }
             _ = tick.tick() => {
-                let s = status(&solver, outlets.failed, None);
+                let s = status(&solver, None);
                 if config.publish.log_status {
                     log_status(&s, solver.state().as_ref());
                 }
-                outlets.status(&s).await;
+                post(&mailbox, Which::Status, &s);
             }
+            Some(ended) = sources.join_next() => source_ended(ended),
             input = rx.recv() => {
                 let Some(input) = input else {
                     tracing::info!("all sources have ended");
                     break;
                 };
                 solver.handle(&input, |o| pending.push(o));
+                if lossless && !pending.is_empty() {
+                    mailbox.room().await;
+                }
                 for o in pending.drain(..) {
-                    outlets.output(o).await;
+                    match &o {
+                        Output::State(s) => post(&mailbox, Which::State, s),
+                        Output::Innovation(i) => post(&mailbox, Which::Innovation, i),
+                    }
                 }
                 if config.duration_s.is_some_and(|d| solver.elapsed_s() >= d) {
                     tracing::info!(duration_s = solver.elapsed_s(), "duration reached");
@@ -322,15 +280,13 @@ pub async fn run(config: DaemonConfig, shutdown: impl Future<Output = ()>) -> an
         }
     }
 
-    // Shutdown: stop the inputs, publish the final status, drain the publisher, withdraw the
-    // token, close the session.
+    // Shutdown: stop the inputs (the sources end and report their counts), publish the final
+    // status, let the publisher drain, withdraw the token, close the session.
+    cancel.cancel();
     rx.close();
     drop(subscribers);
-    for a in &aborts {
-        a.abort();
-    }
-    for w in watchers {
-        let _ = w.await;
+    while let Some(ended) = sources.join_next().await {
+        source_ended(ended);
     }
     // What the sources delivered but the solver never saw is counted, not lost silently.
     let mut unprocessed = InputCounts::default();
@@ -343,13 +299,17 @@ pub async fn run(config: DaemonConfig, shutdown: impl Future<Output = ()>) -> an
     if unprocessed != InputCounts::default() {
         tracing::info!(imu = unprocessed.imu, gnss = unprocessed.gnss, "inputs left unprocessed in the queue at shutdown");
     }
-    let final_status = status(&solver, outlets.failed, Some(unprocessed));
+    let final_status = status(&solver, Some(unprocessed));
     log_status(&final_status, solver.state().as_ref());
-    outlets.status(&final_status).await;
-    if outlets.failed > 0 {
-        tracing::warn!(failed_puts = outlets.failed, "some publications failed");
+    post(&mailbox, Which::Status, &final_status);
+    mailbox.close();
+    if let Err(e) = publisher.await {
+        tracing::error!(error = %e, "publisher task failed");
     }
-    drop(outlets);
+    let (not_published, failed) = mailbox.counts();
+    if failed > 0 || not_published != NotPublished::default() {
+        tracing::warn!(failed_puts = failed, states_not_published = not_published.states, innovations_not_published = not_published.innovations, "some messages were not published");
+    }
     token.undeclare().await.map_err(|e| anyhow!("zenoh: cannot withdraw the liveliness token: {e}"))?;
     queryable.undeclare().await.map_err(|e| anyhow!("zenoh: cannot undeclare the queryable: {e}"))?;
     session.close().await.map_err(|e| anyhow!("zenoh: cannot close the session: {e}"))?;

@@ -6,6 +6,9 @@
 //! - [`mavlink`]: a flight controller's MAVLink stream over UDP.
 //!
 //! Paced sources (sim, replay) wait for room on the queue; live ones offer and count drops.
+//! The paced sources read files and compute (the sensor grid, the simulator): they run on
+//! threads of their own (`spawn_blocking`), off the async runtime, and stop when the daemon's
+//! cancellation token is cancelled or the solver has gone.
 
 pub mod mavlink;
 pub mod replay;
@@ -14,7 +17,11 @@ pub mod zenoh;
 
 use super::config::Speed;
 use super::input::Input;
-use tokio::time::Instant;
+use std::time::{Duration, Instant};
+use tokio_util::sync::CancellationToken;
+
+/// How often a paced source waiting for its next input looks at the cancellation token.
+pub const CANCEL_POLL: Duration = Duration::from_millis(50);
 
 /// Paces a source against the wall clock: the input stamped `t_s` is released at
 /// `start + (t_s − t0)/speed`.
@@ -30,13 +37,22 @@ impl Pacer {
         Self { speed, origin: None }
     }
 
-    /// Wait until the input stamped `t_s` is due.
-    pub async fn wait(&mut self, t_s: f64) {
-        let Speed::Factor(speed) = self.speed else { return };
+    /// Block the calling thread until the input stamped `t_s` is due; `false` if `cancel` was
+    /// cancelled meanwhile (looked at every [`CANCEL_POLL`], so a long gap in a recording does
+    /// not hold up a shutdown).
+    pub fn wait(&mut self, t_s: f64, cancel: &CancellationToken) -> bool {
+        let Speed::Factor(speed) = self.speed else { return !cancel.is_cancelled() };
         let (t0, start) = *self.origin.get_or_insert((t_s, Instant::now()));
-        let due = start + std::time::Duration::from_secs_f64(((t_s - t0) / speed).max(0.0));
-        if due > Instant::now() {
-            tokio::time::sleep_until(due).await;
+        let due = start + Duration::from_secs_f64(((t_s - t0) / speed).max(0.0));
+        loop {
+            if cancel.is_cancelled() {
+                return false;
+            }
+            let now = Instant::now();
+            if now >= due {
+                return true;
+            }
+            std::thread::sleep((due - now).min(CANCEL_POLL));
         }
     }
 }

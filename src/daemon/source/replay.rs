@@ -15,6 +15,7 @@ use crate::input::imu_csv::{ImuCsvError, ImuFormat};
 use crate::input::mounting::Mounting;
 use crate::input::recording::{Event, Recording};
 use std::path::PathBuf;
+use tokio_util::sync::CancellationToken;
 
 /// Recorded files to play.
 #[derive(Debug, Clone)]
@@ -42,15 +43,18 @@ impl ReplaySource {
         Ok(Self { imu, gnss, mounting, speed, format })
     }
 
-    /// Play the files into the queue.
-    pub async fn run(self, out: InputSender) -> anyhow::Result<()> {
+    /// Play the files into the queue on the calling (blocking) thread; returns at their end,
+    /// when the solver has gone or when `cancel` is cancelled.
+    pub fn run(self, out: InputSender, cancel: &CancellationToken) -> anyhow::Result<()> {
         let mut pacer = Pacer::new(self.speed);
         let mut recording = Recording::new(self.format.open(&self.imu)?, self.mounting, &self.gnss)?;
         let (mut repeats_counted, mut refusals_counted) = (0, 0);
         while let Some(event) = recording.next() {
             let input = match event? {
                 Event::Imu(sample) => {
-                    pacer.wait(sample.t_s).await;
+                    if !pacer.wait(sample.t_s, cancel) {
+                        break;
+                    }
                     Input::Imu(sample)
                 }
                 Event::Gnss(f) | Event::TrailingGnss(f) => Input::Gnss(f),
@@ -60,8 +64,8 @@ impl ReplaySource {
                 }
                 Event::ImuRefused(e) => return Err(e.into()),
             };
-            if out.send(input).await.is_err() {
-                return Ok(());
+            if out.send_blocking(input).is_err() {
+                break;
             }
             // Rows a polled sensor repeated (imu_clock = "polled"), dropped by the reader, and
             // GNSS records that cannot be decoded.

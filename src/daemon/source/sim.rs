@@ -11,6 +11,7 @@ use gins_fusion::sim::TruthGenerator;
 use gins_gnss::outage::OutageSchedule;
 use gins_gnss::sim::{SimReceiver, SimReceiverConfig, SimulatedFix};
 use std::collections::VecDeque;
+use tokio_util::sync::CancellationToken;
 
 /// What the simulated source flies.
 #[derive(Debug, Clone)]
@@ -42,8 +43,9 @@ impl SimSource {
         Ok(Self { scenario, sensor, receiver, seed, speed })
     }
 
-    /// Fly the scenario into the queue; returns at its end or when the solver has gone.
-    pub async fn run(self, out: InputSender) -> anyhow::Result<()> {
+    /// Fly the scenario into the queue on the calling (blocking) thread; returns at its end,
+    /// when the solver has gone or when `cancel` is cancelled.
+    pub fn run(self, out: InputSender, cancel: &CancellationToken) -> anyhow::Result<()> {
         let trajectory = self.scenario.trajectory()?;
         let truth = TruthGenerator::new(&trajectory, 1.0 / self.scenario.imu_rate_hz);
         // The same seed derivation as `gins sim`'s run_once: the daemon's sim reproduces it.
@@ -53,10 +55,12 @@ impl SimSource {
         let mut pacer = Pacer::new(self.speed);
         for epoch in truth {
             let t = epoch.state.t_s;
-            pacer.wait(t).await;
+            if !pacer.wait(t, cancel) {
+                return Ok(());
+            }
             match unit.apply(&epoch.imu) {
                 Ok(sample) => {
-                    if out.send(Input::Imu(sample)).await.is_err() {
+                    if out.send_blocking(Input::Imu(sample)).is_err() {
                         return Ok(());
                     }
                 }
@@ -67,7 +71,7 @@ impl SimSource {
             }
             while in_flight.front().is_some_and(|f| f.arrival_s <= t + 1e-9) {
                 let f = in_flight.pop_front().expect("checked non-empty");
-                if out.send(Input::Gnss(f.fix)).await.is_err() {
+                if out.send_blocking(Input::Gnss(f.fix)).is_err() {
                     return Ok(());
                 }
             }
