@@ -204,8 +204,9 @@ pub fn compare(s: &SpinScenario, seed: u64, mut trace: impl FnMut(&[f64])) -> an
     let spec = gyro_spec(s)?;
     let dt = 1.0 / s.rate_hz;
     let skew = s.skew_deg.to_radians();
-    let mut pair = ImuErrorModel::new(&spec, seed.wrapping_mul(2).wrapping_add(1));
-    let mut triad = ImuErrorModel::new(&spec, seed.wrapping_mul(2).wrapping_add(2));
+    let [pair_seed, triad_seed] = gins_fusion::sim::run_seeds(seed);
+    let mut pair = ImuErrorModel::new(&spec, pair_seed);
+    let mut triad = ImuErrorModel::new(&spec, triad_seed);
     let (pair_bias, triad_bias) = if s.calibration_s > 0.0 {
         (calibrate(&mut pair, &spec, s, s.calibration_s)?, calibrate(&mut triad, &spec, s, s.calibration_s)?)
     } else {

@@ -181,7 +181,7 @@ impl Dataset {
     /// The IMU file, opened in its layout and units.
     pub fn imu_reader(&self) -> anyhow::Result<ImuCsvReader<std::io::BufReader<std::fs::File>>> {
         let format = ImuFormat { layout: self.imu_layout, units: self.imu_units, clock: self.imu_clock, clock_drift_ppm: self.imu_clock_drift_ppm };
-        format.open(&self.imu).with_context(|| self.imu.display().to_string())
+        format.open(&self.imu)
     }
 
     /// The recording: IMU and GNSS in time order ([`crate::input::recording`]).

@@ -114,8 +114,9 @@ pub fn run_once(x: &Experiment, seed: u64) -> anyhow::Result<RunResult> {
     let trajectory = x.scenario.trajectory()?;
     let dt = 1.0 / x.scenario.imu_rate_hz;
     let truth = TruthGenerator::new(&trajectory, dt);
-    let mut unit = ImuErrorModel::new(&x.sensor, seed.wrapping_mul(2).wrapping_add(1));
-    let mut receiver = SimReceiver::new(x.receiver.clone(), seed.wrapping_mul(2).wrapping_add(2), 0.0, trajectory.duration_s)?;
+    let [imu_seed, receiver_seed] = gins_fusion::sim::run_seeds(seed);
+    let mut unit = ImuErrorModel::new(&x.sensor, imu_seed);
+    let mut receiver = SimReceiver::new(x.receiver.clone(), receiver_seed, 0.0, trajectory.duration_s)?;
     let windows: Vec<Window> = receiver.outages().windows().to_vec();
     let mut nav = Navigator::new(x.navigator);
     let mut in_flight: VecDeque<SimulatedFix> = VecDeque::new();

@@ -95,7 +95,7 @@ pub fn export(d: &Dataset, groups: &[(f64, Vec<Window>)], dir: &Path) -> anyhow:
 #[derive(Debug, thiserror::Error)]
 pub enum NavResultError {
     /// The file cannot be read.
-    #[error("{path}: {source}")]
+    #[error("{path}: cannot read")]
     Io {
         /// The file.
         path: PathBuf,

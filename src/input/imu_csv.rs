@@ -39,8 +39,8 @@ pub const MAX_INTERVAL_S: f64 = 1.0;
 /// A row that could not be used, with its place in the file.
 #[derive(Debug, thiserror::Error)]
 pub enum ImuCsvError {
-    /// The file could not be opened or read.
-    #[error("{path}: {source}")]
+    /// The file could not be opened or read (the cause follows in the error's chain).
+    #[error("{path}: cannot read")]
     Io {
         /// The file.
         path: PathBuf,
@@ -174,8 +174,11 @@ impl ImuFormat {
     /// Open `path` to be read this way; a setting that cannot apply (a zero unit factor, a
     /// polled increments file, a drift out of range) is refused before anything is read.
     pub fn open(&self, path: &Path) -> anyhow::Result<ImuCsvReader<std::io::BufReader<std::fs::File>>> {
-        self.units.validate()?;
-        Ok(ImuCsvReader::open(path)?.with_format(self.layout, self.units).with_clock(self.clock)?.with_clock_drift(self.clock_drift_ppm)?)
+        use anyhow::Context;
+        let named = || path.display().to_string();
+        self.units.validate().with_context(named)?;
+        let reader = ImuCsvReader::open(path)?.with_format(self.layout, self.units);
+        reader.with_clock(self.clock).with_context(named)?.with_clock_drift(self.clock_drift_ppm).with_context(named)
     }
 }
 

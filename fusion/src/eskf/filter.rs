@@ -84,13 +84,25 @@ pub struct ErrorStateFilter {
     p: Box<Square>,
     noise: ProcessNoise,
     covariance_every: u32,
+    recent: Recent,
+    scratch: Box<Scratch>,
+}
+
+/// The filter's plain state beside the nominal state, the strapdown and P: one `Copy` struct,
+/// so [`ErrorStateFilter::restore_from`] cannot forget a field added later.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+struct Recent {
+    /// The corrected samples' increments since the covariance was last propagated, and their
+    /// count and interval.
     pending_dt_s: f64,
     pending_dtheta: Vec3,
     pending_dv: Vec3,
     pending_count: u32,
+    /// The corrected angular rate and specific force of the last sample (rad/s, m/s², body).
     omega_ib_b: Vec3,
     f_ib_b: Vec3,
-    scratch: Box<Scratch>,
+    /// Negative variances that rounding left on P's diagonal and that were set to zero.
+    clamped_variances: u64,
 }
 
 /// Work matrices of the propagation and update: boxed so that moving or snapshotting a
@@ -113,12 +125,7 @@ impl ErrorStateFilter {
             p,
             noise,
             covariance_every: covariance_every.max(1),
-            pending_dt_s: 0.0,
-            pending_dtheta: Vec3::zeros(),
-            pending_dv: Vec3::zeros(),
-            pending_count: 0,
-            omega_ib_b: Vec3::zeros(),
-            f_ib_b: Vec3::zeros(),
+            recent: Recent::default(),
             scratch: Box::new(Scratch { f: Square::zeros(), phi: Square::zeros(), qd: Square::zeros(), tmp: Square::zeros() }),
         }
     }
@@ -141,12 +148,18 @@ impl ErrorStateFilter {
 
     /// The corrected angular rate of the last sample (rad/s, body).
     pub fn omega_ib_b(&self) -> Vec3 {
-        self.omega_ib_b
+        self.recent.omega_ib_b
     }
 
     /// The corrected specific force of the last sample (m/s², body).
     pub fn f_ib_b(&self) -> Vec3 {
-        self.f_ib_b
+        self.recent.f_ib_b
+    }
+
+    /// Negative variances set to zero so far (a healthy filter has none: each is rounding
+    /// that outgrew P's smallest variance).
+    pub fn clamped_variances(&self) -> u64 {
+        self.recent.clamped_variances
     }
 
     /// The process model in use.
@@ -159,12 +172,7 @@ impl ErrorStateFilter {
         self.nominal = other.nominal;
         self.strapdown = other.strapdown.clone();
         *self.p = *other.p;
-        self.pending_dt_s = other.pending_dt_s;
-        self.pending_dtheta = other.pending_dtheta;
-        self.pending_dv = other.pending_dv;
-        self.pending_count = other.pending_count;
-        self.omega_ib_b = other.omega_ib_b;
-        self.f_ib_b = other.f_ib_b;
+        self.recent = other.recent;
     }
 
     /// Advance by one raw IMU sample: correct it with the estimated sensor errors, run the
@@ -173,13 +181,13 @@ impl ErrorStateFilter {
         let corrected = self.nominal.correct(raw);
         let nav = *self.strapdown.step(&corrected)?;
         self.nominal.nav = nav;
-        self.omega_ib_b = corrected.dtheta_b_rad / corrected.dt_s;
-        self.f_ib_b = corrected.dv_b_m_per_s / corrected.dt_s;
-        self.pending_dt_s += corrected.dt_s;
-        self.pending_dtheta += corrected.dtheta_b_rad;
-        self.pending_dv += corrected.dv_b_m_per_s;
-        self.pending_count += 1;
-        if self.pending_count >= self.covariance_every {
+        self.recent.omega_ib_b = corrected.dtheta_b_rad / corrected.dt_s;
+        self.recent.f_ib_b = corrected.dv_b_m_per_s / corrected.dt_s;
+        self.recent.pending_dt_s += corrected.dt_s;
+        self.recent.pending_dtheta += corrected.dtheta_b_rad;
+        self.recent.pending_dv += corrected.dv_b_m_per_s;
+        self.recent.pending_count += 1;
+        if self.recent.pending_count >= self.covariance_every {
             self.flush_covariance();
         }
         Ok(())
@@ -188,17 +196,17 @@ impl ErrorStateFilter {
     /// Propagate the covariance over the samples not yet accounted for:
     /// P ← Φ P Φᵀ + Q_d, linearized at the current nominal state and the mean rates.
     pub fn flush_covariance(&mut self) {
-        if self.pending_count == 0 {
+        if self.recent.pending_count == 0 {
             return;
         }
-        let dt = self.pending_dt_s;
+        let dt = self.recent.pending_dt_s;
         let lp = LinearizationPoint {
             lat_rad: self.nominal.nav.position.lat_rad,
             h_m: self.nominal.nav.position.h_m,
             v_eb_n: self.nominal.nav.v_eb_n,
             c_nb: *self.nominal.nav.q_nb.to_rotation_matrix().matrix(),
-            f_ib_b: self.pending_dv / dt,
-            omega_ib_b: self.pending_dtheta / dt,
+            f_ib_b: self.recent.pending_dv / dt,
+            omega_ib_b: self.recent.pending_dtheta / dt,
             gyro_scale: self.nominal.gyro_scale,
             accel_scale: self.nominal.accel_scale,
         };
@@ -209,10 +217,8 @@ impl ErrorStateFilter {
         mul(&mut self.p, &w.tmp, &w.phi, true);
         *self.p += w.qd;
         self.symmetrize();
-        self.pending_dt_s = 0.0;
-        self.pending_dtheta = Vec3::zeros();
-        self.pending_dv = Vec3::zeros();
-        self.pending_count = 0;
+        let Recent { omega_ib_b, f_ib_b, clamped_variances, .. } = self.recent;
+        self.recent = Recent { omega_ib_b, f_ib_b, clamped_variances, ..Recent::default() };
     }
 
     fn symmetrize(&mut self) {
@@ -224,6 +230,7 @@ impl ErrorStateFilter {
             }
             if self.p[(i, i)] < 0.0 {
                 self.p[(i, i)] = 0.0;
+                self.recent.clamped_variances += 1;
             }
         }
     }

@@ -157,6 +157,10 @@ pub struct NavCounters {
     pub delayed_fused: u64,
     /// Zero-velocity updates applied.
     pub zupts: u64,
+    /// Negative variances the filter set to zero (counted, not silent; a healthy filter has
+    /// none). Since the filter started.
+    #[serde(default)]
+    pub clamped_variances: u64,
 }
 
 /// The navigator (module docs).
@@ -221,7 +225,7 @@ impl Navigator {
 
     /// Counters so far.
     pub fn counters(&self) -> NavCounters {
-        self.counters
+        NavCounters { clamped_variances: self.core.filter.as_ref().map_or(0, ErrorStateFilter::clamped_variances), ..self.counters }
     }
 
     /// The current mode.

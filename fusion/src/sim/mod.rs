@@ -183,6 +183,14 @@ pub fn attitude_error_rad(estimate: &Quat, truth: &Quat) -> f64 {
     crate::attitude::log_rotation_vector(&(truth.inverse() * estimate)).norm()
 }
 
+/// The two random streams of one seeded run (the sensor's and the receiver's, or two sensors'):
+/// 2s + 1 and 2s + 2, distinct for every seed, so that no two runs, and no two streams of one
+/// run, share a sequence. `gins sim`, the daemon's simulated source and `gins spin` draw theirs
+/// here, so the daemon reproduces `gins sim`'s run of the same seed.
+pub fn run_seeds(seed: u64) -> [u64; 2] {
+    [seed.wrapping_mul(2).wrapping_add(1), seed.wrapping_mul(2).wrapping_add(2)]
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -48,9 +48,10 @@ impl SimSource {
     pub fn run(self, out: InputSender, cancel: &CancellationToken) -> anyhow::Result<()> {
         let trajectory = self.scenario.trajectory()?;
         let truth = TruthGenerator::new(&trajectory, 1.0 / self.scenario.imu_rate_hz);
-        // The same seed derivation as `gins sim`'s run_once: the daemon's sim reproduces it.
-        let mut unit = ImuErrorModel::new(&self.sensor, self.seed.wrapping_mul(2).wrapping_add(1));
-        let mut receiver = SimReceiver::new(self.receiver.clone(), self.seed.wrapping_mul(2).wrapping_add(2), 0.0, trajectory.duration_s)?;
+        // The seeds of `gins sim`'s run: the daemon's sim reproduces it.
+        let [imu_seed, receiver_seed] = gins_fusion::sim::run_seeds(self.seed);
+        let mut unit = ImuErrorModel::new(&self.sensor, imu_seed);
+        let mut receiver = SimReceiver::new(self.receiver.clone(), receiver_seed, 0.0, trajectory.duration_s)?;
         let mut in_flight: VecDeque<SimulatedFix> = VecDeque::new();
         let mut pacer = Pacer::new(self.speed);
         for epoch in truth {
