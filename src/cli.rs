@@ -28,9 +28,17 @@ pub enum Command {
     /// Recorded IMU + GNSS through the filter, outage bridging scored against RTK.
     Replay(cmd::replay::Args),
     /// What a recording is worth apart from the scoring: its IMU clock, its attitude drift.
-    Dataset(cmd::dataset::Args),
+    Dataset {
+        /// The measurement.
+        #[command(subcommand)]
+        command: cmd::dataset::Command,
+    },
     /// Side by side with the peer filter KF-GINS: export a dataset, score its results.
-    Peer(cmd::peer::Args),
+    Peer {
+        /// The step.
+        #[command(subcommand)]
+        command: cmd::peer::Command,
+    },
     /// Kalman-filter calibration on a stationary base (paper §2.2) and the drift it removes.
     Calibrate(cmd::calibrate::Args),
     /// The paper's rolling vehicle (§3): two skewed gyros against a saturating orthogonal triad.
@@ -54,8 +62,8 @@ pub fn main() -> ExitCode {
         Command::Sim(args) => cmd::sim::run(&args),
         Command::Calibrate(args) => cmd::calibrate::run(&args),
         Command::Replay(args) => cmd::replay::run(&args),
-        Command::Dataset(args) => cmd::dataset::run(&args),
-        Command::Peer(args) => cmd::peer::run(&args),
+        Command::Dataset { command } => cmd::dataset::run(&command),
+        Command::Peer { command } => cmd::peer::run(&command),
         Command::Spin(args) => cmd::spin::run(&args),
         Command::Run(args) => cmd::run::run(&args),
         Command::Echo(args) => cmd::echo::run(&args),

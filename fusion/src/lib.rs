@@ -48,8 +48,11 @@
 //! - [`calibrate`] Kalman-filter calibration on a stationary base (paper §2.2).
 //! - [`rolling`] the rolling-vehicle attitude system with two skewed gyros (paper §3, eqs. 1–6).
 //! - [`gnss_fix`] the GNSS fix the filter fuses (produced by gins-gnss).
-//! - [`eskf`] the error-state Kalman filter.
-//! - [`nav`] alignment, modes, delayed fixes, pseudo-measurements around the filter.
+//! - [`eskf`] the error-state Kalman filter: the algebra (state layout, propagation, measurement
+//!   models, update, gating).
+//! - [`nav`] the navigator around it, one file per job: the mode machine, alignment, the
+//!   stillness detector, the rewind buffer for delayed fixes, the settings schema and its
+//!   defaults, and the aiding of each source (GNSS, ZUPT, NHC) — when to fuse, apart from how.
 //! - [`stats`] normal and chi-square quantiles.
 //! - [`time_offset`] the IMU clock's offset from GNSS time, from turn rates.
 //!

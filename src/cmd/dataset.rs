@@ -6,14 +6,6 @@ use super::replay::DatasetArgs;
 use crate::eval::dataset::ReplayMode;
 use anyhow::Context;
 
-/// Arguments of `gins dataset`.
-#[derive(Debug, clap::Args)]
-pub struct Args {
-    /// What to measure.
-    #[command(subcommand)]
-    pub command: Command,
-}
-
 /// The measurements.
 #[derive(Debug, clap::Subcommand)]
 pub enum Command {
@@ -55,8 +47,8 @@ pub struct AttitudeDriftArgs {
 }
 
 /// Run the measurement asked for.
-pub fn run(args: &Args) -> anyhow::Result<()> {
-    match &args.command {
+pub fn run(command: &Command) -> anyhow::Result<()> {
+    match command {
         Command::TimeOffset(a) => time_offset(a),
         Command::AttitudeDrift(a) => attitude_drift(a),
     }

@@ -9,14 +9,6 @@ use anyhow::Context;
 use gins_gnss::outage::Window;
 use std::path::{Path, PathBuf};
 
-/// Arguments of `gins peer`.
-#[derive(Debug, clap::Args)]
-pub struct Args {
-    /// What to do.
-    #[command(subcommand)]
-    pub command: Command,
-}
-
 /// The peer's two steps.
 #[derive(Debug, clap::Subcommand)]
 pub enum Command {
@@ -61,8 +53,8 @@ pub struct ScoreArgs {
 }
 
 /// Run the step asked for.
-pub fn run(args: &Args) -> anyhow::Result<()> {
-    match &args.command {
+pub fn run(command: &Command) -> anyhow::Result<()> {
+    match command {
         Command::Export(a) => export(a),
         Command::Score(a) => score(a),
     }

@@ -155,7 +155,7 @@ impl Dataset {
         Ok(c)
     }
 
-    /// The navigator settings for a mode: the dataset's settings ([`Self::base_navigator`]),
+    /// The navigator settings for a mode: the dataset's settings (`base_navigator`),
     /// the rest period's white noise if asked for, and the mode's constraints (the mode, not
     /// `navigator.vehicle`, decides the vehicle).
     pub fn navigator(&self, mode: ReplayMode) -> anyhow::Result<NavigatorConfig> {

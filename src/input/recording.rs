@@ -97,18 +97,12 @@ mod tests {
     use super::*;
     use crate::input::imu_csv::ImuFormat;
 
-    /// A scratch directory of its own for one test.
-    fn scratch(name: &str) -> std::path::PathBuf {
-        let dir = std::env::temp_dir().join(format!("gins-recording-{name}-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
-        dir
-    }
-
     /// Fixes come before the first sample later than them (a fix at a sample's own time after
     /// it), a refused row in its place, and the fixes past the last sample as trailing.
     #[test]
     fn fixes_come_before_the_first_later_sample_and_trailing_ones_last() {
-        let dir = scratch("order");
+        let dir = std::env::temp_dir().join(format!("gins-recording-order-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
         let imu = dir.join("imu.csv");
         std::fs::write(&imu, "243000.00,0,0,-9.8,0,0,0\n243000.10,0,0,-9.8,0,0,0\n243000.20,0,0,-9.8,0,0,0\n243000.25,0,0\n243000.30,0,0,-9.8,0,0,0\n").unwrap();
         let gnss = dir.join("gnss.pos");

@@ -3,7 +3,7 @@
 //!
 //! - [`ImuSample`]: one interval's increments Δθ, Δv with its time of validity.
 //! - [`spec`]: sensor specifications in datasheet units (the catalog `config/sensors.toml`),
-//!   converted to SI once, into [`model::AxisModel`].
+//!   converted to SI once, into [`spec::AxisModel`].
 //! - [`model`]: the error model itself — bias (turn-on, Gauss–Markov instability, random walk),
 //!   white noise, scale factor, nonlinearity, misalignment, bandwidth, saturation,
 //!   quantization — applied to exact increments, seeded and reproducible.
