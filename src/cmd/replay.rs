@@ -147,6 +147,24 @@ pub struct PassFigures {
     pub gnss_mean_log_likelihood: f64,
 }
 
+impl PassFigures {
+    /// The figures of the pass without outages, `wall_s` long.
+    fn of(clean: &crate::eval::replay::Pass, wall_s: f64, solution_lines: Option<u64>) -> Self {
+        Self {
+            imu_samples: clean.imu_samples,
+            wall_s,
+            samples_per_s: clean.imu_samples as f64 / wall_s,
+            solution_lines,
+            imu_repeated_rows: clean.imu_repeated,
+            imu_restored: clean.imu_restored,
+            gnss_fused: clean.counters.gnss_fused,
+            gnss_rejected_by_reason: clean.gnss_rejected_by_reason.clone(),
+            gnss_mean_nis: clean.gnss_innovations.mean_nis(),
+            gnss_mean_log_likelihood: clean.gnss_innovations.mean_log_likelihood(),
+        }
+    }
+}
+
 /// The process's peak resident set (kB) from `/proc/self/status`, where there is one.
 pub fn peak_rss_kb() -> Option<u64> {
     let status = std::fs::read_to_string("/proc/self/status").ok()?;
@@ -172,52 +190,20 @@ pub fn outage_groups(d: &Dataset, schedule: Option<&OutageSchedule>, span: &Gnss
 /// Run the replay and report.
 pub fn run(args: &Args) -> anyhow::Result<()> {
     let d = args.dataset.load()?;
-    let mode = args.mode;
-    let nav = d.navigator(mode)?;
+    let nav = d.navigator(args.mode)?;
     let started = std::time::Instant::now();
     let schedule = parse_schedule(args.outages.as_deref())?;
     // Progress only where someone watches: on a terminal, not into a log file.
     let show = !args.json && std::io::IsTerminal::is_terminal(&std::io::stderr());
-    // Progress on stderr, a line rewritten at each whole percent.
-    let progress = |label: String| {
-        let mut shown = -1i64;
-        move |f: f64| {
-            let percent = (100.0 * f).floor() as i64;
-            if show && percent != shown {
-                shown = percent;
-                eprint!("\r{label} {percent:>3} %");
-            }
-        }
-    };
-    let mut writer = match &args.solution {
-        Some(path) => {
-            let file = std::fs::File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
-            let sink: Box<dyn Write + Send> = Box::new(std::io::BufWriter::with_capacity(1 << 16, file));
-            Some(SolutionWriter::new(sink).with_context(|| format!("cannot write {}", path.display()))?)
-        }
-        None => None,
-    };
     // The pass without outages comes first: it also finds the GNSS file's span, which the
     // windows are laid on (both files are streamed; nothing is read ahead).
-    let clean_started = std::time::Instant::now();
-    let clean = pass(&d, nav, &[], writer.as_mut(), progress("pass without outages".into()))?;
-    let solution_lines = match writer {
-        Some(w) => {
-            let lines = w.lines();
-            w.finish().context("cannot write the solution")?;
-            Some(lines)
-        }
-        None => None,
-    };
-    let clean_wall_s = clean_started.elapsed().as_secs_f64();
-    let last_rtk = clean.span.last_rtk_s;
-    anyhow::ensure!(last_rtk.is_finite(), "{}: no RTK-fixed epochs to score against", d.gnss.display());
+    let (clean, clean_wall_s, solution_lines) = pass_without_outages(&d, nav, args.solution.as_deref(), progress(show, "pass without outages".into()))?;
+    anyhow::ensure!(clean.span.last_rtk_s.is_finite(), "{}: no RTK-fixed epochs to score against", d.gnss.display());
     let groups = outage_groups(&d, schedule.as_ref(), &clean.span);
     let mut samples = clean.imu_samples;
-    let mut outages = Vec::new();
-    let mut traces = Vec::new();
+    let (mut outages, mut traces) = (Vec::new(), Vec::new());
     for (k, (l, w)) in groups.iter().enumerate() {
-        let p = pass(&d, nav, w, None, progress(format!("{l} s outages ({}/{})", k + 1, groups.len())))?;
+        let p = pass(&d, nav, w, None, progress(show, format!("{l} s outages ({}/{})", k + 1, groups.len())))?;
         samples += p.imu_samples;
         outages.push(OutageReport::new(*l, p.windows, true));
         traces.push((*l, p.trace));
@@ -227,23 +213,12 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     }
     let report = ReplayReport {
         dataset: d.name.clone(),
-        mode,
+        mode: args.mode,
         outages,
         rms_horizontal_m_with_gnss: clean.rms_with_gnss_m,
         imu_samples: samples,
         wall_s: started.elapsed().as_secs_f64(),
-        pass_without_outages: PassFigures {
-            imu_samples: clean.imu_samples,
-            wall_s: clean_wall_s,
-            samples_per_s: clean.imu_samples as f64 / clean_wall_s,
-            solution_lines,
-            imu_repeated_rows: clean.imu_repeated,
-            imu_restored: clean.imu_restored,
-            gnss_fused: clean.counters.gnss_fused,
-            gnss_rejected_by_reason: clean.gnss_rejected_by_reason.clone(),
-            gnss_mean_nis: clean.gnss_innovations.mean_nis(),
-            gnss_mean_log_likelihood: clean.gnss_innovations.mean_log_likelihood(),
-        },
+        pass_without_outages: PassFigures::of(&clean, clean_wall_s, solution_lines),
         peak_rss_kb: peak_rss_kb(),
     };
     if let Some(dir) = &args.out {
@@ -255,6 +230,42 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     }
     print_report(&d, &report, &clean, &nav);
     Ok(())
+}
+
+/// Progress on stderr when `show`, a line rewritten at each whole percent.
+fn progress(show: bool, label: String) -> impl FnMut(f64) {
+    let mut shown = -1i64;
+    move |f: f64| {
+        let percent = (100.0 * f).floor() as i64;
+        if show && percent != shown {
+            shown = percent;
+            eprint!("\r{label} {percent:>3} %");
+        }
+    }
+}
+
+/// The pass without outages, writing the solution to `solution` if given: the pass, its wall
+/// time (s) and the solution lines written.
+fn pass_without_outages(d: &Dataset, nav: gins_fusion::nav::NavigatorConfig, solution: Option<&Path>, progress: impl FnMut(f64)) -> anyhow::Result<(crate::eval::replay::Pass, f64, Option<u64>)> {
+    let mut writer = match solution {
+        Some(path) => {
+            let file = std::fs::File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
+            let sink: Box<dyn Write + Send> = Box::new(std::io::BufWriter::with_capacity(1 << 16, file));
+            Some(SolutionWriter::new(sink).with_context(|| format!("cannot write {}", path.display()))?)
+        }
+        None => None,
+    };
+    let started = std::time::Instant::now();
+    let clean = pass(d, nav, &[], writer.as_mut(), progress)?;
+    let lines = match writer {
+        Some(w) => {
+            let lines = w.lines();
+            w.finish().context("cannot write the solution")?;
+            Some(lines)
+        }
+        None => None,
+    };
+    Ok((clean, started.elapsed().as_secs_f64(), lines))
 }
 
 /// `--out`: report.json, trace.csv (the 1 Hz traces of each length's pass) and a plot.

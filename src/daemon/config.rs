@@ -61,7 +61,8 @@ pub struct DaemonConfig {
     /// What is published how often.
     #[serde(default)]
     pub publish: PublishSettings,
-    /// A sensor catalog file for `navigator.sensor` (default: the shipped config/sensors.toml).
+    /// A sensor catalog file for `navigator.sensor` and the simulated source's `sensor`
+    /// (default: the shipped config/sensors.toml).
     #[serde(default)]
     pub catalog: Option<PathBuf>,
     /// The navigator.

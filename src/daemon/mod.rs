@@ -30,6 +30,7 @@ pub mod source;
 
 use bus::Keys;
 use crate::config::load_catalog;
+use gins_fusion::imu::spec::Catalog;
 use anyhow::{anyhow, Context};
 use config::{DaemonConfig, SourceConfig};
 use gins_fusion::nav::{NavCounters, NavigatorConfig};
@@ -63,10 +64,10 @@ pub struct Summary {
 /// ([`NavigatorConfig::for_sensor`]) with the settings applied. `white_noise_from_rest` measures
 /// the rest period of the replay source's IMU file, as a dataset does; a live source has no
 /// recording to measure before it starts, so it is refused there.
-pub fn navigator_config(config: &DaemonConfig) -> anyhow::Result<NavigatorConfig> {
+pub fn navigator_config(config: &DaemonConfig, catalog: &Catalog) -> anyhow::Result<NavigatorConfig> {
     let s = &config.navigator;
     let name = s.sensor.as_deref().context("navigator.sensor: name the catalog IMU (gins sensors lists them)")?;
-    let sensor = load_catalog(config.catalog.as_deref())?.resolve(name)?;
+    let sensor = catalog.resolve(name)?;
     let mut c = NavigatorConfig::for_sensor(&sensor, s.vehicle());
     s.apply(&mut c).context("navigator")?;
     if s.white_noise_from_rest() {
@@ -94,10 +95,10 @@ enum Prepared {
     Mavlink(tokio::net::UdpSocket, source::mavlink::RawScales),
 }
 
-async fn prepare(s: &SourceConfig) -> anyhow::Result<Prepared> {
+async fn prepare(s: &SourceConfig, catalog: &Catalog) -> anyhow::Result<Prepared> {
     Ok(match s {
         SourceConfig::Sim { scenario, sensor, gnss_rate_hz, outages, latency_s, seed, speed } => {
-            Prepared::Sim(Box::new(source::sim::SimSource::new(scenario, sensor, *gnss_rate_hz, outages.as_deref(), *latency_s, *seed, *speed)?))
+            Prepared::Sim(Box::new(source::sim::SimSource::new(scenario, catalog.resolve(sensor)?, *gnss_rate_hz, outages.as_deref(), *latency_s, *seed, *speed)?))
         }
         SourceConfig::Replay { imu, gnss, sensor_to_body, imu_time_offset_s, imu_clock_drift_ppm, imu_layout, imu_units, imu_clock, speed } => {
             let format = crate::input::imu_csv::ImuFormat { layout: *imu_layout, units: *imu_units, clock: *imu_clock, clock_drift_ppm: *imu_clock_drift_ppm };
@@ -157,10 +158,11 @@ pub async fn run(config: DaemonConfig, shutdown: impl Future<Output = ()>) -> an
     let started = std::time::Instant::now();
     let keys = Keys::new(&config.prefix());
     // Everything that can fail on configuration fails here, before the bus is touched.
-    let nav_config = navigator_config(&config)?;
+    let catalog = load_catalog(config.catalog.as_deref())?;
+    let nav_config = navigator_config(&config, &catalog)?;
     let mut prepared = Vec::new();
     for s in &config.sources {
-        prepared.push((s.label(), prepare(s).await.with_context(|| format!("source {}", s.label()))?));
+        prepared.push((s.label(), prepare(s, &catalog).await.with_context(|| format!("source {}", s.label()))?));
     }
     let session = bus::open(&config.zenoh).await?;
     let zerr = |what: &'static str| move |e: zenoh::Error| anyhow!("zenoh: cannot declare the {what}: {e}");
@@ -332,11 +334,11 @@ mod tests {
             "vehicle = \"aircraft\"\nsigma_scale = 3\nmin_fix = \"rtk_fixed\"\ngate_probability = 1.0\n[navigator.noise]\narw_deg_per_sqrt_h = 9.0\nvrw_m_per_s_per_sqrt_h = 0.6\ngyro_bias_deg_per_h = 50.0\naccel_bias_mgal = 2000.0\nscale_ppm = 1000.0\ncorrelation_s = 3600.0\n",
             1,
         );
-        let c = navigator_config(&DaemonConfig::parse(&tuned, &Origin::Embedded("test")).unwrap()).unwrap();
+        let c = navigator_config(&DaemonConfig::parse(&tuned, &Origin::Embedded("test")).unwrap(), &load_catalog(None).unwrap()).unwrap();
         assert_eq!((c.gnss.sigma_scale, c.gnss.min_fix, c.gnss.gate_probability), (3.0, gins_fusion::gnss_fix::FixType::RtkFixed, 1.0));
         assert!((c.noise.gyro_white.x - 9.0 * gins_fusion::units::DEG_PER_SQRT_H).abs() < 1e-15);
         let rest = config::EMBEDDED_DAEMON_CONFIG.replacen("vehicle = \"aircraft\"\n", "vehicle = \"aircraft\"\nwhite_noise_from_rest = true\n", 1);
-        let err = navigator_config(&DaemonConfig::parse(&rest, &Origin::Embedded("test")).unwrap()).unwrap_err();
+        let err = navigator_config(&DaemonConfig::parse(&rest, &Origin::Embedded("test")).unwrap(), &load_catalog(None).unwrap()).unwrap_err();
         assert!(format!("{err:#}").contains("replay source"), "{err:#}");
     }
 }

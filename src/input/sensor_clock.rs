@@ -32,16 +32,9 @@
 //! predictor of the rest's gyro y (a 30 Hz engine line) misses by 10× its usual residual at the
 //! gaps found. The rows left thus come at 97.9 Hz on average, and this clock spaces them
 //! evenly; within each beat its times then run up to ±24 ms off the sensor's own grid (the
-//! ±17 ms sawtooth of the first reads, once taken for the logger's buffering). A free strapdown
-//! restarted from the RTK-aided solution every 20 s drifts from it by 0.49° RMS in roll and
-//! 0.98° in pitch with the rows as logged, 0.48° and 0.65° on this clock (30 s: 0.75° / 1.26°
-//! against 0.59° / 0.81°; `gins dataset attitude-drift --config
-//! config/datasets/rtklib-drive.toml`, [`crate::eval::attitude_drift`]). The unread samples still lose their
-//! rotation here; [`crate::input::sensor_grid`] finds them and puts them back, and halves the pitch
-//! drift again. (Earlier attempts at a rebuilt grid drifted as much or more than this clock:
-//! they placed each loss by the read times or by the predictor alone, without the strict
-//! alternation of repeats and losses that pins it to one interval, and a restored sample in
-//! the wrong place costs more than a lost one.)
+//! ±17 ms sawtooth of the first reads). The unread samples still lose their rotation here;
+//! [`crate::input::sensor_grid`] finds them and puts them back. What each way of reading the
+//! drive is worth, by the free-inertial attitude drift: docs/datasets.md.
 
 /// Fixed gain g of the settled filter: a time constant of 1/g samples (10 s at 100 Hz) — long
 /// against the pattern of the read latency (on the drive, a ±17 ms sawtooth every 1.955 s),

@@ -40,7 +40,7 @@
 //!
 //! On the drive of data/rtklib-drive (1138 repeats in 281 zones, 1419 losses, 2.6 a
 //! second, of a pitch gyro vibrating at 6–7 °/s RMS while driving) this halves the
-//! free-inertial pitch drift ([`crate::eval::attitude_drift`]); the dataset config gives the figures.
+//! free-inertial pitch drift ([`crate::eval::attitude_drift`]; the figures: docs/datasets.md).
 
 use crate::input::sensor_clock::{Clocked, PolledClock};
 use nalgebra::{SMatrix, SVector};

@@ -3,7 +3,7 @@
 //! (validity + latency), so the solver sees what a real receiver link would give it.
 
 use super::Pacer;
-use crate::config::{load_catalog, load_scenario};
+use crate::config::load_scenario;
 use crate::daemon::config::Speed;
 use crate::daemon::input::{Input, InputSender};
 use gins_fusion::imu::model::ImuErrorModel;
@@ -29,10 +29,9 @@ pub struct SimSource {
 }
 
 impl SimSource {
-    /// Resolve the configuration (scenario, catalog sensor, outage schedule) before starting.
-    pub fn new(scenario: &str, sensor: &str, gnss_rate_hz: f64, outages: Option<&str>, latency_s: f64, seed: u64, speed: Speed) -> anyhow::Result<Self> {
+    /// Resolve the configuration (scenario, outage schedule) before starting.
+    pub fn new(scenario: &str, sensor: gins_fusion::imu::spec::ImuSpec, gnss_rate_hz: f64, outages: Option<&str>, latency_s: f64, seed: u64, speed: Speed) -> anyhow::Result<Self> {
         let scenario = load_scenario(scenario)?;
-        let sensor = load_catalog(None)?.resolve(sensor)?;
         let mut receiver = SimReceiverConfig::white(gnss_rate_hz);
         receiver.latency_s = latency_s;
         receiver.outages = match outages {
