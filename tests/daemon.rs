@@ -598,6 +598,9 @@ speed = 20.0
     let processed_fixes = src.gnss - left.gnss;
     assert!(processed_fixes.abs_diff(expected_fixes) <= 1, "{src:?} {left:?}, {expected_fixes} fixes expected");
     assert!(src.rejected.is_empty(), "{src:?}");
+    // The recording reader of gins replay hands each fix over before the first sample later
+    // than it: fused directly, none by rewinding the navigator.
+    assert!(nav.gnss_fused > 0 && nav.delayed_fused == 0, "{nav:?}");
     let states = states.lock().unwrap().clone();
     let first = states.first().expect("states once aligned");
     // The raw sensor's z points up; the rotation makes the body FRD, so a car on a street has
