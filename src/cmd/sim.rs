@@ -115,7 +115,8 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         None => model,
     };
     let mut navigator = NavigatorConfig::for_sensor(&model, scenario.vehicle);
-    settings.apply(&mut navigator).context("navigator")?;
+    let origin = args.navigator.as_ref().map_or_else(|| "navigator".to_string(), |p| p.display().to_string());
+    settings.apply(&mut navigator).context(origin)?;
     let experiment = Experiment {
         navigator,
         scenario,
