@@ -27,6 +27,23 @@ pub enum InputError {
         /// The previous sample's time.
         previous_s: f64,
     },
+    /// A sample beyond what the sensor can output (its range, scale factor and bias at 3σ).
+    #[error("{field} = {value} is beyond the sensor's {limit}")]
+    BeyondSensor {
+        /// Which input field.
+        field: &'static str,
+        /// The value given.
+        value: f64,
+        /// The most the sensor can report.
+        limit: f64,
+    },
+    /// A sample that would have made the filter's state or covariance non-finite; refused, the
+    /// filter left as it was before it.
+    #[error("the sample at {t_s} s would make the filter non-finite")]
+    WouldDiverge {
+        /// The sample's time.
+        t_s: f64,
+    },
     /// A value was outside the range in which the model is defined.
     #[error("{field} = {value} is outside {range}")]
     OutOfRange {

@@ -39,6 +39,8 @@ fn imu_reason(e: &InputError) -> &'static str {
         InputError::NonPositiveInterval { .. } => "imu non-positive interval",
         InputError::TimeNotIncreasing { .. } => "imu time not increasing",
         InputError::OutOfRange { .. } => "imu out of range",
+        InputError::BeyondSensor { .. } => "imu beyond the sensor's range",
+        InputError::WouldDiverge { .. } => "imu would make the filter non-finite",
     }
 }
 

@@ -66,6 +66,8 @@ pub enum RejectReason {
     NotAligned,
     /// The innovation covariance was singular.
     Singular,
+    /// Fusing it would have made the filter non-finite; taken back.
+    WouldDiverge,
 }
 
 impl RejectReason {
@@ -81,6 +83,7 @@ impl RejectReason {
             RejectReason::OutOfOrder => "out_of_order",
             RejectReason::NotAligned => "not_aligned",
             RejectReason::Singular => "singular",
+            RejectReason::WouldDiverge => "would_diverge",
         }
     }
 }

@@ -17,7 +17,7 @@
 
 use super::measurement::Linearized;
 use super::process::{discretize, system_matrix, LinearizationPoint, ProcessNoise};
-use super::state::{Nominal, N};
+use super::state::{Nominal, ATT, N};
 use crate::error::InputError;
 use crate::imu::ImuSample;
 use crate::strapdown::{Strapdown, StrapdownConfig};
@@ -160,6 +160,25 @@ impl ErrorStateFilter {
     /// that outgrew P's smallest variance).
     pub fn clamped_variances(&self) -> u64 {
         self.recent.clamped_variances
+    }
+
+    /// Whether the filter is numerically usable: every nominal value and every variance finite,
+    /// the attitude a unit quaternion, P's diagonal not negative, the increments pending for the
+    /// next covariance step finite, and no attitude σ beyond half
+    /// a turn (past that the small-angle error state means nothing). Checked by the navigator
+    /// after every input, which refuses one that breaks it.
+    pub fn is_healthy(&self) -> bool {
+        let n = &self.nominal;
+        let vectors = [n.nav.v_eb_n, n.gyro_bias_rad_per_s, n.accel_bias_m_per_s2, n.gyro_scale, n.accel_scale];
+        let position = [n.nav.position.lat_rad, n.nav.position.lon_rad, n.nav.position.h_m];
+        let q = n.nav.q_nb.quaternion();
+        let finite = position.iter().chain(vectors.iter().flat_map(|v| v.iter())).chain(q.coords.iter()).all(|x| x.is_finite());
+        let unit = (q.norm() - 1.0).abs() < 1e-6;
+        let variances = (0..N).all(|i| self.p[(i, i)].is_finite() && self.p[(i, i)] >= 0.0);
+        let attitude = ATT.into_iter().all(|i| self.p[(i, i)] <= std::f64::consts::PI.powi(2));
+        let r = &self.recent;
+        let pending = r.pending_dt_s.is_finite() && [r.pending_dtheta, r.pending_dv, r.omega_ib_b, r.f_ib_b].iter().all(|v| v.iter().all(|x| x.is_finite()));
+        finite && unit && variances && attitude && pending
     }
 
     /// The process model in use.

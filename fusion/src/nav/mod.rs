@@ -74,6 +74,44 @@ pub struct NavigatorConfig {
     pub nhc_mounting_sigma_rad: f64,
     /// Without a fused fix for this long, the mode is `coasting` (s).
     pub coast_after_s: f64,
+    /// The most the IMU can report; samples beyond are refused.
+    pub imu_limits: ImuLimits,
+}
+
+/// The largest angular rate and specific force a sensor can report, as vector norms: each axis
+/// saturates at its range R, which its scale factor and bias may stretch (to 3σ), so no sample
+/// of that sensor exceeds √3 · (R (1 + 3σ_s) + 3σ_b), whatever the mounting rotation. Anything
+/// beyond is not a measurement (a corrupted message, a unit error) and is refused before it
+/// reaches the strapdown.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ImuLimits {
+    /// |ω| bound (rad/s).
+    pub max_rate_rad_per_s: f64,
+    /// |f| bound (m/s²).
+    pub max_specific_force_m_per_s2: f64,
+}
+
+impl ImuLimits {
+    /// No bound (an ideal sensor of unlimited range).
+    pub const NONE: Self = Self { max_rate_rad_per_s: f64::INFINITY, max_specific_force_m_per_s2: f64::INFINITY };
+
+    /// The bounds of a catalog sensor (type docs).
+    pub fn of(spec: &crate::imu::spec::ImuSpec) -> Self {
+        let bound = |m: &crate::imu::spec::AxisModel| 3f64.sqrt() * (m.range * (1.0 + 3.0 * m.scale_factor_sigma) + 3.0 * m.bias_sigma);
+        Self { max_rate_rad_per_s: bound(&spec.gyro), max_specific_force_m_per_s2: bound(&spec.accel) }
+    }
+
+    /// Refuse a sample beyond the bounds.
+    pub fn check(&self, s: &ImuSample) -> Result<(), InputError> {
+        let (rate, force) = (s.dtheta_b_rad.norm() / s.dt_s, s.dv_b_m_per_s.norm() / s.dt_s);
+        if rate > self.max_rate_rad_per_s {
+            return Err(InputError::BeyondSensor { field: "imu |ω| (rad/s)", value: rate, limit: self.max_rate_rad_per_s });
+        }
+        if force > self.max_specific_force_m_per_s2 {
+            return Err(InputError::BeyondSensor { field: "imu |f| (m/s²)", value: force, limit: self.max_specific_force_m_per_s2 });
+        }
+        Ok(())
+    }
 }
 
 /// The mutable navigation state: what a rewind restores — the filter, and the plain data
@@ -157,6 +195,10 @@ pub struct NavCounters {
     pub delayed_fused: u64,
     /// Zero-velocity updates applied.
     pub zupts: u64,
+    /// Inputs refused because they would have made the filter non-finite (the filter is put
+    /// back as it was before them).
+    #[serde(default)]
+    pub diverging_refused: u64,
     /// Negative variances the filter set to zero (counted, not silent; a healthy filter has
     /// none). Since the filter started.
     #[serde(default)]
@@ -268,15 +310,27 @@ impl Navigator {
 
     fn imu(&mut self, raw: &ImuSample) -> Result<(), InputError> {
         raw.validate()?;
+        self.config.imu_limits.check(raw)?;
         if let Some(previous_s) = self.core.state.last_imu_t_s {
             if raw.t_s <= previous_s {
                 return Err(InputError::TimeNotIncreasing { t_s: raw.t_s, previous_s });
             }
         }
-        if self.core.filter.is_some() {
+        let recorded = self.core.filter.is_some();
+        if recorded {
             self.record(Event::Imu(*raw));
         }
-        self.apply_imu(raw)
+        let applied = self.apply_imu(raw);
+        if self.core.filter.as_ref().is_some_and(|f| !f.is_healthy()) {
+            match recorded {
+                true => self.undo_event(self.history.len() - 1),
+                // The sample started the filter: alignment goes on.
+                false => self.drop_filter(),
+            }
+            self.counters.diverging_refused += 1;
+            return Err(InputError::WouldDiverge { t_s: raw.t_s });
+        }
+        applied
     }
 
     fn apply_imu(&mut self, raw: &ImuSample) -> Result<(), InputError> {

@@ -104,6 +104,43 @@ impl Navigator {
         }
     }
 
+    /// Take back history event `i`, which left the filter unusable: restore the last snapshot
+    /// before it, re-apply the events between, forget it, and re-apply the events after it
+    /// (their snapshots renewed). With no snapshot to go back to, the filter is dropped
+    /// ([`Self::drop_filter`]).
+    pub(super) fn undo_event(&mut self, i: usize) {
+        let Some(j) = (0..=i.min(self.history.len().saturating_sub(1))).rev().find(|&j| self.history.get(j).is_some_and(|e| e.0.is_some())) else {
+            return self.drop_filter();
+        };
+        let from = self.history[j].0.as_ref().expect("found with a snapshot");
+        self.core.restore_from(from);
+        self.replaying = true;
+        for k in j..i {
+            self.replay(k);
+        }
+        if let Some((Some(c), _)) = self.history.remove(i) {
+            self.spare.push(c);
+        }
+        for k in i..self.history.len() {
+            if let Some(c) = self.history[k].0.as_mut() {
+                c.restore_from(&self.core);
+            }
+            self.replay(k);
+        }
+        self.replaying = false;
+    }
+
+    /// Forget the filter and its history: alignment resumes (a heading from the course, or the
+    /// configured one, restarts it).
+    pub(super) fn drop_filter(&mut self) {
+        self.core.filter = None;
+        for (snapshot, _) in self.history.drain(..) {
+            if let Some(c) = snapshot {
+                self.spare.push(c);
+            }
+        }
+    }
+
     /// Re-apply history event `k` to the current state (its diagnostics were reported the
     /// first time).
     fn replay(&mut self, k: usize) {

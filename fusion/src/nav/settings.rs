@@ -16,9 +16,10 @@ use serde::Deserialize;
 
 impl NavigatorConfig {
     /// The defaults for a catalog sensor on a vehicle: process noise from the datasheet, the
-    /// covariance every 4th sample, 30 s static alignment with the heading from the GNSS
-    /// course above 5 m/s, the stillness detector for zero-velocity updates at the start, and
-    /// the non-holonomic constraint for a ground vehicle.
+    /// covariance every 4th sample, the sensor's output bounds ([`super::ImuLimits::of`]), 30 s
+    /// static alignment with the heading from the GNSS course above 5 m/s, the stillness
+    /// detector for zero-velocity updates at the start, and the non-holonomic constraint for a
+    /// ground vehicle.
     pub fn for_sensor(sensor: &ImuSpec, vehicle: Vehicle) -> Self {
         NavigatorConfig {
             noise: ProcessNoise::from_spec(sensor, true),
@@ -43,6 +44,7 @@ impl NavigatorConfig {
             nhc_every: 10,
             nhc_mounting_sigma_rad: 0.0,
             coast_after_s: 2.0,
+            imu_limits: super::ImuLimits::of(sensor),
         }
     }
 }

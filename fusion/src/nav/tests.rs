@@ -25,6 +25,7 @@ fn config(heading: HeadingSource) -> NavigatorConfig {
         nhc_every: 1,
         nhc_mounting_sigma_rad: 0.0,
         coast_after_s: 2.0,
+        imu_limits: ImuLimits::NONE,
     }
 }
 
@@ -51,6 +52,52 @@ fn bad_imu_samples_are_refused_counted_and_harmless() {
     assert_eq!(nav.counters().imu_rejected, 3);
     assert_eq!(nav.solution().unwrap(), before, "refused samples change nothing");
     nav.push_imu(&at_rest(0.0, 1501)).unwrap();
+}
+
+/// A sample beyond what the sensor can report (a unit error, a corrupted message) is refused
+/// before the strapdown; one within no bound that would still make the filter non-finite is
+/// taken back, the filter left exactly as before it. Either way navigation goes on, and the
+/// state is never NaN.
+#[test]
+fn absurd_samples_are_refused_and_a_diverging_one_is_taken_back() {
+    let mut bounded = config(HeadingSource::Fixed { yaw_deg: 0.0, sigma_deg: 1.0 });
+    let catalog: crate::imu::spec::Catalog = toml::from_str(include_str!("../../../config/sensors.toml")).unwrap();
+    let spec = catalog.resolve("icm42688p").unwrap();
+    bounded.imu_limits = ImuLimits::of(&spec);
+    for (c, bound) in [(bounded, true), (config(HeadingSource::Fixed { yaw_deg: 0.0, sigma_deg: 1.0 }), false)] {
+        let mut nav = Navigator::new(c);
+        for k in 1..=1500 {
+            nav.push_imu(&at_rest(0.0, k)).unwrap();
+        }
+        let before = nav.solution().unwrap();
+        let mut absurd = at_rest(0.0, 1501);
+        absurd.dv_b_m_per_s.x = 1e300;
+        let mut spinning = at_rest(0.0, 1501);
+        spinning.dtheta_b_rad.z = 1e6 * spinning.dt_s;
+        for bad in [absurd, spinning] {
+            let r = nav.push_imu(&bad);
+            if bound {
+                assert!(matches!(r, Err(InputError::BeyondSensor { .. })), "{r:?}");
+            } else if r.is_ok() {
+                // A finite state from a finite rotation: only what breaks the filter is refused.
+                continue;
+            } else {
+                assert!(matches!(r, Err(InputError::WouldDiverge { .. })), "{r:?}");
+            }
+        }
+        if bound {
+            assert_eq!(nav.solution().unwrap(), before, "{bound}: refused samples change nothing");
+            assert_eq!(nav.counters().diverging_refused, 0);
+        } else {
+            assert_eq!(nav.counters().diverging_refused, 1, "the 1e300 sample is taken back");
+            assert!(nav.filter().unwrap().is_healthy());
+        }
+        for k in 1502..=1600 {
+            nav.push_imu(&at_rest(0.0, k)).unwrap();
+        }
+        let s = nav.solution().unwrap();
+        assert!(s.nominal.nav.position.lat_rad.is_finite() && s.sigma_pos_n_m.iter().all(|x| x.is_finite()), "{s:?}");
+    }
 }
 
 #[test]

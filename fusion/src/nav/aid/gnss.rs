@@ -8,6 +8,7 @@ use crate::eskf::control::{check_quality, Diagnostic, Outcome, RejectReason};
 use crate::eskf::measurement::{GnssPosition, GnssVelocity, Linearized, MeasurementKind};
 use crate::eskf::state::{POS, VEL};
 use crate::gnss_fix::GnssFix;
+use crate::nav::rewind::Event;
 use crate::nav::Navigator;
 
 impl Navigator {
@@ -16,6 +17,16 @@ impl Navigator {
     pub fn push_gnss(&mut self, fix: &GnssFix) {
         let before = self.diagnostics.len();
         self.gnss(fix);
+        if self.core.filter.as_ref().is_some_and(|f| !f.is_healthy()) {
+            // Taken back whole: the fix's history entry, or the filter it started.
+            match self.history.iter().rposition(|(_, e)| matches!(e, Event::Gnss(f) if f.t_s == fix.t_s)) {
+                Some(i) => self.undo_event(i),
+                None => self.drop_filter(),
+            }
+            self.diagnostics.truncate(before);
+            self.counters.diverging_refused += 1;
+            self.reject(fix.t_s, RejectReason::WouldDiverge);
+        }
         for d in &self.diagnostics[before..] {
             if d.kind == MeasurementKind::GnssPosition {
                 match d.outcome {
