@@ -222,6 +222,11 @@ async fn zenoh_inputs_feed_the_filter_and_bad_messages_are_counted() {
                 imu.put(send_imu(&ImuIn { schema: "gins.imu/0".into(), ..reading(t + 0.001) })).await.unwrap();
                 imu.put(send_imu(&ImuIn { dtheta_rad: Some([0.0; 3]), ..reading(t + 0.001) })).await.unwrap();
                 gnss.put("{\"schema\":").await.unwrap();
+                // A missing field, a wrong type, 100 kB of padding, and a CBOR-encoded payload.
+                imu.put(r#"{"schema":"gins.imu/1","gyro_rad_per_s":[0,0,0],"accel_m_per_s2":[0,0,-9.8]}"#).await.unwrap();
+                imu.put(r#"{"schema":"gins.imu/1","t_s":"now","gyro_rad_per_s":[0,0,0],"accel_m_per_s2":[0,0,-9.8]}"#).await.unwrap();
+                gnss.put(vec![b' '; 100_000]).await.unwrap();
+                imu.put(send_imu(&reading(t + 0.001))).encoding(zenoh::bytes::Encoding::APPLICATION_CBOR).await.unwrap();
             }
             // A duplicate and a sample going backwards.
             600 => {
@@ -270,6 +275,10 @@ async fn zenoh_inputs_feed_the_filter_and_bad_messages_are_counted() {
     assert_eq!(count(src, "imu gap (clock restarted)"), 1, "{src:?}");
     assert_eq!(count(src, "imu first reading (starts the clock)"), 1, "{src:?}");
     assert_eq!(count(src, "gnss malformed json"), 1, "{src:?}");
+    assert_eq!(count(src, "imu missing field"), 1, "{src:?}");
+    assert_eq!(count(src, "imu wrong type"), 1, "{src:?}");
+    assert_eq!(count(src, "gnss payload too large"), 1, "{src:?}");
+    assert_eq!(count(src, "imu wrong encoding"), 1, "{src:?}");
     // Every good reading but the first (clock start) and the one after the gap reached the filter.
     assert_eq!(src.imu, good - 2, "{src:?}");
     assert_eq!(summary.navigator.imu_samples, good - 2);

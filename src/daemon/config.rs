@@ -143,6 +143,10 @@ pub struct QueueSettings {
     pub input: usize,
 }
 
+fn default_max_payload() -> usize {
+    crate::daemon::source::zenoh::DEFAULT_MAX_PAYLOAD_BYTES
+}
+
 fn default_input_queue() -> usize {
     4096
 }
@@ -215,7 +219,11 @@ pub enum SourceConfig {
     },
     /// IMU samples and GNSS fixes published by other processes on `<prefix>/in/imu` and
     /// `<prefix>/in/gnss` (schemas `gins.imu/1`, `gins.gnss/1`).
-    Zenoh {},
+    Zenoh {
+        /// Larger payloads are refused unread (bytes).
+        #[serde(default = "default_max_payload")]
+        max_payload_bytes: usize,
+    },
     /// MAVLink over UDP from a flight controller.
     Mavlink {
         /// Local address to receive on, e.g. `0.0.0.0:14550`.
@@ -245,7 +253,7 @@ impl SourceConfig {
         match self {
             SourceConfig::Sim { scenario, .. } => format!("sim:{scenario}"),
             SourceConfig::Replay { imu, .. } => format!("replay:{}", imu.display()),
-            SourceConfig::Zenoh {} => "zenoh".into(),
+            SourceConfig::Zenoh { .. } => "zenoh".into(),
             SourceConfig::Mavlink { bind, .. } => format!("mavlink:{bind}"),
         }
     }
@@ -254,7 +262,7 @@ impl SourceConfig {
     pub fn speed(&self) -> Option<Speed> {
         match self {
             SourceConfig::Sim { speed, .. } | SourceConfig::Replay { speed, .. } => Some(*speed),
-            SourceConfig::Zenoh {} | SourceConfig::Mavlink { .. } => None,
+            SourceConfig::Zenoh { .. } | SourceConfig::Mavlink { .. } => None,
         }
     }
 

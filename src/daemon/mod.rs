@@ -91,7 +91,7 @@ pub fn navigator_config(config: &DaemonConfig, catalog: &Catalog) -> anyhow::Res
 enum Prepared {
     Sim(Box<source::sim::SimSource>),
     Replay(Box<source::replay::ReplaySource>),
-    Zenoh,
+    Zenoh(usize),
     Mavlink(tokio::net::UdpSocket, source::mavlink::RawScales),
 }
 
@@ -104,7 +104,7 @@ async fn prepare(s: &SourceConfig, catalog: &Catalog) -> anyhow::Result<Prepared
             let format = crate::input::imu_csv::ImuFormat { layout: *imu_layout, units: *imu_units, clock: *imu_clock, clock_drift_ppm: *imu_clock_drift_ppm };
             Prepared::Replay(Box::new(source::replay::ReplaySource::new(imu.clone(), gnss.clone(), format, *sensor_to_body, *imu_time_offset_s, *speed)?))
         }
-        SourceConfig::Zenoh {} => Prepared::Zenoh,
+        SourceConfig::Zenoh { max_payload_bytes } => Prepared::Zenoh(*max_payload_bytes),
         SourceConfig::Mavlink { bind, raw_accel_m_per_s2_per_count, raw_gyro_rad_per_s_per_count } => {
             let socket = tokio::net::UdpSocket::bind(bind).await.with_context(|| format!("mavlink: cannot bind UDP {bind}"))?;
             Prepared::Mavlink(socket, source::mavlink::RawScales { accel_m_per_s2: *raw_accel_m_per_s2_per_count, gyro_rad_per_s: *raw_gyro_rad_per_s_per_count })
@@ -203,8 +203,8 @@ pub async fn run(config: DaemonConfig, shutdown: impl Future<Output = ()>) -> an
                 };
                 (result, st)
             }),
-            Prepared::Zenoh => {
-                subscribers.extend(source::zenoh::subscribe(&session, &config.prefix(), sender).await?);
+            Prepared::Zenoh(max_payload_bytes) => {
+                subscribers.extend(source::zenoh::subscribe(&session, &config.prefix(), max_payload_bytes, sender).await?);
                 continue;
             }
         };
