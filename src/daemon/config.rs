@@ -4,7 +4,7 @@
 //! anything starts.
 
 use crate::config::{parse_toml, ConfigError, Origin};
-use crate::input::imu_csv::{ImuClock, ImuLayout, ImuUnits};
+use crate::input::imu_csv::{ImuClock, ImuFormat, ImuLayout, ImuUnits};
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 
@@ -247,6 +247,19 @@ fn real_time() -> Speed {
     Speed::Factor(1.0)
 }
 
+/// A replay source's IMU file and how it is read ([`SourceConfig::replay_imu`]).
+#[derive(Debug, Clone, Copy)]
+pub struct ReplayImu<'a> {
+    /// The file.
+    pub path: &'a Path,
+    /// Its layout, units, clock and clock drift.
+    pub format: ImuFormat,
+    /// Rows of the sensor-to-body rotation.
+    pub sensor_to_body: Option<[[f64; 3]; 3]>,
+    /// Added to the time stamps (s).
+    pub imu_time_offset_s: f64,
+}
+
 impl SourceConfig {
     /// A short name for logs and status.
     pub fn label(&self) -> String {
@@ -255,6 +268,19 @@ impl SourceConfig {
             SourceConfig::Replay { imu, .. } => format!("replay:{}", imu.display()),
             SourceConfig::Zenoh { .. } => "zenoh".into(),
             SourceConfig::Mavlink { bind, .. } => format!("mavlink:{bind}"),
+        }
+    }
+
+    /// A replay source's IMU file and how it is read; `None` for any other source.
+    pub fn replay_imu(&self) -> Option<ReplayImu<'_>> {
+        match self {
+            SourceConfig::Replay { imu, sensor_to_body, imu_time_offset_s, imu_clock_drift_ppm, imu_layout, imu_units, imu_clock, .. } => Some(ReplayImu {
+                path: imu,
+                format: ImuFormat { layout: *imu_layout, units: *imu_units, clock: *imu_clock, clock_drift_ppm: *imu_clock_drift_ppm },
+                sensor_to_body: *sensor_to_body,
+                imu_time_offset_s: *imu_time_offset_s,
+            }),
+            _ => None,
         }
     }
 

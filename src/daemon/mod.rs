@@ -71,16 +71,9 @@ pub fn navigator_config(config: &DaemonConfig, catalog: &Catalog) -> anyhow::Res
     let mut c = NavigatorConfig::for_sensor(&sensor, s.vehicle());
     s.apply(&mut c).context("navigator")?;
     if s.white_noise_from_rest() {
-        let replay = config.sources.iter().find_map(|source| match source {
-            SourceConfig::Replay { imu, sensor_to_body, imu_time_offset_s, imu_clock_drift_ppm, imu_layout, imu_units, imu_clock, .. } => {
-                let format = crate::input::imu_csv::ImuFormat { layout: *imu_layout, units: *imu_units, clock: *imu_clock, clock_drift_ppm: *imu_clock_drift_ppm };
-                Some((imu.clone(), format, *sensor_to_body, *imu_time_offset_s))
-            }
-            _ => None,
-        });
-        let (imu, format, rotation, offset) = replay.context("navigator.white_noise_from_rest needs a recording to measure: a replay source")?;
-        let mounting = crate::input::mounting::Mounting::new(rotation, offset)?;
-        let (arw, vrw) = crate::input::rest::white_noise(format.open(&imu)?, &mounting, c.alignment.static_s).with_context(|| imu.display().to_string())?;
+        let r = config.sources.iter().find_map(SourceConfig::replay_imu).context("navigator.white_noise_from_rest needs a recording to measure: a replay source")?;
+        let mounting = crate::input::mounting::Mounting::new(r.sensor_to_body, r.imu_time_offset_s)?;
+        let (arw, vrw) = crate::input::rest::white_noise(r.format.open(r.path)?, &mounting, c.alignment.static_s).with_context(|| r.path.display().to_string())?;
         c.noise.gyro_white = arw;
         c.noise.accel_white = vrw;
     }
@@ -100,9 +93,9 @@ async fn prepare(s: &SourceConfig, catalog: &Catalog) -> anyhow::Result<Prepared
         SourceConfig::Sim { scenario, sensor, gnss_rate_hz, outages, latency_s, seed, speed } => {
             Prepared::Sim(Box::new(source::sim::SimSource::new(scenario, catalog.resolve(sensor)?, *gnss_rate_hz, outages.as_deref(), *latency_s, *seed, *speed)?))
         }
-        SourceConfig::Replay { imu, gnss, sensor_to_body, imu_time_offset_s, imu_clock_drift_ppm, imu_layout, imu_units, imu_clock, speed } => {
-            let format = crate::input::imu_csv::ImuFormat { layout: *imu_layout, units: *imu_units, clock: *imu_clock, clock_drift_ppm: *imu_clock_drift_ppm };
-            Prepared::Replay(Box::new(source::replay::ReplaySource::new(imu.clone(), gnss.clone(), format, *sensor_to_body, *imu_time_offset_s, *speed)?))
+        SourceConfig::Replay { gnss, speed, .. } => {
+            let r = s.replay_imu().context("a replay source")?;
+            Prepared::Replay(Box::new(source::replay::ReplaySource::new(r.path.to_path_buf(), gnss.clone(), r.format, r.sensor_to_body, r.imu_time_offset_s, *speed)?))
         }
         SourceConfig::Zenoh { max_payload_bytes } => Prepared::Zenoh(*max_payload_bytes),
         SourceConfig::Mavlink { bind, raw_accel_m_per_s2_per_count, raw_gyro_rad_per_s_per_count } => {

@@ -74,28 +74,15 @@ impl Navigator {
     /// it, fuse, replay the rest; a fix newer than every event is fused directly.
     pub(super) fn fuse_in_order(&mut self, fix: &GnssFix) {
         let split = self.history.iter().position(|(_, e)| e.t_s() > fix.t_s);
-        let start = split.and_then(|i| (0..=i).rev().find(|&j| self.history[j].0.is_some()));
-        match (split, start) {
-            (Some(i), Some(j)) => {
-                let from = self.history[j].0.as_ref().expect("found with a snapshot");
-                self.core.restore_from(from);
-                self.replaying = true;
-                for k in j..i {
-                    self.replay(k);
-                }
+        match split {
+            Some(i) if self.rewind_to(i) => {
                 // The fix becomes part of the history (with the state before it), is fused,
                 // and everything after it is replayed.
                 let snapshot = self.snapshot();
                 self.history.insert(i, (Some(snapshot), Event::Gnss(*fix)));
                 self.fuse_gnss(fix);
                 self.counters.delayed_fused += 1;
-                for k in (i + 1)..self.history.len() {
-                    if let Some(c) = self.history[k].0.as_mut() {
-                        c.restore_from(&self.core);
-                    }
-                    self.replay(k);
-                }
-                self.replaying = false;
+                self.replay_from(i + 1);
             }
             _ => {
                 self.record(Event::Gnss(*fix));
@@ -104,13 +91,25 @@ impl Navigator {
         }
     }
 
-    /// Take back history event `i`, which left the filter unusable: restore the last snapshot
-    /// before it, re-apply the events between, forget it, and re-apply the events after it
-    /// (their snapshots renewed). With no snapshot to go back to, the filter is dropped
+    /// Take back history event `i`, which left the filter unusable: rewind to it, forget it,
+    /// and re-apply the events after it. With no snapshot to go back to, the filter is dropped
     /// ([`Self::drop_filter`]).
     pub(super) fn undo_event(&mut self, i: usize) {
-        let Some(j) = (0..=i.min(self.history.len().saturating_sub(1))).rev().find(|&j| self.history.get(j).is_some_and(|e| e.0.is_some())) else {
+        if !self.rewind_to(i) {
             return self.drop_filter();
+        }
+        if let Some((Some(c), _)) = self.history.remove(i) {
+            self.spare.push(c);
+        }
+        self.replay_from(i);
+    }
+
+    /// Put the state where it was before history event `i`: restore the last snapshot at or
+    /// before it and re-apply the events between, entering the replaying state. `false` (and
+    /// nothing changed) when no snapshot is that old.
+    fn rewind_to(&mut self, i: usize) -> bool {
+        let Some(j) = (0..=i.min(self.history.len().saturating_sub(1))).rev().find(|&j| self.history[j].0.is_some()) else {
+            return false;
         };
         let from = self.history[j].0.as_ref().expect("found with a snapshot");
         self.core.restore_from(from);
@@ -118,9 +117,12 @@ impl Navigator {
         for k in j..i {
             self.replay(k);
         }
-        if let Some((Some(c), _)) = self.history.remove(i) {
-            self.spare.push(c);
-        }
+        true
+    }
+
+    /// Re-apply history events `i..`, each snapshot renewed to the state before its event, and
+    /// leave the replaying state.
+    fn replay_from(&mut self, i: usize) {
         for k in i..self.history.len() {
             if let Some(c) = self.history[k].0.as_mut() {
                 c.restore_from(&self.core);
@@ -155,5 +157,4 @@ impl Navigator {
             }
         }
     }
-
 }
