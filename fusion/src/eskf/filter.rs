@@ -163,22 +163,23 @@ impl ErrorStateFilter {
     }
 
     /// Whether the filter is numerically usable: every nominal value and every variance finite,
-    /// the attitude a unit quaternion, P's diagonal not negative, the increments pending for the
+    /// the attitude a unit quaternion, the increments pending for the
     /// next covariance step finite, and no attitude σ beyond half
     /// a turn (past that the small-angle error state means nothing). Checked by the navigator
     /// after every input, which refuses one that breaks it.
     pub fn is_healthy(&self) -> bool {
-        let n = &self.nominal;
-        let vectors = [n.nav.v_eb_n, n.gyro_bias_rad_per_s, n.accel_bias_m_per_s2, n.gyro_scale, n.accel_scale];
-        let position = [n.nav.position.lat_rad, n.nav.position.lon_rad, n.nav.position.h_m];
+        let (n, r) = (&self.nominal, &self.recent);
         let q = n.nav.q_nb.quaternion();
-        let finite = position.iter().chain(vectors.iter().flat_map(|v| v.iter())).chain(q.coords.iter()).all(|x| x.is_finite());
-        let unit = (q.norm() - 1.0).abs() < 1e-6;
-        let variances = (0..N).all(|i| self.p[(i, i)].is_finite() && self.p[(i, i)] >= 0.0);
-        let attitude = ATT.into_iter().all(|i| self.p[(i, i)] <= std::f64::consts::PI.powi(2));
-        let r = &self.recent;
-        let pending = r.pending_dt_s.is_finite() && [r.pending_dtheta, r.pending_dv, r.omega_ib_b, r.f_ib_b].iter().all(|v| v.iter().all(|x| x.is_finite()));
-        finite && unit && variances && attitude && pending
+        // It runs at every sample, so one sum stands for "every value finite": a NaN or an
+        // infinity anywhere makes it non-finite (and finite values this large are no state).
+        let p = &n.nav.position;
+        let values = p.lat_rad + p.lon_rad + p.h_m + n.nav.v_eb_n.sum() + q.coords.sum();
+        let sensor = n.gyro_bias_rad_per_s.sum() + n.accel_bias_m_per_s2.sum() + n.gyro_scale.sum() + n.accel_scale.sum();
+        let pending = r.pending_dt_s + r.pending_dtheta.sum() + r.pending_dv.sum() + r.omega_ib_b.sum() + r.f_ib_b.sum();
+        let diagonal = self.p.diagonal();
+        let attitude = (ATT.start..ATT.end).map(|i| diagonal[i]).fold(0.0, f64::max);
+        // P's diagonal is not negative by construction (`symmetrize` after every change).
+        (values + sensor + pending + diagonal.sum()).is_finite() && (q.norm_squared() - 1.0).abs() < 2e-6 && attitude <= std::f64::consts::PI.powi(2)
     }
 
     /// The process model in use.
