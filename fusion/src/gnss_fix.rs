@@ -92,8 +92,24 @@ pub struct GnssFix {
     /// Geoid height N of the receiver's model (m), when reported: MSL height = h − N.
     #[serde(default)]
     pub geoid_height_m: Option<f64>,
+    /// What `position.h_m` is measured from.
+    #[serde(default)]
+    pub height_datum: HeightDatum,
     /// The receiver's own accuracy figures.
     pub reported: ReportedAccuracy,
+}
+
+/// The surface a height is measured from.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum HeightDatum {
+    /// The WGS-84 ellipsoid (what the navigation equations use).
+    #[default]
+    Ellipsoid,
+    /// Mean sea level (the geoid): a source that gave no ellipsoidal height and no geoid
+    /// separation. Off the ellipsoid by the geoid height (tens of metres), nearly constant
+    /// over a mission, so fusion is unaffected; the published height is then MSL.
+    MeanSeaLevel,
 }
 
 /// Why a decoded fix is not usable.
@@ -144,6 +160,7 @@ impl GnssFix {
             fix: FixType::RtkFixed,
             satellites: Some(21),
             geoid_height_m: None,
+            height_datum: crate::gnss_fix::HeightDatum::Ellipsoid,
             reported: ReportedAccuracy::default(),
         }
     }

@@ -197,6 +197,7 @@ impl PosParser {
             fix,
             satellites: (0.0..=255.0).contains(&ns).then_some(ns as u8),
             geoid_height_m: None,
+            height_datum: gins_fusion::gnss_fix::HeightDatum::Ellipsoid,
             reported: ReportedAccuracy {
                 horizontal_m: Some(sigma.xy().norm()),
                 vertical_m: Some(sigma.z),

@@ -289,6 +289,7 @@ impl SimReceiver {
             fix: c.fix,
             satellites: Some(c.satellites),
             geoid_height_m: None,
+            height_datum: gins_fusion::gnss_fix::HeightDatum::Ellipsoid,
             reported: ReportedAccuracy {
                 horizontal_m: Some(sigma.xy().norm()),
                 vertical_m: Some(sigma.z),

@@ -206,6 +206,7 @@ fn nav_pvt_fix(pvt: &NavPvtRef<'_>) -> Result<GnssFix, UbxError> {
         fix,
         satellites: Some(pvt.num_satellites()),
         geoid_height_m: Some(pvt.height_above_ellipsoid() - pvt.height_msl()),
+        height_datum: gins_fusion::gnss_fix::HeightDatum::Ellipsoid,
         reported: ReportedAccuracy {
             horizontal_m: Some(h_acc),
             vertical_m: Some(v_acc),

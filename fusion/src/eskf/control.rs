@@ -27,6 +27,9 @@ pub struct GnssControlConfig {
     pub sigma_scale: f64,
     /// Oldest fix (time of validity behind the newest IMU sample) fused by rewinding (s).
     pub max_delay_s: f64,
+    /// Newest fix (time of validity ahead of the newest IMU sample) fused (s): a fix may lead
+    /// the IMU stream by the queueing between two sources, not by more.
+    pub max_ahead_s: f64,
 }
 
 impl Default for GnssControlConfig {
@@ -40,6 +43,7 @@ impl Default for GnssControlConfig {
             fuse_velocity: true,
             sigma_scale: 1.0,
             max_delay_s: 0.5,
+            max_ahead_s: 0.25,
         }
     }
 }
@@ -60,6 +64,8 @@ pub enum RejectReason {
     Gate,
     /// Older than the rewind buffer allows.
     TooOld,
+    /// Later than the newest IMU sample by more than `max_ahead_s`: another clock.
+    AheadOfImu,
     /// Not after the previous fix.
     OutOfOrder,
     /// The filter is not aligned yet.
@@ -80,6 +86,7 @@ impl RejectReason {
             RejectReason::ReportedAccuracy => "reported_accuracy",
             RejectReason::Gate => "gate",
             RejectReason::TooOld => "too_old",
+            RejectReason::AheadOfImu => "ahead_of_imu",
             RejectReason::OutOfOrder => "out_of_order",
             RejectReason::NotAligned => "not_aligned",
             RejectReason::Singular => "singular",

@@ -17,7 +17,8 @@
 
 use super::measurement::Linearized;
 use super::process::{discretize, system_matrix, LinearizationPoint, ProcessNoise};
-use super::state::{Nominal, ATT, N};
+use super::state::{Nominal, ATT, BA, N, POS, SA, VEL};
+use crate::earth::displaced;
 use crate::error::InputError;
 use crate::imu::ImuSample;
 use crate::strapdown::{Strapdown, StrapdownConfig};
@@ -103,6 +104,9 @@ struct Recent {
     f_ib_b: Vec3,
     /// Negative variances that rounding left on P's diagonal and that were set to zero.
     clamped_variances: u64,
+    /// Updates leave the accelerometer bias alone (while the accelerometers clip:
+    /// [`ErrorStateFilter::set_accel_bias_learning`]).
+    accel_bias_frozen: bool,
 }
 
 /// Work matrices of the propagation and update: boxed so that moving or snapshotting a
@@ -237,8 +241,8 @@ impl ErrorStateFilter {
         mul(&mut self.p, &w.tmp, &w.phi, true);
         *self.p += w.qd;
         self.symmetrize();
-        let Recent { omega_ib_b, f_ib_b, clamped_variances, .. } = self.recent;
-        self.recent = Recent { omega_ib_b, f_ib_b, clamped_variances, ..Recent::default() };
+        let Recent { omega_ib_b, f_ib_b, clamped_variances, accel_bias_frozen, .. } = self.recent;
+        self.recent = Recent { omega_ib_b, f_ib_b, clamped_variances, accel_bias_frozen, ..Recent::default() };
     }
 
     fn symmetrize(&mut self) {
@@ -253,6 +257,67 @@ impl ErrorStateFilter {
                 self.recent.clamped_variances += 1;
             }
         }
+    }
+
+    /// Stop (or resume) learning the accelerometer bias and scale factor from measurements:
+    /// while the accelerometers clip, the velocity error comes from the unmeasured specific
+    /// force, not from a bias, and learning it would corrupt the bias (PX4 EKF2 inhibits
+    /// accelerometer bias learning on clipping for the same reason).
+    pub fn set_accel_bias_learning(&mut self, learn: bool) {
+        self.recent.accel_bias_frozen = !learn;
+    }
+
+    /// Add the uncertainty of an increment that was not measured: `sigma_b` is the 1σ of the
+    /// unmeasured part of the last sample's Δv (m/s, `VEL`) or Δθ (rad, `ATT`) on each body
+    /// axis; it enters the NED block as C_nb diag(σ²) C_bn (a clipped sample, whose true value
+    /// lies beyond the range it reports).
+    pub fn add_unmeasured_increment(&mut self, block: std::ops::Range<usize>, sigma_b: &Vec3) {
+        self.flush_covariance();
+        let c_nb = *self.nominal.nav.q_nb.to_rotation_matrix().matrix();
+        let q = c_nb * crate::Mat3::from_diagonal(&sigma_b.component_mul(sigma_b)) * c_nb.transpose();
+        let mut view = self.p.fixed_view_mut::<3, 3>(block.start, block.start);
+        view += q;
+    }
+
+    /// Carry the solution across `gap_s` seconds without IMU data (the sensor stopped, or its
+    /// messages were lost). The motion in between was not observed: the nominal state keeps
+    /// its velocity and attitude (position moves by v·T), and the covariance takes the
+    /// kinematics of an unknown constant acceleration a ~ N(0, σ_a²) per NED axis — δv = a T,
+    /// δr = a T²/2, so P_vv += σ_a² T², P_rv += σ_a² T³/2, P_rr += σ_a² T⁴/4 — after moving
+    /// the existing velocity error into position (δr += δv T); and an unknown constant rotation
+    /// rate ω ~ N(0, σ_ω²) per axis, P_φφ += σ_ω² T². The sensor-error states are unchanged
+    /// (their drift over a gap is far below what the unknown motion adds).
+    pub fn bridge_gap(&mut self, gap_s: f64, accel_sigma_m_per_s2: f64, rate_sigma_rad_per_s: f64) {
+        self.flush_covariance();
+        let mut nav = self.nominal.nav;
+        nav.position = displaced(&nav.position, &(nav.v_eb_n * gap_s));
+        nav.t_s += gap_s;
+        self.nominal.nav = nav;
+        self.strapdown.set_state(nav);
+        // Φ = I with δr ← δr + T δv: P ← Φ P Φᵀ.
+        let (t, p) = (gap_s, &mut *self.p);
+        for j in 0..N {
+            for i in 0..3 {
+                let v = p[(VEL.start + i, j)];
+                p[(POS.start + i, j)] += t * v;
+            }
+        }
+        for i in 0..N {
+            for k in 0..3 {
+                let v = p[(i, VEL.start + k)];
+                p[(i, POS.start + k)] += t * v;
+            }
+        }
+        let qa = accel_sigma_m_per_s2.powi(2);
+        for i in 0..3 {
+            let (r, v, a) = (POS.start + i, VEL.start + i, ATT.start + i);
+            p[(r, r)] += qa * t.powi(4) / 4.0;
+            p[(r, v)] += qa * t.powi(3) / 2.0;
+            p[(v, r)] += qa * t.powi(3) / 2.0;
+            p[(v, v)] += qa * t * t;
+            p[(a, a)] += (rate_sigma_rad_per_s * t).powi(2);
+        }
+        self.symmetrize();
     }
 
     /// The innovation statistics of a measurement without applying it.
@@ -279,7 +344,15 @@ impl ErrorStateFilter {
         if gate.is_some_and(|g| stats.nis > g) {
             return Some(stats);
         }
-        let k = pht * s_inv;
+        let mut k = pht * s_inv;
+        if self.recent.accel_bias_frozen {
+            // Schmidt's consider form for the accelerometer bias and scale: their rows of K are
+            // zero, so they are not learnt; the Joseph form below is exact for any gain
+            // (Simon 2006, §7.5).
+            for i in BA.chain(SA) {
+                k.row_mut(i).fill(0.0);
+            }
+        }
         let dx = k * m.innovation;
         // Joseph form expanded: (I − KH)P(I − KH)ᵀ + KRKᵀ = P − K(HP) − (PHᵀ)Kᵀ + K S Kᵀ with
         // S = HPHᵀ + R — the same matrix for any gain K, in O(N²M) instead of two N³ products.

@@ -64,6 +64,17 @@ pub(super) fn mean_level(dv: &Vec3) -> (f64, f64) {
 }
 
 impl Navigator {
+    /// Forget the filter and every alignment sum: alignment starts from the beginning (after
+    /// an IMU gap too long to bridge, when nothing of the old solution can be trusted).
+    pub(super) fn restart_alignment(&mut self) {
+        self.drop_filter();
+        let s = &mut self.core.state;
+        (s.align_dv, s.align_dtheta, s.align_s) = (Vec3::zeros(), Vec3::zeros(), 0.0);
+        s.align_rate_batches = crate::stats::BatchMeans::new(1.0);
+        (s.leveled, s.coarse_q_nb, s.coarse_s) = (false, None, 0.0);
+        s.mode = Mode::Aligning;
+    }
+
     /// One sample before the filter starts: averaged while at rest, then (levelled) the
     /// coarse attitude propagated until a heading is known; the filter starts once heading and
     /// position are.

@@ -74,8 +74,27 @@ pub struct NavigatorConfig {
     pub nhc_mounting_sigma_rad: f64,
     /// Without a fused fix for this long, the mode is `coasting` (s).
     pub coast_after_s: f64,
-    /// The most the IMU can report; samples beyond are refused.
+    /// The most the IMU can report; samples beyond are refused, samples at its range are
+    /// clipped.
     pub imu_limits: ImuLimits,
+    /// What is assumed about the vehicle's motion while no IMU data arrive.
+    pub imu_gap: ImuGapModel,
+}
+
+/// The vehicle's motion that is not observed while IMU samples are missing
+/// ([`ErrorStateFilter::bridge_gap`]): a property of the vehicle (how hard it can accelerate
+/// and turn unseen), not of the sensor.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ImuGapModel {
+    /// An interval this many sample intervals longer than the sample's own is a gap.
+    pub min_missing_samples: f64,
+    /// 1σ of the unknown constant acceleration over a gap, per NED axis (m/s²).
+    pub accel_sigma_m_per_s2: f64,
+    /// 1σ of the unknown constant rotation rate over a gap, per axis (rad/s).
+    pub rate_sigma_rad_per_s: f64,
+    /// A gap longer than this is not bridged: the filter is dropped and alignment starts
+    /// again (s).
+    pub max_bridged_s: f64,
 }
 
 /// The largest angular rate and specific force a sensor can report, as vector norms: each axis
@@ -89,16 +108,60 @@ pub struct ImuLimits {
     pub max_rate_rad_per_s: f64,
     /// |f| bound (m/s²).
     pub max_specific_force_m_per_s2: f64,
+    /// The gyro's range per axis (rad/s): an axis at [`CLIP_FRACTION`] of it or beyond is
+    /// clipped.
+    pub rate_range_rad_per_s: f64,
+    /// The accelerometer's range per axis (m/s²).
+    pub specific_force_range_m_per_s2: f64,
+}
+
+/// An axis reading at this fraction of the range or beyond is taken as clipped: a saturated
+/// output sits at full scale, give or take the sensor's scale-factor error, which for the
+/// catalog's MEMS parts is within 1–2 %.
+pub const CLIP_FRACTION: f64 = 0.98;
+
+/// Which axes of one sample clipped.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Clipped {
+    /// Gyro axes x, y, z.
+    pub gyro: [bool; 3],
+    /// Accelerometer axes.
+    pub accel: [bool; 3],
+}
+
+impl Clipped {
+    /// Whether any axis clipped.
+    pub fn any(&self) -> bool {
+        self.gyro.iter().chain(&self.accel).any(|&c| c)
+    }
 }
 
 impl ImuLimits {
     /// No bound (an ideal sensor of unlimited range).
-    pub const NONE: Self = Self { max_rate_rad_per_s: f64::INFINITY, max_specific_force_m_per_s2: f64::INFINITY };
+    pub const NONE: Self = Self {
+        max_rate_rad_per_s: f64::INFINITY,
+        max_specific_force_m_per_s2: f64::INFINITY,
+        rate_range_rad_per_s: f64::INFINITY,
+        specific_force_range_m_per_s2: f64::INFINITY,
+    };
 
     /// The bounds of a catalog sensor (type docs).
     pub fn of(spec: &crate::imu::spec::ImuSpec) -> Self {
         let bound = |m: &crate::imu::spec::AxisModel| 3f64.sqrt() * (m.range * (1.0 + 3.0 * m.scale_factor_sigma) + 3.0 * m.bias_sigma);
-        Self { max_rate_rad_per_s: bound(&spec.gyro), max_specific_force_m_per_s2: bound(&spec.accel) }
+        Self {
+            max_rate_rad_per_s: bound(&spec.gyro),
+            max_specific_force_m_per_s2: bound(&spec.accel),
+            rate_range_rad_per_s: spec.gyro.range,
+            specific_force_range_m_per_s2: spec.accel.range,
+        }
+    }
+
+    /// The axes of `s` at the range (see [`CLIP_FRACTION`]).
+    pub fn clipped(&self, s: &ImuSample) -> Clipped {
+        let at = |x: f64, range: f64| x.abs() / s.dt_s >= CLIP_FRACTION * range;
+        let (w, f) = (s.dtheta_b_rad, s.dv_b_m_per_s);
+        let (rw, rf) = (self.rate_range_rad_per_s, self.specific_force_range_m_per_s2);
+        Clipped { gyro: [0, 1, 2].map(|i| at(w[i], rw)), accel: [0, 1, 2].map(|i| at(f[i], rf)) }
     }
 
     /// Refuse a sample beyond the bounds.
@@ -149,7 +212,18 @@ struct CoreState {
     gated_since_s: Option<f64>,
     still: StillDetector,
     samples: u64,
+    /// The last sample on which an accelerometer axis clipped.
+    accel_clipped_t_s: Option<f64>,
 }
+
+/// The accelerometer bias is not learnt for this long after the last clipped sample (s): the
+/// velocity error the clipping left is corrected by the next fixes, which at 5–10 Hz come
+/// within this time, and must not be read as a bias.
+pub const ACCEL_CLIP_HOLD_S: f64 = 0.5;
+
+/// This many fixes in a row refused for their time make a clock mismatch
+/// ([`Navigator::clock_mismatch`]): one is a stray stamp, a run is a wrong time base.
+pub const CLOCK_MISMATCH_AFTER: u32 = 5;
 
 impl Core {
     /// Copy `other` into this one without allocating (the filter's covariance is copied in
@@ -203,6 +277,19 @@ pub struct NavCounters {
     /// none). Since the filter started.
     #[serde(default)]
     pub clamped_variances: u64,
+    /// IMU samples with an axis at the sensor's range (integrated with their unmeasured
+    /// excess as noise, the accelerometer bias not learnt meanwhile).
+    #[serde(default)]
+    pub imu_clipped: u64,
+    /// Gaps in the IMU data bridged (see [`ImuGapModel`]).
+    #[serde(default)]
+    pub imu_gaps: u64,
+    /// Their total length (ms).
+    #[serde(default)]
+    pub imu_gap_ms: u64,
+    /// Gaps too long to bridge: the filter was dropped and alignment started again.
+    #[serde(default)]
+    pub imu_gaps_realigned: u64,
 }
 
 /// The navigator (module docs).
@@ -221,6 +308,26 @@ pub struct Navigator {
     counters: NavCounters,
     /// Chi-square gate thresholds by measurement dimension (0–3), computed once.
     gates: [f64; 4],
+    /// How the fixes' clock compares with the IMU's (outside [`Core`]: a rewind does not
+    /// take it back).
+    clock: ClockCheck,
+}
+
+/// How the GNSS fixes' time stamps compare with the IMU's.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ClockCheck {
+    /// Time of the latest fix minus that of the newest IMU sample when it arrived (s).
+    pub gnss_minus_imu_s: Option<f64>,
+    /// Fixes refused in a row for their time (too far behind or ahead of the IMU's).
+    pub refused_in_a_row: u32,
+}
+
+impl ClockCheck {
+    /// Whether the fixes are on another clock than the IMU: [`CLOCK_MISMATCH_AFTER`] refused
+    /// in a row.
+    pub fn mismatch(&self) -> bool {
+        self.refused_in_a_row >= CLOCK_MISMATCH_AFTER
+    }
 }
 
 impl Navigator {
@@ -247,6 +354,7 @@ impl Navigator {
                     gated_since_s: None,
                     still: StillDetector::new(),
                     samples: 0,
+                    accel_clipped_t_s: None,
                 },
             },
             config,
@@ -257,6 +365,7 @@ impl Navigator {
             replaying: false,
             counters: NavCounters::default(),
             gates: [0, 1, 2, 3].map(|k| gate_threshold(config.gnss.gate_probability, k)),
+            clock: ClockCheck::default(),
         }
     }
 
@@ -268,6 +377,11 @@ impl Navigator {
     /// Counters so far.
     pub fn counters(&self) -> NavCounters {
         NavCounters { clamped_variances: self.core.filter.as_ref().map_or(0, ErrorStateFilter::clamped_variances), ..self.counters }
+    }
+
+    /// How the fixes' clock compares with the IMU's.
+    pub fn clock(&self) -> ClockCheck {
+        self.clock
     }
 
     /// The current mode.
@@ -334,14 +448,44 @@ impl Navigator {
     }
 
     fn apply_imu(&mut self, raw: &ImuSample) -> Result<(), InputError> {
+        let missing_s = self.core.state.last_imu_t_s.map_or(0.0, |last| raw.t_s - raw.dt_s - last);
         self.core.state.last_imu_t_s = Some(raw.t_s);
         self.core.state.samples += 1;
         let still = self.detect_stillness(raw);
+        let gap = self.config.imu_gap;
+        let is_gap = self.core.filter.is_some() && missing_s > gap.min_missing_samples * raw.dt_s;
+        if is_gap && missing_s > gap.max_bridged_s {
+            self.restart_alignment();
+            self.counters.imu_gaps_realigned += 1;
+        }
         let Some(filter) = self.core.filter.as_mut() else {
             self.align(raw);
             return Ok(());
         };
+        if is_gap {
+            filter.bridge_gap(missing_s, gap.accel_sigma_m_per_s2, gap.rate_sigma_rad_per_s);
+            if !self.replaying {
+                self.counters.imu_gaps += 1;
+                self.counters.imu_gap_ms += (missing_s * 1e3).round() as u64;
+            }
+        }
+        let limits = self.config.imu_limits;
+        let clipped = limits.clipped(raw);
+        if clipped.accel.iter().any(|&c| c) {
+            self.core.state.accel_clipped_t_s = Some(raw.t_s);
+        }
+        filter.set_accel_bias_learning(!self.core.state.accel_clipped_t_s.is_some_and(|t| raw.t_s - t < ACCEL_CLIP_HOLD_S));
         filter.propagate(raw)?;
+        if clipped.any() {
+            // The true value lies beyond the range the axis reports, by an unknown amount:
+            // taken as up to another full range (1σ), over the sample's interval.
+            let excess = |axes: [bool; 3], range: f64| Vec3::from(axes.map(|c| if c { range * raw.dt_s } else { 0.0 }));
+            filter.add_unmeasured_increment(ATT, &excess(clipped.gyro, limits.rate_range_rad_per_s));
+            filter.add_unmeasured_increment(VEL, &excess(clipped.accel, limits.specific_force_range_m_per_s2));
+            if !self.replaying {
+                self.counters.imu_clipped += 1;
+            }
+        }
         self.aid_zero_velocity(&still);
         self.aid_non_holonomic();
         let core = &mut self.core;

@@ -4,7 +4,7 @@
 //! [`NavigatorConfig::for_sensor`], written once here; [`NavigatorSettings::apply`] validates
 //! and converts to SI in one step (the ripgrep "low args → high args" pattern).
 
-use super::{AlignmentConfig, HeadingSource, NavigatorConfig, ZuptConfig};
+use super::{AlignmentConfig, HeadingSource, ImuGapModel, NavigatorConfig, ZuptConfig};
 use crate::eskf::control::GnssControlConfig;
 use crate::eskf::process::{gauss_markov_psd, ProcessNoise};
 use crate::gnss_fix::FixType;
@@ -13,6 +13,18 @@ use crate::sim::Vehicle;
 use crate::units;
 use crate::Vec3;
 use serde::Deserialize;
+
+impl ImuGapModel {
+    /// Two missing samples make a gap (one may be jitter); the unseen motion of a car or a
+    /// small UAV in ordinary use: 2 m/s² (0.2 g, a firm brake or climb) and 6 °/s (a 90° turn
+    /// in 15 s); beyond 30 s the solution is not carried but started again.
+    pub const DEFAULT: Self = Self {
+        min_missing_samples: 2.0,
+        accel_sigma_m_per_s2: 2.0,
+        rate_sigma_rad_per_s: 6.0 * std::f64::consts::PI / 180.0,
+        max_bridged_s: 30.0,
+    };
+}
 
 impl NavigatorConfig {
     /// The defaults for a catalog sensor on a vehicle: process noise from the datasheet, the
@@ -45,6 +57,7 @@ impl NavigatorConfig {
             nhc_mounting_sigma_rad: 0.0,
             coast_after_s: 2.0,
             imu_limits: super::ImuLimits::of(sensor),
+            imu_gap: ImuGapModel::DEFAULT,
         }
     }
 }
@@ -120,6 +133,15 @@ pub struct NavigatorSettings {
     pub lever_arm_b_m: Option<[f64; 3]>,
     /// Longest GNSS latency buffered and fused at the time of validity (s, 0..=5).
     pub max_delay_s: Option<f64>,
+    /// A fix stamped later than the newest IMU sample by more than this is refused (s, 0..=5):
+    /// its clock is not the IMU's.
+    pub max_ahead_s: Option<f64>,
+    /// 1σ of the vehicle's unseen acceleration while IMU data are missing (m/s²).
+    pub gap_accel_sigma_m_per_s2: Option<f64>,
+    /// 1σ of its unseen rotation rate then (°/s).
+    pub gap_rate_sigma_deg_per_s: Option<f64>,
+    /// Longest IMU gap carried across; a longer one restarts the alignment (s).
+    pub max_bridged_gap_s: Option<f64>,
 }
 
 /// A setting out of its range: the key, the value and what it must be.
@@ -188,6 +210,19 @@ impl NavigatorSettings {
         }
         if let Some(d) = self.max_delay_s {
             c.gnss.max_delay_s = check("max_delay_s", d, (0.0..=5.0).contains(&d), "in 0..=5")?;
+        }
+        if let Some(d) = self.max_ahead_s {
+            c.gnss.max_ahead_s = check("max_ahead_s", d, (0.0..=5.0).contains(&d), "in 0..=5")?;
+        }
+        let positive = |v: f64| v.is_finite() && v > 0.0;
+        if let Some(a) = self.gap_accel_sigma_m_per_s2 {
+            c.imu_gap.accel_sigma_m_per_s2 = check("gap_accel_sigma_m_per_s2", a, positive(a), "> 0")?;
+        }
+        if let Some(r) = self.gap_rate_sigma_deg_per_s {
+            c.imu_gap.rate_sigma_rad_per_s = check("gap_rate_sigma_deg_per_s", r, positive(r), "> 0")?.to_radians();
+        }
+        if let Some(t) = self.max_bridged_gap_s {
+            c.imu_gap.max_bridged_s = check("max_bridged_gap_s", t, positive(t), "> 0")?;
         }
         Ok(())
     }

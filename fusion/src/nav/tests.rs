@@ -8,6 +8,7 @@ use crate::eskf::MeasurementKind;
 use crate::gnss_fix::{FixType, GnssFix, ReportedAccuracy, Velocity};
 use crate::imu::model::ImuErrorModel;
 use crate::imu::spec::ImuSpec;
+use crate::earth::curvilinear_difference_n;
 use crate::sim::{body_rates, Kinematics};
 
 fn config(heading: HeadingSource) -> NavigatorConfig {
@@ -26,6 +27,7 @@ fn config(heading: HeadingSource) -> NavigatorConfig {
         nhc_mounting_sigma_rad: 0.0,
         coast_after_s: 2.0,
         imu_limits: ImuLimits::NONE,
+        imu_gap: ImuGapModel::DEFAULT,
     }
 }
 
@@ -115,6 +117,7 @@ fn gnss_fixes_out_of_order_too_old_or_poor_are_rejected_with_reasons() {
         fix,
         satellites: Some(sats),
         geoid_height_m: None,
+        height_datum: crate::gnss_fix::HeightDatum::Ellipsoid,
         reported: ReportedAccuracy::default(),
     };
     let outcome = |nav: &mut Navigator, f: GnssFix| {
@@ -136,6 +139,115 @@ fn gnss_fixes_out_of_order_too_old_or_poor_are_rejected_with_reasons() {
     }
     assert_eq!(outcome(&mut nav, fix(12.0, FixType::Fix3d, 10)), Outcome::Rejected(RejectReason::TooOld), "1 s behind the IMU");
     assert_eq!(nav.counters().gnss_rejected, 6);
+    // A fix ahead of the IMU by more than the queueing between two sources is on another
+    // clock (a Unix-time stamp against a boot-time IMU); a run of them is a clock mismatch,
+    // which one fix on the IMU's clock ends.
+    assert_eq!(nav.clock().refused_in_a_row, 1, "the too-old fix was refused for its time");
+    for k in 1..CLOCK_MISMATCH_AFTER {
+        assert_eq!(outcome(&mut nav, fix(1.7e9 + f64::from(k), FixType::Fix3d, 10)), Outcome::Rejected(RejectReason::AheadOfImu));
+        assert_eq!(nav.clock().mismatch(), k + 1 == CLOCK_MISMATCH_AFTER, "{k}");
+    }
+    assert!((nav.clock().gnss_minus_imu_s.unwrap() - (1.7e9 + 4.0 - 13.0)).abs() < 1e-3);
+    assert_eq!(outcome(&mut nav, fix(13.0 + 0.2, FixType::Fix3d, 10)), Outcome::Fused, "within max_ahead_s");
+    assert!(!nav.clock().mismatch());
+    assert_eq!(nav.solution().unwrap().nominal.nav.position.lat_rad.to_degrees().round(), 54.0, "never moved by the far fixes");
+}
+
+/// A vehicle at 10 m/s north, level: exact increments, and its position at `t_s`.
+fn cruising(t_s: f64, dt_s: f64) -> (ImuSample, Geodetic) {
+    let v = Vec3::new(10.0, 0.0, 0.0);
+    let start = Geodetic::from_deg(54.2, 37.6, 200.0);
+    let p = crate::earth::displaced(&start, &(v * t_s));
+    let kin = Kinematics { v_eb_n: v, a_eb_n: Vec3::zeros(), euler: Euler::from_deg(0.0, 0.0, 0.0), euler_rates: Vec3::zeros() };
+    let (w, f) = body_rates(&kin, &p);
+    (ImuSample::from_rates(t_s, dt_s, w, f), p)
+}
+
+/// Ten seconds without IMU data at 10 m/s: the solution is carried across at constant
+/// velocity, the gap is counted, and σ grows by the unknown-acceleration kinematics
+/// (σ_a T²/2 = 100 m with the default 2 m/s²), so the error is inside 3σ throughout; then
+/// fixes bring it back.
+#[test]
+fn a_gap_in_the_imu_data_is_bridged_and_its_sigma_grows_with_it() {
+    let mut c = config(HeadingSource::Fixed { yaw_deg: 0.0, sigma_deg: 1.0 });
+    c.alignment.static_s = 0.5;
+    let mut nav = Navigator::new(c);
+    let fix_at = |t_s: f64, p: Geodetic| GnssFix {
+        t_s,
+        week: None,
+        position: p,
+        sigma_pos_n_m: Vec3::repeat(0.5),
+        velocity: Some(Velocity { v_eb_n_m_per_s: Vec3::new(10.0, 0.0, 0.0), sigma_n_m_per_s: Vec3::repeat(0.1), has_down: true }),
+        fix: FixType::Fix3d,
+        satellites: Some(10),
+        geoid_height_m: None,
+        height_datum: crate::gnss_fix::HeightDatum::Ellipsoid,
+        reported: ReportedAccuracy::default(),
+    };
+    let dt = 0.01;
+    let run = |nav: &mut Navigator, from: u64, to: u64| {
+        for k in from..=to {
+            let (s, p) = cruising(k as f64 * dt, dt);
+            nav.push_imu(&s).unwrap();
+            if k % 20 == 0 {
+                nav.push_gnss(&fix_at(s.t_s, p));
+            }
+        }
+    };
+    run(&mut nav, 1, 3000);
+    let before = nav.solution().unwrap();
+    assert!(before.sigma_pos_n_m.x < 1.0, "{before:?}");
+    // IMU and GNSS both silent from 30.00 to 40.00 s.
+    let (after_gap, truth) = cruising(40.01, dt);
+    nav.push_imu(&after_gap).unwrap();
+    let s = nav.solution().unwrap();
+    assert_eq!((nav.counters().imu_gaps, nav.counters().imu_gap_ms), (1, 10_000));
+    let e = curvilinear_difference_n(&truth, &s.nominal.nav.position);
+    let expected_sigma = 2.0 * 10f64.powi(2) / 2.0;
+    for i in 0..3 {
+        assert!(s.sigma_pos_n_m[i] > 0.95 * expected_sigma && s.sigma_pos_n_m[i] < 1.1 * expected_sigma, "{:?}", s.sigma_pos_n_m);
+        assert!(e[i].abs() < 3.0 * s.sigma_pos_n_m[i], "{e:?}");
+    }
+    assert!(e.norm() < 5.0, "carried at constant velocity: {e:?}");
+    run(&mut nav, 4002, 4500);
+    let s = nav.solution().unwrap();
+    assert_eq!(s.mode, Mode::Navigating);
+    assert!(s.sigma_pos_n_m.x < 1.0, "fixes bring σ back: {:?}", s.sigma_pos_n_m);
+    // A gap beyond max_bridged_s is not carried: alignment starts again.
+    let (late, _) = cruising(100.0, dt);
+    nav.push_imu(&late).unwrap();
+    assert_eq!(nav.counters().imu_gaps_realigned, 1);
+    assert!(nav.solution().is_none() && nav.mode() == Mode::Aligning, "{:?} {:?}", nav.mode(), nav.counters());
+}
+
+/// A sample at the range is clipped: counted, its unmeasured excess added as noise, and the
+/// accelerometer bias not learnt from the fixes for ACCEL_CLIP_HOLD_S.
+#[test]
+fn a_clipped_sample_is_counted_and_inflates_the_covariance() {
+    let mut c = config(HeadingSource::Fixed { yaw_deg: 0.0, sigma_deg: 1.0 });
+    c.imu_limits.specific_force_range_m_per_s2 = 4.0 * crate::units::G0;
+    c.imu_limits.rate_range_rad_per_s = 10.0;
+    let mut nav = Navigator::new(c);
+    for k in 1..=1100 {
+        nav.push_imu(&at_rest(0.0, k)).unwrap();
+    }
+    let p_before = nav.solution().unwrap().sigma_vel_n_m_per_s;
+    let mut hit = at_rest(0.0, 1101);
+    hit.dv_b_m_per_s.x = 4.0 * crate::units::G0 * hit.dt_s;
+    nav.push_imu(&hit).unwrap();
+    assert_eq!(nav.counters().imu_clipped, 1);
+    let after = nav.solution().unwrap().sigma_vel_n_m_per_s;
+    // σ_v north grows by at least the excess: 4 g × 10 ms ≈ 0.39 m/s.
+    assert!(after.x > 0.35 && after.x > 5.0 * p_before.x, "{p_before:?} → {after:?}");
+    assert!(after.y < 0.06, "the east axis did not clip: {after:?}");
+    let ba_before = nav.solution().unwrap().nominal.accel_bias_m_per_s2;
+    let fix = GnssFix { t_s: 11.015, ..GnssFix::example() };
+    let mut here = fix;
+    here.position = nav.solution().unwrap().nominal.nav.position;
+    here.velocity = Some(Velocity { v_eb_n_m_per_s: Vec3::new(0.3, 0.0, 0.0), sigma_n_m_per_s: Vec3::repeat(0.05), has_down: true });
+    nav.push_imu(&at_rest(0.0, 1102)).unwrap();
+    nav.push_gnss(&here);
+    assert_eq!(nav.solution().unwrap().nominal.accel_bias_m_per_s2, ba_before, "not learnt while clipping");
 }
 
 /// A car braking gently (0.8 m/s²) passes the magnitude tests — |f| − g = a²/2g — but not
@@ -224,6 +336,7 @@ fn a_rewind_does_not_count_zero_velocity_updates_twice() {
                     fix: FixType::Fix3d,
                     satellites: Some(10),
                     geoid_height_m: None,
+                    height_datum: crate::gnss_fix::HeightDatum::Ellipsoid,
                     reported: ReportedAccuracy::default(),
                 });
             }

@@ -278,6 +278,11 @@ impl NmeaReader {
             fix,
             satellites: gga.satellites.map(|n| n.min(255) as u8),
             geoid_height_m: gga.geoid_separation_m,
+            // Without the separation, GGA's height is above the geoid.
+            height_datum: match gga.geoid_separation_m {
+                Some(_) => gins_fusion::gnss_fix::HeightDatum::Ellipsoid,
+                None => gins_fusion::gnss_fix::HeightDatum::MeanSeaLevel,
+            },
             reported: ReportedAccuracy {
                 horizontal_m: e.gst.as_ref().and_then(|g| Some(g.lat_sigma_m?.hypot(g.lon_sigma_m?))),
                 vertical_m: e.gst.as_ref().and_then(|g| g.alt_sigma_m),

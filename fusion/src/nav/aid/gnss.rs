@@ -1,4 +1,5 @@
-//! GNSS aiding: when a fix is fused (its quality and order checked, too old refused, before
+//! GNSS aiding: when a fix is fused (its quality and order checked, its time checked against
+//! the IMU's — too far behind or ahead refused, a run of those a clock mismatch —, before
 //! alignment handed to it), and the fusion itself — position with lever arm and the v·Δt of its
 //! time of validity, velocity when configured — with the controlled reset to the fix after
 //! prolonged gating. One diagnostic record per update attempt.
@@ -49,12 +50,24 @@ impl Navigator {
         if self.core.state.last_gnss_t_s.is_some_and(|t| fix.t_s <= t) {
             return self.reject(fix.t_s, RejectReason::OutOfOrder);
         }
+        if let Some(now) = self.core.state.last_imu_t_s {
+            let lead_s = fix.t_s - now;
+            self.clock.gnss_minus_imu_s = Some(lead_s);
+            let refused = if lead_s > self.config.gnss.max_ahead_s {
+                Some(RejectReason::AheadOfImu)
+            } else if -lead_s > self.config.gnss.max_delay_s {
+                Some(RejectReason::TooOld)
+            } else {
+                None
+            };
+            if let Some(reason) = refused {
+                self.clock.refused_in_a_row += 1;
+                return self.reject(fix.t_s, reason);
+            }
+            self.clock.refused_in_a_row = 0;
+        }
         if self.core.filter.is_none() {
             return self.align_with_fix(fix);
-        }
-        let now = self.core.state.last_imu_t_s.unwrap_or(fix.t_s);
-        if now - fix.t_s > self.config.gnss.max_delay_s {
-            return self.reject(fix.t_s, RejectReason::TooOld);
         }
         self.fuse_in_order(fix);
     }
