@@ -166,6 +166,7 @@ fn fix_at(t_s: f64, p: Geodetic) -> GnssFix {
         fix: FixType::Fix3d,
         satellites: Some(12),
         geoid_height_m: None,
+        height_datum: gins_fusion::gnss_fix::HeightDatum::Ellipsoid,
         reported: ReportedAccuracy::default(),
     }
 }
@@ -324,6 +325,7 @@ async fn mavlink_over_udp_feeds_the_filter_and_garbage_is_counted() {
             xgyro: w.x as f32,
             ygyro: w.y as f32,
             zgyro: w.z as f32,
+            fields_updated: mavlink::dialects::common::HighresImuUpdatedFlags::all(),
             ..Default::default()
         });
         sender.send(&frame(&imu)).await.unwrap();
@@ -445,15 +447,13 @@ async fn the_python_subscriber_decodes_the_state() {
         assert_eq!(v["schema"], "gins.state/1");
         assert_eq!(v["key"], "gins/py/state");
         assert_eq!(v["encoding"], "application/json");
-        // Python decoded the same numbers the daemon published: a state of this scenario.
-        let state: State = serde_json::from_value(serde_json::json!({
-            "schema": v["schema"], "seq": v["seq"], "t_s": v["t_s"], "publish_unix_s": v["publish_unix_s"], "mode": v["mode"],
-            "lat_deg": v["lat_deg"], "lon_deg": v["lon_deg"], "h_m": v["h_m"], "v_n_m_per_s": v["v_n_m_per_s"],
-            "yaw_deg": v["yaw_deg"], "pitch_deg": v["pitch_deg"], "roll_deg": v["roll_deg"], "sigma_pos_n_m": v["sigma_pos_n_m"],
-            "sigma_vel_n_m_per_s": v["sigma_vel_n_m_per_s"], "sigma_att_deg": v["sigma_att_deg"],
-            "gyro_bias_deg_per_h": v["gyro_bias_deg_per_h"], "accel_bias_mg": v["accel_bias_mg"], "gnss_age_s": v["gnss_age_s"],
-        }))
-        .unwrap();
+        // Python decoded the same numbers the daemon published: a state of this scenario, and
+        // nothing but the schema's fields (and the two the script adds).
+        let mut fields = v.as_object().unwrap().clone();
+        fields.remove("key");
+        fields.remove("encoding");
+        let state: State = serde_json::from_value(serde_json::Value::Object(fields)).unwrap();
+        assert!(!v.as_object().unwrap().values().any(serde_json::Value::is_null), "no null: {v}");
         assert!((state.lat_deg - 54.2).abs() < 0.05 && (state.lon_deg - 37.6).abs() < 0.05, "{state:?}");
     }
     stop.send(()).unwrap();

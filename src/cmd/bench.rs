@@ -203,6 +203,7 @@ async fn measure(rate_hz: f64, seconds: f64, baseline: bool, transport: &str) ->
                         fix: FixType::Fix3d,
                         satellites: Some(12),
                         geoid_height_m: None,
+                        height_datum: gins_fusion::gnss_fix::HeightDatum::Ellipsoid,
                         reported: ReportedAccuracy::default(),
                     };
                     gnss.put(serde_json::to_vec(&GnssIn::from_fix(&fix))?).wait().map_err(|e| anyhow::anyhow!("{e}"))?;

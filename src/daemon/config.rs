@@ -224,15 +224,8 @@ pub enum SourceConfig {
         #[serde(default = "default_max_payload")]
         max_payload_bytes: usize,
     },
-    /// MAVLink over UDP from a flight controller.
-    Mavlink {
-        /// Local address to receive on, e.g. `0.0.0.0:14550`.
-        bind: String,
-        /// RAW_IMU accelerometer scale (m/s² per count); RAW_IMU is refused without it.
-        raw_accel_m_per_s2_per_count: Option<f64>,
-        /// RAW_IMU gyro scale (rad/s per count).
-        raw_gyro_rad_per_s_per_count: Option<f64>,
-    },
+    /// MAVLink over UDP from a flight controller ([`crate::daemon::source::mavlink`]).
+    Mavlink(crate::daemon::source::mavlink::MavlinkConfig),
 }
 
 fn default_gnss_rate() -> f64 {
@@ -267,7 +260,7 @@ impl SourceConfig {
             SourceConfig::Sim { scenario, .. } => format!("sim:{scenario}"),
             SourceConfig::Replay { imu, .. } => format!("replay:{}", imu.display()),
             SourceConfig::Zenoh { .. } => "zenoh".into(),
-            SourceConfig::Mavlink { bind, .. } => format!("mavlink:{bind}"),
+            SourceConfig::Mavlink(m) => format!("mavlink:{}", m.bind),
         }
     }
 
@@ -288,7 +281,7 @@ impl SourceConfig {
     pub fn speed(&self) -> Option<Speed> {
         match self {
             SourceConfig::Sim { speed, .. } | SourceConfig::Replay { speed, .. } => Some(*speed),
-            SourceConfig::Zenoh { .. } | SourceConfig::Mavlink { .. } => None,
+            SourceConfig::Zenoh { .. } | SourceConfig::Mavlink(_) => None,
         }
     }
 
@@ -322,6 +315,11 @@ impl DaemonConfig {
         if c.queues.input == 0 {
             return Err(invalid("queues.input must be ≥ 1".into()));
         }
+        for source in &c.sources {
+            if let SourceConfig::Mavlink(m) = source {
+                m.validate().map_err(|e| invalid(format!("mavlink source: {e}")))?;
+            }
+        }
         Ok(c)
     }
 
@@ -341,6 +339,7 @@ impl DaemonConfig {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::daemon::source::mavlink::{GnssTime, ImuMessage};
 
     #[test]
     fn the_embedded_default_is_the_real_time_simulated_uav() {
@@ -355,6 +354,18 @@ mod tests {
         let line = text.lines().position(|l| l.starts_with("state_rate ")).unwrap() + 1;
         let msg = DaemonConfig::parse(&text, &Origin::File("g.toml".into())).unwrap_err().to_string();
         assert!(msg.starts_with(&format!("g.toml:{line}:")) && msg.contains("state_rate"), "{msg}");
+    }
+
+    #[test]
+    fn a_mavlink_source_reads_its_table_and_refuses_unknown_keys() {
+        let base = "name = \"t\"\n[navigator]\n[[source]]\nkind = \"mavlink\"\nbind = \"127.0.0.1:1\"\n";
+        let c = DaemonConfig::parse(&format!("{base}imu = \"raw_imu\"\nraw_imu_units = \"ardupilot\"\ngnss_time = \"unix\"\nsysid = 1\n"), &Origin::Embedded("t")).unwrap();
+        let [SourceConfig::Mavlink(m)] = c.sources.as_slice() else { panic!("{:?}", c.sources) };
+        assert_eq!((m.imu, m.gnss_time, m.sysid), (ImuMessage::RawImu, GnssTime::Unix, Some(1)));
+        for (extra, says) in [("imu = \"raw_imu\"\n", "raw_imu_units"), ("gnss_latency_s = 3.0\n", "gnss_latency_s"), ("imu_rate = 5\n", "imu_rate")] {
+            let e = DaemonConfig::parse(&format!("{base}{extra}"), &Origin::Embedded("t")).unwrap_err().to_string();
+            assert!(e.contains(says), "{extra}: {e}");
+        }
     }
 
     #[test]

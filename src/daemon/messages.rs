@@ -10,9 +10,9 @@
 use gins_fusion::attitude::Euler;
 use gins_fusion::eskf::control::{Diagnostic, Outcome};
 use gins_fusion::eskf::MeasurementKind;
-use gins_fusion::gnss_fix::{FixType, GnssFix, ReportedAccuracy, Velocity};
+use gins_fusion::gnss_fix::{FixType, GnssFix, HeightDatum, ReportedAccuracy, Velocity};
 use gins_fusion::imu::ImuSample;
-use gins_fusion::nav::{Mode, NavCounters, NavSolution};
+use gins_fusion::nav::{ClockCheck, Mode, NavCounters, NavSolution};
 use gins_fusion::{earth::Geodetic, Vec3};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -72,12 +72,24 @@ pub struct State {
     /// Estimated accelerometer bias, body axes (mg).
     pub accel_bias_mg: [f64; 3],
     /// Time since the last fused GNSS fix (s); absent before the first.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub gnss_age_s: Option<f64>,
+    /// What `h_m` is measured from: `ellipsoid`, or `mean_sea_level` when the GNSS source
+    /// gave neither an ellipsoidal height nor the geoid separation.
+    pub height_datum: HeightDatum,
 }
 
 impl State {
+    /// Whether every number is finite (a state that is not is never published: the solver
+    /// withholds and counts it).
+    pub fn is_finite(&self) -> bool {
+        let scalars = [self.t_s, self.lat_deg, self.lon_deg, self.h_m, self.yaw_deg, self.pitch_deg, self.roll_deg, self.gnss_age_s.unwrap_or(0.0)];
+        let arrays = [self.v_n_m_per_s, self.sigma_pos_n_m, self.sigma_vel_n_m_per_s, self.sigma_att_deg, self.gyro_bias_deg_per_h, self.accel_bias_mg];
+        scalars.iter().chain(arrays.iter().flatten()).all(|v| v.is_finite())
+    }
+
     /// The message for a solution.
-    pub fn from_solution(seq: u64, s: &NavSolution, gnss_age_s: Option<f64>) -> Self {
+    pub fn from_solution(seq: u64, s: &NavSolution, gnss_age_s: Option<f64>, height_datum: HeightDatum) -> Self {
         let nav = &s.nominal.nav;
         let e = Euler::from_q_nb(&nav.q_nb);
         let arr = |v: Vec3| -> [f64; 3] { v.into() };
@@ -100,6 +112,7 @@ impl State {
             gyro_bias_deg_per_h: arr(s.nominal.gyro_bias_rad_per_s.map(|w| w.to_degrees() * 3600.0)),
             accel_bias_mg: arr(s.nominal.accel_bias_m_per_s2.map(|a| a / gins_fusion::units::G0 * 1e3)),
             gnss_age_s,
+            height_datum,
         }
     }
 }
@@ -132,6 +145,7 @@ pub struct Status {
     /// Instance name.
     pub name: String,
     /// Time of validity of the latest IMU sample processed (s); absent before the first.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub t_s: Option<f64>,
     /// Publication wall-clock time (s since the Unix epoch).
     pub publish_unix_s: f64,
@@ -156,10 +170,41 @@ pub struct Status {
     /// shutdown or `duration_s` ends processing between two inputs); zero until the final
     /// status.
     pub unprocessed_at_shutdown: InputCounts,
-    /// Time since the last fused GNSS fix (s).
+    /// Time since the last fused GNSS fix (s); absent before the first.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub gnss_age_s: Option<f64>,
-    /// 1σ horizontal position error now (m).
+    /// 1σ horizontal position error now (m); absent without a solution.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub sigma_horizontal_m: Option<f64>,
+    /// Whether the navigator has a solution (position, velocity, attitude): false while
+    /// waiting or aligning, and no state is published then.
+    pub has_solution: bool,
+    /// How the GNSS time stamps compare with the IMU's.
+    pub clock: ClockStatus,
+    /// States withheld because a number in them was not finite (never expected: the
+    /// navigator takes back any input that would make it so).
+    pub non_finite_states_withheld: u64,
+}
+
+/// The GNSS clock against the IMU's (`status.clock`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ClockStatus {
+    /// Time of the latest fix minus that of the newest IMU sample when it arrived (s); absent
+    /// before the first fix after the first sample.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gnss_minus_imu_s: Option<f64>,
+    /// Fixes refused in a row for their time (`gnss:too_old`, `gnss:ahead_of_imu`).
+    pub refused_in_a_row: u32,
+    /// The fixes are on another clock than the IMU (that many in a row): a configuration
+    /// fault (for MAVLink, `gnss_time`), not an outage.
+    pub mismatch: bool,
+}
+
+impl From<ClockCheck> for ClockStatus {
+    fn from(c: ClockCheck) -> Self {
+        Self { gnss_minus_imu_s: c.gnss_minus_imu_s, refused_in_a_row: c.refused_in_a_row, mismatch: c.mismatch() }
+    }
 }
 
 /// Messages not published, by kind.
@@ -357,6 +402,7 @@ impl GnssIn {
             fix: self.fix,
             satellites: self.satellites,
             geoid_height_m: None,
+            height_datum: gins_fusion::gnss_fix::HeightDatum::Ellipsoid,
             reported: ReportedAccuracy::default(),
         })
     }

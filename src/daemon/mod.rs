@@ -85,7 +85,7 @@ enum Prepared {
     Sim(Box<source::sim::SimSource>),
     Replay(Box<source::replay::ReplaySource>),
     Zenoh(usize),
-    Mavlink(tokio::net::UdpSocket, source::mavlink::RawScales),
+    Mavlink(tokio::net::UdpSocket, source::mavlink::MavlinkConfig),
 }
 
 async fn prepare(s: &SourceConfig, catalog: &Catalog) -> anyhow::Result<Prepared> {
@@ -98,9 +98,9 @@ async fn prepare(s: &SourceConfig, catalog: &Catalog) -> anyhow::Result<Prepared
             Prepared::Replay(Box::new(source::replay::ReplaySource::new(r.path.to_path_buf(), gnss.clone(), r.format, r.sensor_to_body, r.imu_time_offset_s, *speed)?))
         }
         SourceConfig::Zenoh { max_payload_bytes } => Prepared::Zenoh(*max_payload_bytes),
-        SourceConfig::Mavlink { bind, raw_accel_m_per_s2_per_count, raw_gyro_rad_per_s_per_count } => {
-            let socket = tokio::net::UdpSocket::bind(bind).await.with_context(|| format!("mavlink: cannot bind UDP {bind}"))?;
-            Prepared::Mavlink(socket, source::mavlink::RawScales { accel_m_per_s2: *raw_accel_m_per_s2_per_count, gyro_rad_per_s: *raw_gyro_rad_per_s_per_count })
+        SourceConfig::Mavlink(m) => {
+            let socket = tokio::net::UdpSocket::bind(&m.bind).await.with_context(|| format!("mavlink: cannot bind UDP {}", m.bind))?;
+            Prepared::Mavlink(socket, m.clone())
         }
     })
 }
@@ -143,6 +143,13 @@ fn log_status(s: &Status, state: Option<&messages::State>) {
         s.navigator.gnss_fused,
         s.navigator.gnss_rejected
     );
+    if s.clock.mismatch {
+        tracing::warn!(
+            gnss_minus_imu_s = s.clock.gnss_minus_imu_s,
+            "clock mismatch: the last {} fixes were stamped on another clock than the IMU's (for MAVLink, check gnss_time)",
+            s.clock.refused_in_a_row
+        );
+    }
 }
 
 /// Run the daemon until `shutdown` completes, `duration_s` of input has been processed, or
@@ -189,9 +196,9 @@ pub async fn run(config: DaemonConfig, shutdown: impl Future<Output = ()>) -> an
         match p {
             Prepared::Sim(s) => sources.spawn_blocking(move || (s.run(sender, &stop), st)),
             Prepared::Replay(r) => sources.spawn_blocking(move || (r.run(sender, &stop), st)),
-            Prepared::Mavlink(socket, raw) => sources.spawn(async move {
+            Prepared::Mavlink(socket, mavlink) => sources.spawn(async move {
                 let result = tokio::select! {
-                    r = source::mavlink::run(socket, raw, sender) => r,
+                    r = source::mavlink::run(socket, mavlink, sender) => r,
                     () = stop.cancelled() => Ok(()),
                 };
                 (result, st)
@@ -232,6 +239,9 @@ pub async fn run(config: DaemonConfig, shutdown: impl Future<Output = ()>) -> an
             unprocessed_at_shutdown: unprocessed_at_shutdown.unwrap_or_default(),
             gnss_age_s: solver.gnss_age_s(),
             sigma_horizontal_m: solver.state().map(|s| s.sigma_pos_n_m[0].hypot(s.sigma_pos_n_m[1])),
+            has_solution: solver.state().is_some(),
+            clock: solver.clock().into(),
+            non_finite_states_withheld: solver.non_finite_withheld(),
         }
     };
     let mut tick = tokio::time::interval(Duration::from_secs(1));

@@ -7,6 +7,7 @@ use super::messages::{Innovation, State};
 use gins_fusion::eskf::MeasurementKind;
 use gins_fusion::eskf::control::Outcome;
 use gins_fusion::nav::{Mode, NavCounters, Navigator, NavigatorConfig};
+use gins_fusion::gnss_fix::HeightDatum;
 use gins_fusion::InputError;
 use std::collections::BTreeMap;
 
@@ -31,6 +32,8 @@ pub struct Solver {
     first_t_s: Option<f64>,
     last_t_s: Option<f64>,
     last_gnss_fused_t_s: Option<f64>,
+    height_datum: HeightDatum,
+    non_finite_withheld: u64,
 }
 
 fn imu_reason(e: &InputError) -> &'static str {
@@ -57,6 +60,8 @@ impl Solver {
             first_t_s: None,
             last_t_s: None,
             last_gnss_fused_t_s: None,
+            height_datum: HeightDatum::Ellipsoid,
+            non_finite_withheld: 0,
         }
     }
 
@@ -83,14 +88,22 @@ impl Solver {
                 // ZUPT and NHC records are not published; drain them so they do not pile up.
                 self.nav.drain_diagnostics().for_each(drop);
                 if s.t_s - self.last_state_t_s >= self.state_period_s - 1e-9 {
-                    if let Some(state) = self.state() {
-                        self.last_state_t_s = s.t_s;
-                        self.seq += 1;
-                        out(Output::State(state));
+                    match self.state() {
+                        Some(state) if state.is_finite() => {
+                            self.last_state_t_s = s.t_s;
+                            self.seq += 1;
+                            out(Output::State(state));
+                        }
+                        Some(_) => {
+                            tracing::error!(t_s = s.t_s, "state with a non-finite number withheld");
+                            self.non_finite_withheld += 1;
+                        }
+                        None => {}
                     }
                 }
             }
             Input::Gnss(f) => {
+                self.height_datum = f.height_datum;
                 self.nav.push_gnss(f);
                 let records: Vec<_> = self.nav.drain_diagnostics().filter(|d| matches!(d.kind, MeasurementKind::GnssPosition | MeasurementKind::GnssVelocity)).collect();
                 for d in records {
@@ -111,7 +124,17 @@ impl Solver {
 
     /// The current state message, once aligned.
     pub fn state(&self) -> Option<State> {
-        self.nav.solution().map(|s| State::from_solution(self.seq, &s, self.gnss_age_s()))
+        self.nav.solution().map(|s| State::from_solution(self.seq, &s, self.gnss_age_s(), self.height_datum))
+    }
+
+    /// How the fixes' clock compares with the IMU's.
+    pub fn clock(&self) -> gins_fusion::nav::ClockCheck {
+        self.nav.clock()
+    }
+
+    /// States withheld for a non-finite number.
+    pub fn non_finite_withheld(&self) -> u64 {
+        self.non_finite_withheld
     }
 
     /// Input time since the last fused GNSS position (s).

@@ -195,6 +195,7 @@ mod tests {
             fix: FixType::RtkFixed,
             satellites: None,
             geoid_height_m: None,
+            height_datum: gins_fusion::gnss_fix::HeightDatum::Ellipsoid,
             reported: Default::default(),
         }
     }
