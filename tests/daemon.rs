@@ -234,6 +234,8 @@ async fn zenoh_inputs_feed_the_filter_and_bad_messages_are_counted() {
                 imu.put(send_imu(&reading(t))).await.unwrap();
                 imu.put(send_imu(&reading(t - 0.5))).await.unwrap();
             }
+            // An overflowing-but-finite specific force: beyond any accelerometer.
+            800 => imu.put(send_imu(&ImuIn { accel_m_per_s2: Some([1e300, 0.0, -9.8]), ..reading(t + 0.005) })).await.unwrap(),
             // An impossible latitude and, once navigating, a 50 m outlier.
             701 => gnss.put(serde_json::to_vec(&GnssIn { lat_deg: 95.0, ..GnssIn::from_fix(&fix_at(t, p)) }).unwrap()).await.unwrap(),
             2001 => {
@@ -280,10 +282,12 @@ async fn zenoh_inputs_feed_the_filter_and_bad_messages_are_counted() {
     assert_eq!(count(src, "imu wrong type"), 1, "{src:?}");
     assert_eq!(count(src, "gnss payload too large"), 1, "{src:?}");
     assert_eq!(count(src, "imu wrong encoding"), 1, "{src:?}");
-    // Every good reading but the first (clock start) and the one after the gap reached the filter.
-    assert_eq!(src.imu, good - 2, "{src:?}");
+    // Every good reading but the first (clock start) and the one after the gap reached the
+    // filter; so did the 1e300 one, which the navigator refused.
+    assert_eq!(src.imu, good - 2 + 1, "{src:?}");
     assert_eq!(summary.navigator.imu_samples, good - 2);
     let refused = &summary.final_status.refused;
+    assert_eq!(refused.get("imu beyond the sensor's range"), Some(&1), "{refused:?}");
     assert_eq!(refused.get("gnss invalid"), Some(&1), "{refused:?}");
     assert_eq!(refused.get("gnss gate"), Some(&1), "{refused:?}");
     assert!(summary.navigator.gnss_fused > 100, "{:?}", summary.navigator);

@@ -8,7 +8,7 @@
 //! bias starts at the mean rest rate less the Earth rate (only its vertical part when the
 //! heading is still unknown), with σ from what that cannot resolve.
 
-use super::{Mode, Navigator};
+use super::{Mode, Navigator, Resume};
 use crate::attitude::{exp_rotation_vector, Euler};
 use crate::earth::{displaced, Geodetic, LocalEarth, OMEGA_IE_RAD_PER_S};
 use crate::eskf::control::{Diagnostic, Outcome, RejectReason};
@@ -64,15 +64,20 @@ pub(super) fn mean_level(dv: &Vec3) -> (f64, f64) {
 }
 
 impl Navigator {
-    /// Forget the filter and every alignment sum: alignment starts from the beginning (after
-    /// an IMU gap too long to bridge, when nothing of the old solution can be trusted).
-    pub(super) fn restart_alignment(&mut self) {
+    /// Drop the solution at an IMU gap of `gap_s` too long to bridge: nothing of the position
+    /// and velocity can be trusted, and the attitude only with its σ grown by the unseen
+    /// rotation (σ_ω T). The rest-period sums (gyro bias, levelling) stay; the filter resumes at
+    /// the next fix ([`Self::align_with_fix`]), the tilt from the coarse attitude the gyros
+    /// carry from the last one.
+    pub(super) fn resume_after_gap(&mut self, gap_s: f64) {
+        let Some(f) = self.core.filter.as_ref() else { return };
+        let q = f.nominal().nav.q_nb;
+        let unseen = (self.config.imu_gap.rate_sigma_rad_per_s * gap_s).min(std::f64::consts::PI);
+        let tilt = f.sigma(ATT.start).max(f.sigma(ATT.start + 1));
+        let resume = Resume { yaw_rad: Euler::from_q_nb(&q).yaw_rad, sigma_yaw_rad: f.sigma(ATT.start + 2).hypot(unseen).min(std::f64::consts::PI), sigma_tilt_rad: tilt.hypot(unseen) };
         self.drop_filter();
         let s = &mut self.core.state;
-        (s.align_dv, s.align_dtheta, s.align_s) = (Vec3::zeros(), Vec3::zeros(), 0.0);
-        s.align_rate_batches = crate::stats::BatchMeans::new(1.0);
-        (s.leveled, s.coarse_q_nb, s.coarse_s) = (false, None, 0.0);
-        s.mode = Mode::Aligning;
+        (s.coarse_q_nb, s.coarse_s, s.resume, s.mode) = (Some(q), 0.0, Some(resume), Mode::Aligning);
     }
 
     /// One sample before the filter starts: averaged while at rest, then (levelled) the
@@ -95,7 +100,8 @@ impl Navigator {
             *q *= exp_rotation_vector(&(raw.dtheta_b_rad - rest_rate * raw.dt_s));
             core.state.coarse_s += raw.dt_s;
         }
-        if core.state.leveled {
+        // After a gap the filter resumes at the next fix, which gives position and velocity.
+        if core.state.leveled && core.state.resume.is_none() {
             let known_heading = match self.config.alignment.heading {
                 HeadingSource::Fixed { yaw_deg, sigma_deg } => Some((yaw_deg.to_radians(), sigma_deg.to_radians())),
                 HeadingSource::Gyrocompass => Some(self.gyrocompass()),
@@ -114,12 +120,17 @@ impl Navigator {
         self.core.state.position = Some(fix.position);
         self.core.state.position_sigma_m = fix.sigma_pos_n_m * self.config.gnss.sigma_scale;
         self.core.state.last_gnss_t_s = Some(fix.t_s);
-        if let HeadingSource::GnssCourse { min_speed_m_per_s, sideslip_sigma_deg } = self.config.alignment.heading {
-            let moving = fix.velocity.filter(|v| v.v_eb_n_m_per_s.xy().norm() >= min_speed_m_per_s);
-            if let (true, Some(v)) = (self.core.state.leveled, moving) {
+        let course = match self.config.alignment.heading {
+            HeadingSource::GnssCourse { min_speed_m_per_s, sideslip_sigma_deg } => fix.velocity.filter(|v| v.v_eb_n_m_per_s.xy().norm() >= min_speed_m_per_s).map(|v| {
                 let speed = v.v_eb_n_m_per_s.xy().norm();
-                let course = v.v_eb_n_m_per_s.y.atan2(v.v_eb_n_m_per_s.x);
-                let sigma_course = v.sigma_n_m_per_s.xy().norm() / speed + sideslip_sigma_deg.to_radians();
+                (v.v_eb_n_m_per_s.y.atan2(v.v_eb_n_m_per_s.x), v.sigma_n_m_per_s.xy().norm() / speed + sideslip_sigma_deg.to_radians())
+            }),
+            _ => None,
+        };
+        // After a gap: the course when there is one, else the last heading with its grown σ.
+        let heading = course.or(self.core.state.resume.map(|r| (r.yaw_rad, r.sigma_yaw_rad)));
+        if let (true, Some(v), Some((course, sigma_course))) = (self.core.state.leveled, fix.velocity, heading) {
+            {
                 let scale = self.config.gnss.sigma_scale;
                 let t = self.core.state.last_imu_t_s.unwrap_or(fix.t_s);
                 let position = displaced(&fix.position, &(v.v_eb_n_m_per_s * (t - fix.t_s)));
@@ -194,7 +205,8 @@ impl Navigator {
         // gyros over that time (the larger of the two, for both tilt axes).
         let (white_h, bias_h) = (noise.gyro_white.x.max(noise.gyro_white.y), gyro_bias_sigma.x.max(gyro_bias_sigma.y));
         let propagated = (white_h.powi(2) * core.state.coarse_s + (bias_h * core.state.coarse_s).powi(2)).sqrt();
-        let tilt = (noise.accel_bias_initial_sigma / earth.g_n.z).max(1e-4).hypot(propagated);
+        let resumed = core.state.resume.take().map_or(0.0, |r| r.sigma_tilt_rad);
+        let tilt = (noise.accel_bias_initial_sigma / earth.g_n.z).max(1e-4).hypot(propagated).hypot(resumed);
         let mut p0 = [0.0; N];
         let mut set = |b: std::ops::Range<usize>, v: Vec3| b.zip(v.iter()).for_each(|(i, s)| p0[i] = s * s);
         set(POS, sigma_pos);

@@ -92,8 +92,11 @@ pub struct ImuGapModel {
     pub accel_sigma_m_per_s2: f64,
     /// 1σ of the unknown constant rotation rate over a gap, per axis (rad/s).
     pub rate_sigma_rad_per_s: f64,
-    /// A gap longer than this is not bridged: the filter is dropped and alignment starts
-    /// again (s).
+    /// A gap longer than this is not bridged (s): the solution is dropped, and resumed at the
+    /// next fix from its position and velocity, with the heading of the configured source
+    /// (the course, when moving fast enough) or the last one, σ grown by the unseen rotation.
+    /// Bridged, the unseen rotation's σ must stay in the small-angle regime the error state
+    /// is linear in.
     pub max_bridged_s: f64,
 }
 
@@ -214,6 +217,19 @@ struct CoreState {
     samples: u64,
     /// The last sample on which an accelerometer axis clipped.
     accel_clipped_t_s: Option<f64>,
+    /// After an IMU gap too long to bridge: the attitude when the data stopped, to resume
+    /// from at the next fix.
+    resume: Option<Resume>,
+}
+
+/// What is kept of a solution dropped at an IMU gap ([`Navigator::resume_after_gap`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Resume {
+    /// Yaw (rad) and its σ, grown by the unseen rotation.
+    pub yaw_rad: f64,
+    pub sigma_yaw_rad: f64,
+    /// The tilt's σ, grown likewise (rad).
+    pub sigma_tilt_rad: f64,
 }
 
 /// The accelerometer bias is not learnt for this long after the last clipped sample (s): the
@@ -355,6 +371,7 @@ impl Navigator {
                     still: StillDetector::new(),
                     samples: 0,
                     accel_clipped_t_s: None,
+                    resume: None,
                 },
             },
             config,
@@ -455,7 +472,7 @@ impl Navigator {
         let gap = self.config.imu_gap;
         let is_gap = self.core.filter.is_some() && missing_s > gap.min_missing_samples * raw.dt_s;
         if is_gap && missing_s > gap.max_bridged_s {
-            self.restart_alignment();
+            self.resume_after_gap(missing_s);
             self.counters.imu_gaps_realigned += 1;
         }
         let Some(filter) = self.core.filter.as_mut() else {

@@ -17,12 +17,13 @@ use serde::Deserialize;
 impl ImuGapModel {
     /// Two missing samples make a gap (one may be jitter); the unseen motion of a car or a
     /// small UAV in ordinary use: 2 m/s² (0.2 g, a firm brake or climb) and 6 °/s (a 90° turn
-    /// in 15 s); beyond 30 s the solution is not carried but started again.
+    /// in 15 s); bridged up to 2 s, where that rotation's σ reaches 12°, about where the
+    /// small-angle error (1 − cos φ ≈ 2 %) stops being small.
     pub const DEFAULT: Self = Self {
         min_missing_samples: 2.0,
         accel_sigma_m_per_s2: 2.0,
         rate_sigma_rad_per_s: 6.0 * std::f64::consts::PI / 180.0,
-        max_bridged_s: 30.0,
+        max_bridged_s: 2.0,
     };
 }
 
@@ -140,7 +141,8 @@ pub struct NavigatorSettings {
     pub gap_accel_sigma_m_per_s2: Option<f64>,
     /// 1σ of its unseen rotation rate then (°/s).
     pub gap_rate_sigma_deg_per_s: Option<f64>,
-    /// Longest IMU gap carried across; a longer one restarts the alignment (s).
+    /// Longest IMU gap carried across; after a longer one the solution resumes at the next
+    /// fix (s).
     pub max_bridged_gap_s: Option<f64>,
 }
 

@@ -163,13 +163,14 @@ fn cruising(t_s: f64, dt_s: f64) -> (ImuSample, Geodetic) {
     (ImuSample::from_rates(t_s, dt_s, w, f), p)
 }
 
-/// Ten seconds without IMU data at 10 m/s: the solution is carried across at constant
+/// IMU data missing at 10 m/s. For 1.5 s: the solution is carried across at constant
 /// velocity, the gap is counted, and σ grows by the unknown-acceleration kinematics
-/// (σ_a T²/2 = 100 m with the default 2 m/s²), so the error is inside 3σ throughout; then
-/// fixes bring it back.
+/// (σ_a T²/2 = 2.25 m with the default 2 m/s²), the error inside it. For 10 s, beyond
+/// `max_bridged_s`: no solution until the next fix, which resumes it from its position and
+/// velocity, the heading from its course.
 #[test]
-fn a_gap_in_the_imu_data_is_bridged_and_its_sigma_grows_with_it() {
-    let mut c = config(HeadingSource::Fixed { yaw_deg: 0.0, sigma_deg: 1.0 });
+fn a_gap_in_the_imu_data_is_bridged_or_the_solution_resumes_at_the_next_fix() {
+    let mut c = config(HeadingSource::GnssCourse { min_speed_m_per_s: 5.0, sideslip_sigma_deg: 1.0 });
     c.alignment.static_s = 0.5;
     let mut nav = Navigator::new(c);
     let fix_at = |t_s: f64, p: Geodetic| GnssFix {
@@ -196,28 +197,29 @@ fn a_gap_in_the_imu_data_is_bridged_and_its_sigma_grows_with_it() {
     };
     run(&mut nav, 1, 3000);
     let before = nav.solution().unwrap();
-    assert!(before.sigma_pos_n_m.x < 1.0, "{before:?}");
-    // IMU and GNSS both silent from 30.00 to 40.00 s.
-    let (after_gap, truth) = cruising(40.01, dt);
+    assert!(before.mode == Mode::Navigating && before.sigma_pos_n_m.x < 1.0, "{before:?}");
+    // Silent from 30.00 to 31.50 s.
+    let (after_gap, truth) = cruising(31.51, dt);
     nav.push_imu(&after_gap).unwrap();
     let s = nav.solution().unwrap();
-    assert_eq!((nav.counters().imu_gaps, nav.counters().imu_gap_ms), (1, 10_000));
+    assert_eq!((nav.counters().imu_gaps, nav.counters().imu_gap_ms), (1, 1500));
     let e = curvilinear_difference_n(&truth, &s.nominal.nav.position);
-    let expected_sigma = 2.0 * 10f64.powi(2) / 2.0;
+    let expected_sigma = 2.0 * 1.5f64.powi(2) / 2.0;
     for i in 0..3 {
-        assert!(s.sigma_pos_n_m[i] > 0.95 * expected_sigma && s.sigma_pos_n_m[i] < 1.1 * expected_sigma, "{:?}", s.sigma_pos_n_m);
+        assert!(s.sigma_pos_n_m[i] > expected_sigma && s.sigma_pos_n_m[i] < 1.2 * expected_sigma, "{:?}", s.sigma_pos_n_m);
         assert!(e[i].abs() < 3.0 * s.sigma_pos_n_m[i], "{e:?}");
     }
-    assert!(e.norm() < 5.0, "carried at constant velocity: {e:?}");
-    run(&mut nav, 4002, 4500);
-    let s = nav.solution().unwrap();
-    assert_eq!(s.mode, Mode::Navigating);
-    assert!(s.sigma_pos_n_m.x < 1.0, "fixes bring σ back: {:?}", s.sigma_pos_n_m);
-    // A gap beyond max_bridged_s is not carried: alignment starts again.
-    let (late, _) = cruising(100.0, dt);
-    nav.push_imu(&late).unwrap();
+    run(&mut nav, 3152, 3500);
+    assert!(nav.solution().unwrap().sigma_pos_n_m.x < 1.0, "fixes bring σ back");
+    // Silent from 35.00 to 45.00 s: dropped, resumed by the first fix.
+    nav.push_imu(&cruising(45.01, dt).0).unwrap();
     assert_eq!(nav.counters().imu_gaps_realigned, 1);
-    assert!(nav.solution().is_none() && nav.mode() == Mode::Aligning, "{:?} {:?}", nav.mode(), nav.counters());
+    assert!(nav.solution().is_none() && nav.mode() == Mode::Aligning, "{:?}", nav.mode());
+    run(&mut nav, 4502, 4600);
+    let s = nav.solution().unwrap();
+    let e = curvilinear_difference_n(&cruising(46.0, dt).1, &s.nominal.nav.position);
+    assert_eq!(s.mode, Mode::Navigating);
+    assert!(e.norm() < 3.0 * s.sigma_pos_n_m.norm() && s.sigma_pos_n_m.x < 1.0, "{e:?} {:?}", s.sigma_pos_n_m);
 }
 
 /// A sample at the range is clipped: counted, its unmeasured excess added as noise, and the
