@@ -389,6 +389,12 @@ async fn px4_latency_setting_takes_the_lag_off() {
     };
     let with = run(Autopilot::Px4, Fault::None, PX4).await;
     let without = run(Autopilot::Px4, Fault::None, "").await;
-    eprintln!("horizontal RMS after 25 s: {:.3} m with gnss_latency_s = 0.1, {:.3} m without", rms(&with), rms(&without));
+    let sigma_h: Vec<f64> = with.states.iter().filter(|s| Run::flight_t(s) > 25.0).map(|s| s.sigma_pos_n_m[0].hypot(s.sigma_pos_n_m[1])).collect();
+    eprintln!(
+        "horizontal RMS after 25 s: {:.3} m with gnss_latency_s = 0.1, {:.3} m without; mean σ_h {:.3} m",
+        rms(&with),
+        rms(&without),
+        sigma_h.iter().sum::<f64>() / sigma_h.len() as f64
+    );
     assert!(rms(&without) > 2.0 * rms(&with), "without {:.2} m, with {:.2} m", rms(&without), rms(&with));
 }
