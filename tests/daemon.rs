@@ -388,6 +388,50 @@ async fn mavlink_over_udp_feeds_the_filter_and_garbage_is_counted() {
     assert!(e.xy().norm() < 5.0 * last.sigma_pos_n_m[0].hypot(last.sigma_pos_n_m[1]), "error {e:?}");
 }
 
+/// pymavlink (what a Python user of an autopilot has) drives the mavlink source: PX4's
+/// HIGHRES_IMU and GPS_RAW_INT with its extension fields, through examples/mavlink_feed.py.
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn a_pymavlink_sender_drives_the_mavlink_source() {
+    let (port, udp) = (free_tcp_port(), free_udp_port());
+    let cfg = config_at("pymav", &listening(port), &format!("{STATIC_NAV}\n[[source]]\nkind = \"mavlink\"\nbind = \"127.0.0.1:{udp}\"\n"), 10.0);
+    let keys = Keys::new(&cfg.prefix());
+    let (stop, daemon) = start(cfg);
+    let session = connect_alive(port, &keys).await;
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/examples/mavlink_feed.py");
+    let out = tokio::task::spawn_blocking(move || {
+        std::process::Command::new("python3")
+            .args([script, "--target", &format!("127.0.0.1:{udp}"), "--seconds", "20", "--speed", "0"])
+            .output()
+            .expect("python3 runs")
+    })
+    .await
+    .unwrap();
+    assert!(out.status.success(), "pymavlink sender failed: {}", String::from_utf8_lossy(&out.stderr));
+    let t_end = 5.0 + 1999.0 / 100.0;
+    let mut last = None;
+    for _ in 0..400 {
+        last = query_state(&session, &keys).await;
+        if last.as_ref().is_some_and(|s| s.t_s > t_end - 0.11) {
+            break;
+        }
+        tokio::time::sleep(Duration::from_millis(25)).await;
+    }
+    stop.send(()).unwrap();
+    let summary = daemon.await.unwrap().unwrap();
+    let src = &summary.sources[0];
+    assert_eq!((src.imu, src.gnss), (1999, 100), "{src:?}");
+    assert_eq!(src.rejected.values().sum::<u64>(), 1, "only the clock-starting reading: {src:?}");
+    let last = last.expect("a state");
+    assert_eq!(last.mode, Mode::Navigating);
+    assert_eq!(last.height_datum, gins_fusion::gnss_fix::HeightDatum::Ellipsoid, "from alt_ellipsoid");
+    let e = curvilinear_difference_n(&Geodetic::from_deg(last.lat_deg, last.lon_deg, last.h_m), &Geodetic::from_deg(47.4, 8.5, 430.0));
+    for k in 0..3 {
+        assert!(e[k].abs() < 3.0 * last.sigma_pos_n_m[k], "axis {k}: error {:.3} m, σ {:.3} m", e[k], last.sigma_pos_n_m[k]);
+    }
+    // σ from h_acc = 1 m (0.71 m per axis), averaged over the fixes: well under it.
+    assert!(last.sigma_pos_n_m[0] < 0.71, "{last:?}");
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn through_a_router_clients_get_the_same_stream() {
     let router_port = free_tcp_port();
@@ -459,6 +503,20 @@ async fn the_python_subscriber_decodes_the_state() {
         let state: State = serde_json::from_value(serde_json::Value::Object(fields)).unwrap();
         assert!(!v.as_object().unwrap().values().any(serde_json::Value::is_null), "no null: {v}");
         assert!((state.lat_deg - 54.2).abs() < 0.05 && (state.lon_deg - 37.6).abs() < 0.05, "{state:?}");
+    }
+    // The lines a user reads, for a state and for a status.
+    for (key, says) in [("gins/py/state", " m (ellipsoid)  sigma_h "), ("gins/py/status", "  solution True  ")] {
+        let out = tokio::task::spawn_blocking(move || {
+            std::process::Command::new("python3")
+                .args([script, "--connect", &format!("tcp/127.0.0.1:{port}"), "--key", key, "--count", "2", "--timeout", "30"])
+                .output()
+                .expect("python3 runs")
+        })
+        .await
+        .unwrap();
+        let text = String::from_utf8_lossy(&out.stdout);
+        assert!(out.status.success(), "{key}: {}", String::from_utf8_lossy(&out.stderr));
+        assert!(text.lines().count() == 2 && text.lines().all(|l| l.starts_with(key) && l.contains(says)), "{key}: {text}");
     }
     stop.send(()).unwrap();
     daemon.await.unwrap().unwrap();

@@ -170,7 +170,7 @@ fn flight(autopilot: Autopilot, fault: Fault) -> Flight {
                 messages.push(Outgoing { send_t_s: t, msg: MavMessage::RAW_IMU(raw), imu: true });
                 let second = mav::SCALED_IMU2_DATA { time_boot_ms: (boot_us(t) / 1000) as u32, xacc: mg(f.x), yacc: mg(f.y), zacc: mg(f.z), ..Default::default() };
                 messages.push(Outgoing { send_t_s: t, msg: MavMessage::SCALED_IMU2(second), imu: false });
-                if (t * 100.0).round() as u64 % 100 == 0 {
+                if ((t * 100.0).round() as u64).is_multiple_of(100) {
                     let time = mav::SYSTEM_TIME_DATA { time_unix_usec: UNIX_AT_BOOT_US + boot_us(t), time_boot_ms: (boot_us(t) / 1000) as u32 };
                     messages.push(Outgoing { send_t_s: t, msg: MavMessage::SYSTEM_TIME(time), imu: false });
                 }
