@@ -79,7 +79,11 @@ impl Solver {
         match input {
             Input::Imu(s) => {
                 if let Err(e) = self.nav.push_imu(s) {
-                    tracing::debug!(error = %e, "IMU sample refused");
+                    match e {
+                        // Never expected of a sample within the sensor's range: worth a line.
+                        InputError::WouldDiverge { .. } => tracing::warn!(error = %e, "IMU sample taken back"),
+                        _ => tracing::debug!(error = %e, "IMU sample refused"),
+                    }
                     self.refuse(imu_reason(&e));
                 } else {
                     self.first_t_s.get_or_insert(s.t_s);

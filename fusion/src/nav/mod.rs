@@ -123,6 +123,12 @@ pub struct ImuLimits {
 /// catalog's MEMS parts is within 1–2 %.
 pub const CLIP_FRACTION: f64 = 0.98;
 
+/// The longest interval one IMU sample may span (s): 5 Hz, below any strapdown's rate. A
+/// longer increment (a sender's unit error, or a gap folded into one sample) would be
+/// integrated as if the motion had been constant over it; gaps are bridged instead
+/// ([`ImuGapModel`]).
+pub const MAX_SAMPLE_INTERVAL_S: f64 = 0.2;
+
 /// Which axes of one sample clipped.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct Clipped {
@@ -167,8 +173,11 @@ impl ImuLimits {
         Clipped { gyro: [0, 1, 2].map(|i| at(w[i], rw)), accel: [0, 1, 2].map(|i| at(f[i], rf)) }
     }
 
-    /// Refuse a sample beyond the bounds.
+    /// Refuse a sample beyond the bounds, or one spanning more than [`MAX_SAMPLE_INTERVAL_S`].
     pub fn check(&self, s: &ImuSample) -> Result<(), InputError> {
+        if s.dt_s > MAX_SAMPLE_INTERVAL_S {
+            return Err(InputError::OutOfRange { field: "imu interval (s)", value: s.dt_s, range: "(0, 0.2]" });
+        }
         let (rate, force) = (s.dtheta_b_rad.norm() / s.dt_s, s.dv_b_m_per_s.norm() / s.dt_s);
         if rate > self.max_rate_rad_per_s {
             return Err(InputError::BeyondSensor { field: "imu |ω| (rad/s)", value: rate, limit: self.max_rate_rad_per_s });

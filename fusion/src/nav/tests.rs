@@ -76,6 +76,11 @@ fn absurd_samples_are_refused_and_a_diverging_one_is_taken_back() {
         absurd.dv_b_m_per_s.x = 1e300;
         let mut spinning = at_rest(0.0, 1501);
         spinning.dtheta_b_rad.z = 1e6 * spinning.dt_s;
+        if bound {
+            // An increment over 10 s: not one sample of any IMU.
+            let long = ImuSample { dt_s: 10.0, ..at_rest(0.0, 1501) };
+            assert!(matches!(nav.push_imu(&long), Err(InputError::OutOfRange { field: "imu interval (s)", .. })));
+        }
         for bad in [absurd, spinning] {
             let r = nav.push_imu(&bad);
             if bound {
