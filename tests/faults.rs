@@ -9,7 +9,7 @@
 use gins::config::Origin;
 use gins::daemon::bus::{self, Keys};
 use gins::daemon::config::DaemonConfig;
-use gins::daemon::messages::{SourceStatus, State};
+use gins::daemon::messages::{SourceStatus, State, Status};
 use gins::daemon::Summary;
 use gins_fusion::earth::{curvilinear_difference_n, Geodetic};
 use gins_fusion::gnss_fix::GnssFix;
@@ -274,6 +274,17 @@ async fn run(autopilot: Autopilot, fault: Fault, mavlink: &str) -> Run {
         .callback(move |s| sink.lock().unwrap().push(serde_json::from_slice(&s.payload().to_bytes()).expect("a state of the schema")))
         .await
         .unwrap();
+    // The newest IMU time the solver has processed, from the 1 Hz status (states may not come).
+    let processed: Arc<Mutex<f64>> = Arc::new(Mutex::new(f64::NEG_INFINITY));
+    let p = processed.clone();
+    let _status = session
+        .declare_subscriber(&keys.status)
+        .callback(move |s| {
+            let status: Status = serde_json::from_slice(&s.payload().to_bytes()).expect("a status of the schema");
+            *p.lock().unwrap() = status.t_s.unwrap_or(f64::NEG_INFINITY);
+        })
+        .await
+        .unwrap();
 
     let flight = flight(autopilot, fault);
     let sender = tokio::net::UdpSocket::bind("127.0.0.1:0").await.unwrap();
@@ -285,15 +296,16 @@ async fn run(autopilot: Autopilot, fault: Fault, mavlink: &str) -> Run {
         mavlink::write_v2_msg(&mut buf, header, &m.msg).unwrap();
         sender.send(&buf).await.unwrap();
         sent_imu += u64::from(m.imu);
-        if k % 40 == 0 {
-            // Loopback UDP drops when the receive buffer overflows: pace the sender.
-            tokio::time::sleep(Duration::from_millis(2)).await;
+        if k % 10 == 0 {
+            // Loopback UDP drops when the receive buffer (about 200 datagrams) overflows: pace
+            // the sender well below what a loaded CI machine's daemon takes.
+            tokio::time::sleep(Duration::from_millis(1)).await;
         }
     }
     // Until the solver has taken the last sample.
     let end = flight.end_t_s + BOOT_OFFSET_S;
     for _ in 0..400 {
-        if states.lock().unwrap().last().is_some_and(|s| s.t_s > end - 0.2) {
+        if states.lock().unwrap().last().is_some_and(|s| s.t_s > end - 0.2) || *processed.lock().unwrap() > end - 0.02 {
             break;
         }
         tokio::time::sleep(Duration::from_millis(25)).await;
