@@ -47,6 +47,25 @@ kind = "straight"
 duration_s = 45
 "#;
 
+/// The flight above, then a stop of 15 s and away again: a daemon started on the move can
+/// level only at the stop (and take its heading from the course after it).
+const WITH_A_STOP: &str = r#"
+[[segment]]
+kind = "accelerate"
+duration_s = 8
+to_speed_m_per_s = 0
+[[segment]]
+kind = "static"
+duration_s = 15
+[[segment]]
+kind = "accelerate"
+duration_s = 8
+to_speed_m_per_s = 10
+[[segment]]
+kind = "straight"
+duration_s = 20
+"#;
+
 /// The autopilot booted this long before the flight's time 0 (s).
 const BOOT_OFFSET_S: f64 = 5.0;
 /// Unix time at boot (µs): 2025-12-06.
@@ -76,6 +95,8 @@ enum Fault {
     Gyro(f64),
     /// Neither IMU nor GPS messages for this long (s).
     Silence(f64),
+    /// Nothing sent before this flight time (s): the daemon starts on a moving vehicle.
+    StartAt(f64),
 }
 
 /// One message to send, at its send time (flight time, s).
@@ -118,9 +139,9 @@ fn gps_raw_int(f: &GnssFix, time_usec: u64) -> MavMessage {
     })
 }
 
-/// The flight as `autopilot` sends it, with `fault`.
-fn flight(autopilot: Autopilot, fault: Fault) -> Flight {
-    let scenario: Scenario = toml::from_str(SCENARIO).unwrap();
+/// The flight as `autopilot` sends it, with `fault`; `more` segments after [`SCENARIO`]'s.
+fn flight(autopilot: Autopilot, fault: Fault, more: &str) -> Flight {
+    let scenario: Scenario = toml::from_str(&format!("{SCENARIO}{more}")).unwrap();
     let trajectory = scenario.trajectory().unwrap();
     let spec = gins::config::load_catalog(None).unwrap().resolve("icm42688p").unwrap();
     let mut unit = ImuErrorModel::new(&spec, 11);
@@ -133,10 +154,10 @@ fn flight(autopilot: Autopilot, fault: Fault) -> Flight {
         truth.push((t, epoch.state.position));
         let sample = unit.apply(&epoch.imu).unwrap();
         let fix = receiver.observe(&epoch.state);
-        if let Fault::Silence(d) = fault {
-            if t > FAULT_AT_S && t <= FAULT_AT_S + d {
-                continue;
-            }
+        match fault {
+            Fault::Silence(d) if t > FAULT_AT_S && t <= FAULT_AT_S + d => continue,
+            Fault::StartAt(t0) if t < t0 => continue,
+            _ => {}
         }
         let (mut w, mut f) = (sample.dtheta_b_rad / sample.dt_s, sample.dv_b_m_per_s / sample.dt_s);
         if t >= FAULT_AT_S && !injected {
@@ -144,7 +165,7 @@ fn flight(autopilot: Autopilot, fault: Fault) -> Flight {
             match fault {
                 Fault::Accel(a) => f.x = a,
                 Fault::Gyro(g) => w.z = g,
-                Fault::None | Fault::Silence(_) => {}
+                Fault::None | Fault::Silence(_) | Fault::StartAt(_) => {}
             }
         }
         match autopilot {
@@ -232,6 +253,11 @@ impl Run {
 
     /// The checks every row shares (module docs).
     fn assert_kept_running_and_honest(&self) {
+        self.assert_kept_running_and_honest_with(500);
+    }
+
+    /// The same, with at least `min_navigating` navigating states.
+    fn assert_kept_running_and_honest_with(&self, min_navigating: usize) {
         let src = self.source();
         assert_eq!(src.dropped_queue_full, 0, "{src:?}");
         let imu_refused_at_source: u64 = src.rejected.iter().filter(|(k, _)| k.starts_with("imu")).map(|(_, n)| n).sum();
@@ -239,7 +265,7 @@ impl Run {
         let last = self.states.last().expect("states");
         assert!(Self::flight_t(last) > self.flight.end_t_s - 0.2, "kept running to the end: last state at {}", Self::flight_t(last));
         let navigating = self.states.iter().filter(|s| s.mode == Mode::Navigating).count();
-        assert!(navigating > 500, "{navigating} navigating states");
+        assert!(navigating > min_navigating, "{navigating} navigating states");
         let mut worst: (f64, f64, f64) = (0.0, 0.0, 0.0);
         for s in &self.states {
             assert!(s.is_finite(), "{s:?}");
@@ -254,6 +280,11 @@ impl Run {
 
 /// Fly `fault` into a daemon with `mavlink` settings.
 async fn run(autopilot: Autopilot, fault: Fault, mavlink: &str) -> Run {
+    run_flight(autopilot, fault, mavlink, "").await
+}
+
+/// The same, with `more` segments flown after [`SCENARIO`]'s.
+async fn run_flight(autopilot: Autopilot, fault: Fault, mavlink: &str, more: &str) -> Run {
     let (port, udp) = (free_port(false), free_port(true));
     let name = format!("fault{udp}");
     let text = format!(
@@ -286,7 +317,7 @@ async fn run(autopilot: Autopilot, fault: Fault, mavlink: &str) -> Run {
         .await
         .unwrap();
 
-    let flight = flight(autopilot, fault);
+    let flight = flight(autopilot, fault, more);
     let sender = tokio::net::UdpSocket::bind("127.0.0.1:0").await.unwrap();
     sender.connect(("127.0.0.1", udp)).await.unwrap();
     let header = mavlink::MavHeader { system_id: 1, component_id: 1, sequence: 0 };
@@ -372,6 +403,23 @@ async fn a_silence_is_bridged_with_an_honest_sigma_or_the_solution_resumes_at_th
     let t = Run::flight_t(first_after);
     assert!(t > FAULT_AT_S + 10.0 && t < FAULT_AT_S + 10.5, "resumed at the first fix: {t}");
     assert_eq!(first_after.mode, Mode::Navigating);
+}
+
+/// A daemon started on a moving vehicle, in a 6 °/s turn (a companion computer rebooted
+/// mid-flight): levelling there would take the turn rate for the gyro bias and tilt by the
+/// centripetal acceleration (with the gyro-bias bound check alone, which a slow part of the
+/// turn passes, the states reached 209 m of error against a 3σ_h of 24 m). The fixes'
+/// velocity shows the motion, so the levelling starts again at each, and the first
+/// state comes after the stop, levelled on it, headed by the course after it: honest, but
+/// late (to navigate within seconds of such a start needs in-motion alignment: issue 20).
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn a_daemon_started_on_a_moving_vehicle_levels_only_at_rest() {
+    let r = run_flight(Autopilot::Px4, Fault::StartAt(52.0), PX4, WITH_A_STOP).await;
+    r.assert_kept_running_and_honest_with(100);
+    assert!(r.summary.navigator.levelling_restarts > 100, "{:?}", r.summary.navigator);
+    let first = Run::flight_t(&r.states[0]);
+    // The stop is 118–133 s; away again at 5 m/s (the course's minimum) near 137 s.
+    assert!(first > 133.0 && first < 140.0, "first state at {first} s");
 }
 
 /// ArduPilot's Unix-time GPS stamps read as if on the boot clock (`gnss_time` left at its

@@ -100,8 +100,12 @@ impl Navigator {
             *q *= exp_rotation_vector(&(raw.dtheta_b_rad - rest_rate * raw.dt_s));
             core.state.coarse_s += raw.dt_s;
         }
+        let just_leveled = core.state.leveled && core.state.coarse_q_nb.is_none();
+        if just_leveled && self.turned_during_rest() {
+            return self.restart_levelling();
+        }
         // After a gap the filter resumes at the next fix, which gives position and velocity.
-        if core.state.leveled && core.state.resume.is_none() {
+        if self.core.state.leveled && self.core.state.resume.is_none() {
             let known_heading = match self.config.alignment.heading {
                 HeadingSource::Fixed { yaw_deg, sigma_deg } => Some((yaw_deg.to_radians(), sigma_deg.to_radians())),
                 HeadingSource::Gyrocompass => Some(self.gyrocompass()),
@@ -114,9 +118,44 @@ impl Navigator {
         }
     }
 
+    /// Whether the "rest" just averaged was one: at rest the gyros read the Earth rate and
+    /// their bias, so a mean rate beyond ω_ie + the sensor's largest bias
+    /// ([`super::ImuLimits::gyro_bias_bound_rad_per_s`]) + 3σ of the mean's white noise is a
+    /// turn (a daemon started on a moving vehicle): levelling there would take the turn rate
+    /// for a bias and the centripetal acceleration for a tilt.
+    fn turned_during_rest(&self) -> bool {
+        let s = &self.core.state;
+        let mean = (s.align_dtheta / s.align_s).norm();
+        let white = (self.config.noise.gyro_white / s.align_s.sqrt()).norm();
+        mean > OMEGA_IE_RAD_PER_S + self.config.imu_limits.gyro_bias_bound_rad_per_s + 3.0 * white
+    }
+
+    /// Whether a fix's horizontal velocity is inconsistent with rest: v_hᵀ Σ⁻¹ v_h beyond the
+    /// gate's chi-square threshold (2 dof), as any other measurement the filter refuses. A
+    /// vehicle in steady straight motion looks still to the IMU's magnitude tests and levels
+    /// right, but its slow turns and accelerations do not show against a MEMS gyro's bias
+    /// bound or in |f| − g = a²/2g; the GNSS sees the motion itself.
+    fn moving(&self, fix: &GnssFix) -> bool {
+        let Some(v) = fix.velocity else { return false };
+        let sigma = v.sigma_n_m_per_s * self.config.gnss.sigma_scale;
+        let nis = (v.v_eb_n_m_per_s.x / sigma.x).powi(2) + (v.v_eb_n_m_per_s.y / sigma.y).powi(2);
+        nis > self.gates[2]
+    }
+
+    /// Forget the levelling sums (the vehicle was not at rest), counted.
+    fn restart_levelling(&mut self) {
+        let s = &mut self.core.state;
+        (s.align_dv, s.align_dtheta, s.align_s, s.leveled) = (Vec3::zeros(), Vec3::zeros(), 0.0, false);
+        s.align_rate_batches = crate::stats::BatchMeans::new(1.0);
+        self.counters.levelling_restarts += 1;
+    }
+
     /// A fix before the filter exists gives the alignment its position — and, with the
     /// course as heading source, starts the filter once the vehicle moves fast enough.
     pub(super) fn align_with_fix(&mut self, fix: &GnssFix) {
+        if !self.core.state.leveled && self.core.state.align_s > 0.0 && self.moving(fix) {
+            self.restart_levelling();
+        }
         self.core.state.position = Some(fix.position);
         self.core.state.position_sigma_m = fix.sigma_pos_n_m * self.config.gnss.sigma_scale;
         self.core.state.last_gnss_t_s = Some(fix.t_s);

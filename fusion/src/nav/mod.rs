@@ -116,6 +116,9 @@ pub struct ImuLimits {
     pub rate_range_rad_per_s: f64,
     /// The accelerometer's range per axis (m/s²).
     pub specific_force_range_m_per_s2: f64,
+    /// The largest gyro bias the sensor can have, as a vector norm: √3 · 3σ of its turn-on
+    /// bias (rad/s). A rest whose mean rate exceeds it (and the Earth rate) was no rest.
+    pub gyro_bias_bound_rad_per_s: f64,
 }
 
 /// An axis reading at this fraction of the range or beyond is taken as clipped: a saturated
@@ -152,6 +155,7 @@ impl ImuLimits {
         max_specific_force_m_per_s2: f64::INFINITY,
         rate_range_rad_per_s: f64::INFINITY,
         specific_force_range_m_per_s2: f64::INFINITY,
+        gyro_bias_bound_rad_per_s: f64::INFINITY,
     };
 
     /// The bounds of a catalog sensor (type docs).
@@ -162,6 +166,7 @@ impl ImuLimits {
             max_specific_force_m_per_s2: bound(&spec.accel),
             rate_range_rad_per_s: spec.gyro.range,
             specific_force_range_m_per_s2: spec.accel.range,
+            gyro_bias_bound_rad_per_s: 3f64.sqrt() * 3.0 * spec.gyro.bias_sigma,
         }
     }
 
@@ -315,6 +320,11 @@ pub struct NavCounters {
     /// Gaps too long to bridge: the filter was dropped and alignment started again.
     #[serde(default)]
     pub imu_gaps_realigned: u64,
+    /// Static levellings started again because the vehicle was not at rest: a fix's velocity
+    /// inconsistent with zero, or a mean rate over the rest beyond the Earth rate and the
+    /// sensor's largest bias.
+    #[serde(default)]
+    pub levelling_restarts: u64,
 }
 
 /// The navigator (module docs).

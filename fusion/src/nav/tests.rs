@@ -195,7 +195,10 @@ fn a_gap_in_the_imu_data_is_bridged_or_the_solution_resumes_at_the_next_fix() {
         for k in from..=to {
             let (s, p) = cruising(k as f64 * dt, dt);
             nav.push_imu(&s).unwrap();
-            if k % 20 == 0 {
+            // Levelled in the first 0.5 s of steady straight motion, which the IMU cannot
+            // tell from rest (and which levels right); fixes, which would show the motion,
+            // only after it.
+            if k % 20 == 0 && k > 100 {
                 nav.push_gnss(&fix_at(s.t_s, p));
             }
         }
@@ -225,6 +228,35 @@ fn a_gap_in_the_imu_data_is_bridged_or_the_solution_resumes_at_the_next_fix() {
     let e = curvilinear_difference_n(&cruising(46.0, dt).1, &s.nominal.nav.position);
     assert_eq!(s.mode, Mode::Navigating);
     assert!(e.norm() < 3.0 * s.sigma_pos_n_m.norm() && s.sigma_pos_n_m.x < 1.0, "{e:?} {:?}", s.sigma_pos_n_m);
+}
+
+/// A "rest" during which the vehicle turns at 6 °/s (a daemon started in a turn) is not
+/// levelled on: its mean rate exceeds the Earth rate and the sensor's largest bias (3√3σ =
+/// 2.6 °/s for the ICM-42688-P's 0.5 °/s), so the levelling starts again, and levels once the
+/// vehicle is still.
+#[test]
+fn a_rest_with_a_turn_in_it_is_not_levelled_on() {
+    let catalog: crate::imu::spec::Catalog = toml::from_str(include_str!("../../../config/sensors.toml")).unwrap();
+    let mut c = config(HeadingSource::Fixed { yaw_deg: 0.0, sigma_deg: 1.0 });
+    c.imu_limits = ImuLimits::of(&catalog.resolve("icm42688p").unwrap());
+    let mut nav = Navigator::new(c);
+    let turning = |k: u64| {
+        let mut s = at_rest(0.0, k);
+        s.dtheta_b_rad.z += 6f64.to_radians() * s.dt_s;
+        s
+    };
+    for k in 1..=1500 {
+        nav.push_imu(&turning(k)).unwrap();
+    }
+    assert!(nav.solution().is_none(), "15 s of turning, static_s = 10: no levelling");
+    assert_eq!(nav.counters().levelling_restarts, 1);
+    // The second levelling holds 5 s of the turn (3 °/s on average): refused at 20 s too.
+    for k in 1501..=3100 {
+        nav.push_imu(&at_rest(0.0, k)).unwrap();
+    }
+    assert_eq!(nav.counters().levelling_restarts, 2);
+    let s = nav.solution().expect("levelled on the 10 s of rest");
+    assert!(s.nominal.gyro_bias_rad_per_s.norm() < 1e-3, "the turn was not taken for a bias: {:?}", s.nominal.gyro_bias_rad_per_s);
 }
 
 /// A sample at the range is clipped: counted, its unmeasured excess added as noise, and the
