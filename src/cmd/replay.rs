@@ -69,6 +69,25 @@ pub struct Args {
     /// CSV file (position, velocity, attitude, sensor errors, σ of all 21 states).
     #[arg(long, value_name = "FILE")]
     pub solution: Option<PathBuf>,
+    /// Begin at this GNSS time (s, the files' time base): everything earlier is skipped, as
+    /// if the recording started there, moving or not. Windows are scored from the first
+    /// navigating sample on.
+    #[arg(long, value_name = "TOW")]
+    pub start_s: Option<f64>,
+}
+
+/// How the navigator started (`gins replay`'s `alignment`).
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct AlignmentReport {
+    /// Where the replay began (s; the recording's first sample without `--start-s`).
+    pub start_s: Option<f64>,
+    /// How attitude was found: the static levelling (on a rest the navigator checks) and the
+    /// heading source.
+    pub mode_used: String,
+    /// From the start to the first navigating (GNSS-aided) sample (s); absent if never.
+    pub navigating_after_s: Option<f64>,
+    /// The attitude σ then, largest axis (deg).
+    pub attitude_sigma_deg: Option<f64>,
 }
 
 /// Per window length.
@@ -117,6 +136,8 @@ pub struct ReplayReport {
     pub pass_without_outages: PassFigures,
     /// Peak resident memory of the process (kB; Linux `VmHWM`), if known.
     pub peak_rss_kb: Option<u64>,
+    /// How the navigator started.
+    pub alignment: AlignmentReport,
 }
 
 /// Throughput of one pass.
@@ -189,7 +210,8 @@ pub fn outage_groups(d: &Dataset, schedule: Option<&OutageSchedule>, span: &Gnss
 
 /// Run the replay and report.
 pub fn run(args: &Args) -> anyhow::Result<()> {
-    let d = args.dataset.load()?;
+    let mut d = args.dataset.load()?;
+    d.start_s = args.start_s;
     let nav = d.navigator(args.mode)?;
     let started = std::time::Instant::now();
     let schedule = parse_schedule(args.outages.as_deref())?;
@@ -199,7 +221,14 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     // windows are laid on (both files are streamed; nothing is read ahead).
     let (clean, clean_wall_s, solution_lines) = pass_without_outages(&d, nav, args.solution.as_deref(), progress(show, "pass without outages".into()))?;
     anyhow::ensure!(clean.span.last_rtk_s.is_finite(), "{}: no RTK-fixed epochs to score against", d.gnss.display());
-    let groups = outage_groups(&d, schedule.as_ref(), &clean.span);
+    // A window is scored only once the navigator is navigating: before, there is nothing to
+    // bridge (with the recording's own start, every window already is).
+    let navigating_s = clean.navigating_from.map_or(f64::INFINITY, |(t, _)| t);
+    let groups: Vec<_> = outage_groups(&d, schedule.as_ref(), &clean.span)
+        .into_iter()
+        .map(|(l, w)| (l, w.into_iter().filter(|w| w.start_s >= navigating_s).collect::<Vec<_>>()))
+        .filter(|(_, w)| !w.is_empty())
+        .collect();
     let mut samples = clean.imu_samples;
     let (mut outages, mut traces) = (Vec::new(), Vec::new());
     for (k, (l, w)) in groups.iter().enumerate() {
@@ -220,6 +249,12 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         wall_s: started.elapsed().as_secs_f64(),
         pass_without_outages: PassFigures::of(&clean, clean_wall_s, solution_lines),
         peak_rss_kb: peak_rss_kb(),
+        alignment: AlignmentReport {
+            start_s: args.start_s,
+            mode_used: format!("static levelling at rest, heading {}", heading_name(&nav.alignment.heading)),
+            navigating_after_s: clean.navigating_from.map(|(t, _)| t - args.start_s.unwrap_or(clean.span.first_s)),
+            attitude_sigma_deg: clean.navigating_from.map(|(_, s)| s),
+        },
     };
     if let Some(dir) = &args.out {
         write_out(&report, &traces, dir)?;
@@ -230,6 +265,14 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     }
     print_report(&d, &report, &clean, &nav);
     Ok(())
+}
+
+fn heading_name(h: &gins_fusion::nav::HeadingSource) -> &'static str {
+    match h {
+        gins_fusion::nav::HeadingSource::Fixed { .. } => "fixed",
+        gins_fusion::nav::HeadingSource::Gyrocompass => "by gyrocompassing",
+        gins_fusion::nav::HeadingSource::GnssCourse { .. } => "from the GNSS course",
+    }
 }
 
 /// Progress on stderr when `show`, a line rewritten at each whole percent.
@@ -318,6 +361,11 @@ fn print_report(d: &Dataset, report: &ReplayReport, clean: &crate::eval::replay:
             axes(arw, gins_fusion::units::DEG_PER_SQRT_H, 2),
             axes(vrw, gins_fusion::units::M_PER_S_PER_SQRT_H, 3)
         );
+    }
+    let a = &report.alignment;
+    match (a.navigating_after_s, a.attitude_sigma_deg) {
+        (Some(after), Some(sigma)) => println!("alignment: {}; navigating {after:.1} s after the start, attitude σ {sigma:.2}°", a.mode_used),
+        _ => println!("alignment: {}; never navigating", a.mode_used),
     }
     println!();
     let mut t = Table::new(["outage (s)", "windows", "mean max horizontal (m)", "worst window (m)", "worst error/σ", "inside 3σ"]);

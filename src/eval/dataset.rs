@@ -65,6 +65,10 @@ pub struct Dataset {
     pub navigator: NavigatorSettings,
     /// The scoring schedule.
     pub outages: OutageScoring,
+    /// Begin the replay at this GNSS time (s): everything earlier in the files is skipped, as
+    /// if the recording started there, moving or not (`gins replay --start-s`; not a file key).
+    #[serde(skip)]
+    pub start_s: Option<f64>,
 }
 
 /// The outage schedule of the scoring.

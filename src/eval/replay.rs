@@ -20,7 +20,7 @@ use crate::input::recording::Event;
 use crate::report::solution::SolutionWriter;
 use anyhow::Context;
 use gins_fusion::eskf::control::Outcome;
-use gins_fusion::eskf::state::POS;
+use gins_fusion::eskf::state::{ATT, POS};
 use gins_fusion::eskf::MeasurementKind;
 use gins_fusion::gnss_fix::{FixType, GnssFix};
 use gins_fusion::nav::{Mode, Navigator, NavigatorConfig};
@@ -108,6 +108,8 @@ pub struct Pass {
     pub trace: Trace,
     /// The GNSS file's span.
     pub span: GnssSpan,
+    /// The first sample navigating (GNSS-aided), and the attitude σ then (largest axis, deg).
+    pub navigating_from: Option<(f64, f64)>,
 }
 
 /// Replay the data once with `windows` withheld.
@@ -134,8 +136,24 @@ pub fn pass(
     let mut span = GnssSpan::default();
     let imu_bytes = std::fs::metadata(&d.imu).map_or(0, |m| m.len()).max(1) as f64;
     let mut recording = d.recording()?;
+    let start_s = d.start_s.unwrap_or(f64::NEG_INFINITY);
+    let mut navigating_from = None;
+    // A refused row has no usable time: before the first sample at the start, it is skipped.
+    let mut reached_start = !start_s.is_finite();
     while let Some(event) = recording.next() {
-        let sample = match event? {
+        let event = event?;
+        let before_start = match &event {
+            Event::Gnss(f) | Event::TrailingGnss(f) => f.t_s < start_s,
+            Event::Imu(s) => {
+                reached_start |= s.t_s >= start_s;
+                !reached_start
+            }
+            Event::ImuRefused(_) => !reached_start,
+        };
+        if before_start {
+            continue;
+        }
+        let sample = match event {
             Event::Gnss(f) => {
                 if !windows.iter().any(|w| w.contains(f.t_s)) {
                     navigator.push_gnss(&f);
@@ -175,6 +193,10 @@ pub fn pass(
             w.write(f).context("cannot write the solution")?;
         }
         let Some(filter) = navigator.filter() else { continue };
+        if navigating_from.is_none() && navigator.mode() == Mode::Navigating {
+            let sigma_att = (ATT.start..ATT.end).map(|i| filter.sigma(i)).fold(0.0, f64::max);
+            navigating_from = Some((sample.t_s, sigma_att.to_degrees()));
+        }
         let n = &filter.nominal().nav;
         let sigma_h = || filter.sigma(POS.start).hypot(filter.sigma(POS.start + 1));
         let here = SolutionSample { t_s: n.t_s, position: n.position, q_nb: n.q_nb };
@@ -200,6 +222,7 @@ pub fn pass(
         gnss_rejected_by_reason: rejected_by_reason,
         gnss_innovations: innovations,
         trace,
+        navigating_from,
     })
 }
 
