@@ -268,33 +268,29 @@ fn replay_of_the_drive_scores_against_rtk() {
     assert!(after > 33.0 && after < 60.0 && a["attitude_sigma_deg"].as_f64().unwrap() > 0.0, "{a}");
 }
 
-/// `gins replay --start-s`: the drive begun moving — at 243400 (9.6 m/s), 243550 (16 m/s) and
-/// 243620 (the parking lot's turns, 5 m/s), general mode. The files before the start are
-/// skipped; the navigator aligns in motion by velocity matching and navigates within 5 s
-/// (issue 20's bar), within 3 cm of RTK with GNSS, and every later window stays inside 3σ.
+/// `gins replay --start-s`: the drive begun at 243400 s, at 9.6 m/s. The files before it are
+/// skipped; the navigator sees a moving car and does not level on it (no rest follows that
+/// is long enough), so it never navigates, no window is scored, and the report says so.
+/// In-motion alignment (issue 20) is what will make it navigate.
 #[test]
-fn a_replay_started_on_the_move_aligns_in_motion() {
-    for start in ["243400", "243550", "243620"] {
-        let out = Command::new(env!("CARGO_BIN_EXE_gins"))
-            .current_dir(env!("CARGO_MANIFEST_DIR"))
-            .args(["replay", "--config", "config/datasets/rtklib-drive.toml", "--json", "--start-s", start])
-            .output()
-            .unwrap();
-        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-        let a = &v["alignment"];
-        assert_eq!(a["start_s"].as_f64().unwrap().to_string(), start);
-        assert!(a["mode_used"].as_str().unwrap().starts_with("in motion"), "{a}");
-        assert!(a["navigating_after_s"].as_f64().unwrap() < 5.0, "{start}: {a}");
-        assert!(v["rms_horizontal_m_with_gnss"].as_f64().unwrap() < 0.03, "{start}: {}", v["rms_horizontal_m_with_gnss"]);
-        let outages = v["outages"].as_array().unwrap();
-        assert!(!outages.is_empty());
-        for o in outages {
-            assert_eq!(o["inside_3_sigma"], o["windows"].as_array().unwrap().len(), "{start}: {o}");
-        }
-        // The samples before the start were skipped (the drive has 55 128).
-        assert!(v["pass_without_outages"]["imu_samples"].as_u64().unwrap() < 42_500, "{start}");
-    }
+fn a_replay_started_on_the_move_does_not_level_on_it() {
+    let out = Command::new(env!("CARGO_BIN_EXE_gins"))
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .args(["replay", "--config", "config/datasets/rtklib-drive.toml", "--json", "--start-s", "243400"])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let a = &v["alignment"];
+    assert_eq!(a["start_s"], 243_400.0);
+    assert!(a["navigating_after_s"].is_null(), "{a}");
+    assert!(v["outages"].as_array().unwrap().is_empty());
+    let pass = &v["pass_without_outages"];
+    // 243400 → the file's end (≈ 243810) at 4 Hz: ≈ 1640 epochs, every one before alignment.
+    let rejected = pass["gnss_rejected_by_reason"]["not_aligned"].as_u64().unwrap();
+    assert!(pass["gnss_fused"] == 0 && (1550..1700).contains(&rejected), "{pass}");
+    // The 138 s before the start (13 800 of the 55 128 samples) were skipped.
+    assert!((40_000..42_500).contains(&pass["imu_samples"].as_u64().unwrap()), "{pass}");
 }
 
 /// The drive with gins configured as the peer filter (its noise figures, RTKLIB's σ as

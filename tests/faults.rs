@@ -47,6 +47,25 @@ kind = "straight"
 duration_s = 45
 "#;
 
+/// The flight above, then a stop of 15 s and away again: a daemon started on the move can
+/// level only at the stop (and take its heading from the course after it).
+const WITH_A_STOP: &str = r#"
+[[segment]]
+kind = "accelerate"
+duration_s = 8
+to_speed_m_per_s = 0
+[[segment]]
+kind = "static"
+duration_s = 15
+[[segment]]
+kind = "accelerate"
+duration_s = 8
+to_speed_m_per_s = 10
+[[segment]]
+kind = "straight"
+duration_s = 20
+"#;
+
 /// The autopilot booted this long before the flight's time 0 (s).
 const BOOT_OFFSET_S: f64 = 5.0;
 /// Unix time at boot (µs): 2025-12-06.
@@ -120,9 +139,9 @@ fn gps_raw_int(f: &GnssFix, time_usec: u64) -> MavMessage {
     })
 }
 
-/// The flight as `autopilot` sends it, with `fault`.
-fn flight(autopilot: Autopilot, fault: Fault) -> Flight {
-    let scenario: Scenario = toml::from_str(SCENARIO).unwrap();
+/// The flight as `autopilot` sends it, with `fault`; `more` segments after [`SCENARIO`]'s.
+fn flight(autopilot: Autopilot, fault: Fault, more: &str) -> Flight {
+    let scenario: Scenario = toml::from_str(&format!("{SCENARIO}{more}")).unwrap();
     let trajectory = scenario.trajectory().unwrap();
     let spec = gins::config::load_catalog(None).unwrap().resolve("icm42688p").unwrap();
     let mut unit = ImuErrorModel::new(&spec, 11);
@@ -261,6 +280,11 @@ impl Run {
 
 /// Fly `fault` into a daemon with `mavlink` settings.
 async fn run(autopilot: Autopilot, fault: Fault, mavlink: &str) -> Run {
+    run_flight(autopilot, fault, mavlink, "").await
+}
+
+/// The same, with `more` segments flown after [`SCENARIO`]'s.
+async fn run_flight(autopilot: Autopilot, fault: Fault, mavlink: &str, more: &str) -> Run {
     let (port, udp) = (free_port(false), free_port(true));
     let name = format!("fault{udp}");
     let text = format!(
@@ -293,7 +317,7 @@ async fn run(autopilot: Autopilot, fault: Fault, mavlink: &str) -> Run {
         .await
         .unwrap();
 
-    let flight = flight(autopilot, fault);
+    let flight = flight(autopilot, fault, more);
     let sender = tokio::net::UdpSocket::bind("127.0.0.1:0").await.unwrap();
     sender.connect(("127.0.0.1", udp)).await.unwrap();
     let header = mavlink::MavHeader { system_id: 1, component_id: 1, sequence: 0 };
@@ -382,17 +406,20 @@ async fn a_silence_is_bridged_with_an_honest_sigma_or_the_solution_resumes_at_th
 }
 
 /// A daemon started on a moving vehicle, in a 6 °/s turn (a companion computer rebooted
-/// mid-flight). Levelling there would take the turn rate for the gyro bias and tilt by the
-/// centripetal acceleration; the fixes' velocity shows the motion, so it aligns in motion
-/// instead (velocity matching over a second, the heading from the course) and navigates
-/// within 2 s, honest throughout.
+/// mid-flight): levelling there would take the turn rate for the gyro bias and tilt by the
+/// centripetal acceleration (with the gyro-bias bound check alone, which a slow part of the
+/// turn passes, the states reached 209 m of error against a 3σ_h of 24 m). The fixes'
+/// velocity shows the motion, so the levelling starts again at each, and the first
+/// state comes after the stop, levelled on it, headed by the course after it: honest, but
+/// late (to navigate within seconds of such a start needs in-motion alignment: issue 20).
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
-async fn a_daemon_started_on_a_moving_vehicle_aligns_in_motion() {
-    let r = run(Autopilot::Px4, Fault::StartAt(52.0), PX4).await;
-    r.assert_kept_running_and_honest_with(450);
-    assert_eq!(r.summary.navigator.in_motion_alignments, 1, "{:?}", r.summary.navigator);
-    let first = Run::flight_t(r.states.iter().find(|s| s.mode == Mode::Navigating).unwrap());
-    assert!(first < 54.0, "navigating at {first} s, started at 52 s");
+async fn a_daemon_started_on_a_moving_vehicle_levels_only_at_rest() {
+    let r = run_flight(Autopilot::Px4, Fault::StartAt(52.0), PX4, WITH_A_STOP).await;
+    r.assert_kept_running_and_honest_with(100);
+    assert!(r.summary.navigator.levelling_restarts > 100, "{:?}", r.summary.navigator);
+    let first = Run::flight_t(&r.states[0]);
+    // The stop is 118–133 s; away again at 5 m/s (the course's minimum) near 137 s.
+    assert!(first > 133.0 && first < 140.0, "first state at {first} s");
 }
 
 /// ArduPilot's Unix-time GPS stamps read as if on the boot clock (`gnss_time` left at its

@@ -251,10 +251,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         peak_rss_kb: peak_rss_kb(),
         alignment: AlignmentReport {
             start_s: args.start_s,
-            mode_used: match clean.counters.in_motion_alignments {
-                0 => format!("static levelling at rest, heading {}", heading_name(&nav.alignment.heading)),
-                _ => "in motion: velocity matching, heading from the GNSS course".into(),
-            },
+            mode_used: format!("static levelling at rest, heading {}", heading_name(&nav.alignment.heading)),
             navigating_after_s: clean.navigating_from.map(|(t, _)| t - args.start_s.unwrap_or(clean.span.first_s)),
             attitude_sigma_deg: clean.navigating_from.map(|(_, s)| s),
         },

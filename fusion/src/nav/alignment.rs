@@ -7,12 +7,7 @@
 //! carries is the real one. Position comes from configuration or the first usable fix. The gyro
 //! bias starts at the mean rest rate less the Earth rate (only its vertical part when the
 //! heading is still unknown), with σ from what that cannot resolve.
-//!
-//! Levelling needs a rest, and is checked to have had one: a fix whose velocity is not zero
-//! within its σ, or a mean rate beyond the Earth rate and the sensor's largest bias, starts it
-//! again. A vehicle already moving is aligned in motion instead ([`super::in_motion`]).
 
-use super::in_motion::{self, MotionWindow};
 use super::{Mode, Navigator, Resume};
 use crate::attitude::{exp_rotation_vector, Euler};
 use crate::earth::{displaced, Geodetic, LocalEarth, OMEGA_IE_RAD_PER_S};
@@ -60,19 +55,6 @@ pub struct AlignmentConfig {
     pub position: Option<Geodetic>,
 }
 
-/// The initial σ of the filter's navigation states and gyro bias.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub(super) struct InitialSigma {
-    /// Position, NED (m).
-    pub pos: Vec3,
-    /// Velocity, NED (m/s).
-    pub vel: Vec3,
-    /// Attitude error about N, E, D (rad).
-    pub att: Vec3,
-    /// Gyro bias, body (rad/s).
-    pub gyro_bias: Vec3,
-}
-
 /// Roll and pitch of the mean specific force at rest (Groves 2013 eq. 5.101).
 pub(super) fn mean_level(dv: &Vec3) -> (f64, f64) {
     // f_b at rest is −g resolved in b: roll = atan2(−f_y, −f_z), pitch = atan2(f_x, √(f_y² + f_z²)).
@@ -102,9 +84,6 @@ impl Navigator {
     /// coarse attitude propagated until a heading is known; the filter starts once heading and
     /// position are.
     pub(super) fn align(&mut self, raw: &ImuSample) {
-        if let Some(w) = self.core.state.motion.as_mut() {
-            w.push(raw);
-        }
         let core = &mut self.core;
         core.state.mode = Mode::Aligning;
         if !core.state.leveled {
@@ -187,9 +166,6 @@ impl Navigator {
             }),
             _ => None,
         };
-        if !self.core.state.leveled && self.core.state.resume.is_none() && self.in_motion(fix, course) {
-            return;
-        }
         // After a gap: the course when there is one, else the last heading with its grown σ.
         let heading = course.or(self.core.state.resume.map(|r| (r.yaw_rad, r.sigma_yaw_rad)));
         if let (true, Some(v), Some((course, sigma_course))) = (self.core.state.leveled, fix.velocity, heading) {
@@ -207,56 +183,6 @@ impl Navigator {
             }
         }
         self.reject(fix.t_s, RejectReason::NotAligned);
-    }
-
-    /// A fix while moving and not levelled: open the velocity-matching window, or close it
-    /// and start the filter ([`super::in_motion`]); `true` when the filter started. Only with
-    /// the course as heading (`course`: its yaw and σ, when fast enough).
-    fn in_motion(&mut self, fix: &GnssFix, course: Option<(f64, f64)>) -> bool {
-        let (Some(v), Some((yaw, sigma_yaw))) = (fix.velocity, course) else {
-            self.core.state.motion = None;
-            return false;
-        };
-        if !self.moving(fix) {
-            self.core.state.motion = None;
-            return false;
-        }
-        let scale = self.config.gnss.sigma_scale;
-        let sigma_v = v.sigma_n_m_per_s.x.max(v.sigma_n_m_per_s.y) * scale;
-        let v_n = if v.has_down { v.v_eb_n_m_per_s } else { Vec3::new(v.v_eb_n_m_per_s.x, v.v_eb_n_m_per_s.y, 0.0) };
-        let Some(w) = self.core.state.motion else {
-            self.core.state.motion = Some(MotionWindow::new(fix.t_s, v_n, yaw, sigma_yaw, sigma_v));
-            return false;
-        };
-        let dt = fix.t_s - w.t0_s;
-        if dt < in_motion::WINDOW_S - 1e-6 {
-            return false;
-        }
-        self.core.state.motion = None;
-        let earth = LocalEarth::at(fix.position.lat_rad, fix.position.h_m);
-        let alpha = v_n - w.v0_n - earth.g_n * dt;
-        let Some((roll, pitch)) = in_motion::tilt_matching(&alpha, &w.beta_b0, w.course0_rad) else { return false };
-        let q_nb = Euler { yaw_rad: w.course0_rad, pitch_rad: pitch, roll_rad: roll }.to_q_nb() * w.q_b0b;
-        // The gyro bias is unknown in motion: the datasheet's turn-on σ, integrated over the
-        // window into the attitude too.
-        let bias_bound = self.config.imu_limits.gyro_bias_bound_rad_per_s / (3.0 * 3f64.sqrt());
-        let sigma_bg = if bias_bound.is_finite() { bias_bound } else { self.config.noise.gyro_bias_initial_sigma };
-        let g = earth.g_n.z;
-        let tilt = (w.sigma_v0.hypot(sigma_v) / (g * dt)).hypot(sigma_bg * dt).hypot(self.config.noise.accel_bias_initial_sigma / g);
-        let sigma_att = Vec3::new(tilt, tilt, w.sigma_yaw0_rad.hypot(sigma_bg * dt));
-        let t = self.core.state.last_imu_t_s.unwrap_or(fix.t_s);
-        let lever_n = q_nb.transform_vector(&self.config.lever_arm_b_m);
-        let position = displaced(&fix.position, &(v.v_eb_n_m_per_s * (t - fix.t_s) - lever_n));
-        let nav = NavState { t_s: t, position, v_eb_n: v_n, q_nb };
-        let sigma = InitialSigma { pos: fix.sigma_pos_n_m * scale, vel: Vec3::repeat(sigma_v), att: sigma_att, gyro_bias: Vec3::repeat(sigma_bg) };
-        self.start_filter(nav, Vec3::zeros(), &sigma);
-        self.counters.in_motion_alignments += 1;
-        self.core.state.last_gnss_fused_s = Some(fix.t_s);
-        self.core.state.mode = Mode::Navigating;
-        let mut d = Diagnostic::rejected_early(fix.t_s, MeasurementKind::GnssPosition, RejectReason::NotAligned);
-        d.outcome = Outcome::Reset;
-        self.diagnostics.push(d);
-        true
     }
 
     /// Heading and its σ by gyrocompassing the rest period (Groves 2013 eq. 5.103).
@@ -320,29 +246,19 @@ impl Navigator {
         let propagated = (white_h.powi(2) * core.state.coarse_s + (bias_h * core.state.coarse_s).powi(2)).sqrt();
         let resumed = core.state.resume.take().map_or(0.0, |r| r.sigma_tilt_rad);
         let tilt = (noise.accel_bias_initial_sigma / earth.g_n.z).max(1e-4).hypot(propagated).hypot(resumed);
-        let gyro_bias = mean_rate_b - c_bn * earth.omega_ie_n();
-        let sigma = InitialSigma { pos: sigma_pos, vel: sigma_vel, att: Vec3::new(tilt, tilt, sigma_yaw), gyro_bias: gyro_bias_sigma };
-        self.start_filter(nav, gyro_bias, &sigma);
-    }
-
-    /// Start the filter at `nav` with the gyro bias `gyro_bias` and the σ given; the
-    /// accelerometer bias and the scale factors at zero with their datasheet σ.
-    pub(super) fn start_filter(&mut self, nav: NavState, gyro_bias: Vec3, sigma: &InitialSigma) {
-        let noise = self.config.noise;
         let mut p0 = [0.0; N];
         let mut set = |b: std::ops::Range<usize>, v: Vec3| b.zip(v.iter()).for_each(|(i, s)| p0[i] = s * s);
-        set(POS, sigma.pos);
-        set(VEL, sigma.vel);
-        set(ATT, sigma.att);
-        set(BG, sigma.gyro_bias);
+        set(POS, sigma_pos);
+        set(VEL, sigma_vel);
+        set(ATT, Vec3::new(tilt, tilt, sigma_yaw));
+        set(BG, gyro_bias_sigma);
         set(BA, Vec3::repeat(noise.accel_bias_initial_sigma));
         if noise.scale_states {
             set(SG, Vec3::repeat(noise.gyro_scale_sigma));
             set(SA, Vec3::repeat(noise.accel_scale_sigma));
         }
         let mut nominal = Nominal::new(nav);
-        nominal.gyro_bias_rad_per_s = gyro_bias;
-        let core = &mut self.core;
+        nominal.gyro_bias_rad_per_s = mean_rate_b - c_bn * earth.omega_ie_n();
         core.filter = Some(ErrorStateFilter::new(nominal, &p0, noise, self.config.covariance_every));
         core.state.mode = Mode::Coasting;
     }

@@ -28,7 +28,6 @@ use std::collections::VecDeque;
 
 pub mod aid;
 pub mod alignment;
-pub mod in_motion;
 pub mod rewind;
 pub mod settings;
 pub mod stillness;
@@ -235,8 +234,6 @@ struct CoreState {
     /// After an IMU gap too long to bridge: the attitude when the data stopped, to resume
     /// from at the next fix.
     resume: Option<Resume>,
-    /// While moving before alignment: the velocity-matching window ([`in_motion`]).
-    motion: Option<in_motion::MotionWindow>,
 }
 
 /// What is kept of a solution dropped at an IMU gap ([`Navigator::resume_after_gap`]).
@@ -328,9 +325,6 @@ pub struct NavCounters {
     /// sensor's largest bias.
     #[serde(default)]
     pub levelling_restarts: u64,
-    /// Alignments in motion, by velocity matching ([`in_motion`]).
-    #[serde(default)]
-    pub in_motion_alignments: u64,
 }
 
 /// The navigator (module docs).
@@ -397,7 +391,6 @@ impl Navigator {
                     samples: 0,
                     accel_clipped_t_s: None,
                     resume: None,
-                    motion: None,
                 },
             },
             config,
