@@ -24,6 +24,7 @@ fn experiment(outages: Vec<(f64, f64)>) -> Experiment {
         receiver,
         sample_every_s: 1.0,
         fuse_at_arrival: false,
+        start_s: 0.0,
     }
 }
 

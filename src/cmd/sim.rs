@@ -24,6 +24,10 @@ pub struct Args {
     /// Seed of the first run (run i uses seed + i).
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// Join the scenario at this time (s): the navigator starts in flight, moving (outage
+    /// windows before it are not scored).
+    #[arg(long, value_name = "S", default_value_t = 0.0)]
+    pub start_s: f64,
     /// Outage schedule (none | windows:START+DUR,... | periodic:... | random:...); default:
     /// 10, 30 and 60 s windows spread over the flight.
     #[arg(long, value_name = "SPEC")]
@@ -105,6 +109,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         None => default_outages(scenario.duration_s()),
     };
     receiver.validate()?;
+    anyhow::ensure!(args.start_s.is_finite() && (0.0..scenario.duration_s()).contains(&args.start_s), "--start-s {}: must be in 0..{} s (the scenario)", args.start_s, scenario.duration_s());
     let mut settings = match &args.navigator {
         Some(path) => crate::config::load_navigator_settings(path)?,
         None => NavigatorSettings::default(),
@@ -124,6 +129,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         receiver,
         sample_every_s: 1.0,
         fuse_at_arrival: false,
+        start_s: args.start_s,
     };
     let started = std::time::Instant::now();
     let show_progress = !args.json && args.runs > 1;

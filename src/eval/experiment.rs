@@ -40,6 +40,10 @@ pub struct Experiment {
     /// The naive baseline for latency experiments: stamp each fix with its arrival time
     /// instead of its time of validity.
     pub fuse_at_arrival: bool,
+    /// The navigator joins the scenario at this time (s; 0: from its start): a start in
+    /// flight. The sensor and receiver run from 0 all the same, so a run's noise is the same
+    /// whatever the start; outage windows that begin before it are not scored.
+    pub start_s: f64,
 }
 
 /// One sampled epoch of one run.
@@ -117,7 +121,7 @@ pub fn run_once(x: &Experiment, seed: u64) -> anyhow::Result<RunResult> {
     let [imu_seed, receiver_seed] = gins_fusion::sim::run_seeds(seed);
     let mut unit = ImuErrorModel::new(&x.sensor, imu_seed);
     let mut receiver = SimReceiver::new(x.receiver.clone(), receiver_seed, 0.0, trajectory.duration_s)?;
-    let windows: Vec<Window> = receiver.outages().windows().to_vec();
+    let windows: Vec<Window> = receiver.outages().windows().iter().filter(|w| w.start_s >= x.start_s).copied().collect();
     let mut nav = Navigator::new(x.navigator);
     let mut in_flight: VecDeque<SimulatedFix> = VecDeque::new();
     let mut out = RunResult {
@@ -144,8 +148,12 @@ pub fn run_once(x: &Experiment, seed: u64) -> anyhow::Result<RunResult> {
     for epoch in truth {
         k += 1;
         let measured = unit.apply(&epoch.imu)?;
+        let observed = receiver.observe(&epoch.state);
+        if epoch.state.t_s < x.start_s {
+            continue;
+        }
         nav.push_imu(&measured).map_err(|e| anyhow::anyhow!("IMU sample {k}: {e}"))?;
-        if let Some(f) = receiver.observe(&epoch.state) {
+        if let Some(f) = observed {
             in_flight.push_back(f);
         }
         while in_flight.front().is_some_and(|f| f.arrival_s <= epoch.state.t_s + 1e-9) {
