@@ -150,6 +150,35 @@ async fn sim_states_match_the_truth_within_sigma_and_the_token_comes_and_goes() 
     assert!(mean_sq < 2.5, "mean squared normalized error {mean_sq:.2}");
 }
 
+/// The embedded default — what `gins run` does on a fresh machine — shows a navigating state
+/// about 16 s of input time after it starts (issue 20: a working navigator within ~15 s of a
+/// first run), and its states match the truth within their σ (at ten times real time here).
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn the_embedded_default_navigates_within_twenty_seconds() {
+    let port = free_tcp_port();
+    let mut cfg = DaemonConfig::load(None).unwrap();
+    cfg.zenoh.listen = Some(vec![format!("tcp/127.0.0.1:{port}")]);
+    cfg.publish.log_status = false;
+    cfg.sources[0].set_speed(gins::daemon::config::Speed::Factor(10.0));
+    cfg.duration_s = Some(40.0);
+    let keys = Keys::new(&cfg.prefix());
+    let (_stop, daemon) = start(cfg);
+    let session = connect_alive(port, &keys).await;
+    let states: Arc<Mutex<Vec<State>>> = Arc::default();
+    let _sub = session.declare_subscriber(&keys.state).callback(collect(&states)).await.unwrap();
+    daemon.await.unwrap().unwrap();
+    let states = states.lock().unwrap().clone();
+    let first = states.iter().find(|s| s.mode == Mode::Navigating).expect("navigating");
+    let joined_s = 51.0;
+    assert!(first.t_s - joined_s < 20.0, "navigating {:.1} s after the start", first.t_s - joined_s);
+    let truth = sim_truth(joined_s + 40.0);
+    for s in states.iter().filter(|s| s.mode == Mode::Navigating) {
+        let (_, p) = truth[truth.partition_point(|(t, _)| *t < s.t_s - 1e-6)];
+        let e = curvilinear_difference_n(&Geodetic::from_deg(s.lat_deg, s.lon_deg, s.h_m), &p);
+        assert!(e.xy().norm() < 3.0 * s.sigma_pos_n_m[0].hypot(s.sigma_pos_n_m[1]), "at {}: {e:?}", s.t_s);
+    }
+}
+
 /// A level, stationary IMU at `p` (yaw 0): Earth rate and the reaction to gravity.
 fn at_rest(p: &Geodetic) -> (Vec3, Vec3) {
     let e = LocalEarth::at(p.lat_rad, p.h_m);

@@ -178,6 +178,9 @@ pub enum SourceConfig {
         /// Seed of the sensor and receiver noise.
         #[serde(default = "default_seed")]
         seed: u64,
+        /// Join the scenario at this time (s): what comes before is flown but not sent.
+        #[serde(default)]
+        start_s: f64,
         /// Pace.
         #[serde(default = "real_time")]
         speed: Speed,

@@ -26,6 +26,9 @@ pub struct SimSource {
     pub seed: u64,
     /// Pace.
     pub speed: Speed,
+    /// The scenario is sent from this time on (s); before it, it is flown (the noise is the
+    /// same whatever the start) but nothing is sent.
+    pub start_s: f64,
 }
 
 impl SimSource {
@@ -39,7 +42,7 @@ impl SimSource {
             None => crate::eval::experiment::default_outages(scenario.duration_s()),
         };
         receiver.validate()?;
-        Ok(Self { scenario, sensor, receiver, seed, speed })
+        Ok(Self { scenario, sensor, receiver, seed, speed, start_s: 0.0 })
     }
 
     /// Fly the scenario into the queue on the calling (blocking) thread; returns at its end,
@@ -55,6 +58,12 @@ impl SimSource {
         let mut pacer = Pacer::new(self.speed);
         for epoch in truth {
             let t = epoch.state.t_s;
+            if t < self.start_s {
+                // Flown, not sent: the sensor's and receiver's noise stay those of the run.
+                let _ = unit.apply(&epoch.imu);
+                let _ = receiver.observe(&epoch.state);
+                continue;
+            }
             if !pacer.wait(t, cancel) {
                 return Ok(());
             }
