@@ -91,10 +91,7 @@ enum Prepared {
 async fn prepare(s: &SourceConfig, catalog: &Catalog) -> anyhow::Result<Prepared> {
     Ok(match s {
         SourceConfig::Sim { scenario, sensor, gnss_rate_hz, outages, latency_s, seed, start_s, speed } => {
-            let mut sim = source::sim::SimSource::new(scenario, catalog.resolve(sensor)?, *gnss_rate_hz, outages.as_deref(), *latency_s, *seed, *speed)?;
-            anyhow::ensure!(start_s.is_finite() && (0.0..sim.scenario.duration_s()).contains(start_s), "sim source: start_s = {start_s}: must be in 0..{} s (the scenario)", sim.scenario.duration_s());
-            sim.start_s = *start_s;
-            Prepared::Sim(Box::new(sim))
+            Prepared::Sim(Box::new(source::sim::SimSource::new(scenario, catalog.resolve(sensor)?, *gnss_rate_hz, outages.as_deref(), *latency_s, *seed, *start_s, *speed)?))
         }
         SourceConfig::Replay { gnss, speed, .. } => {
             let r = s.replay_imu().context("a replay source")?;

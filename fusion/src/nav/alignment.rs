@@ -169,18 +169,16 @@ impl Navigator {
         // After a gap: the course when there is one, else the last heading with its grown σ.
         let heading = course.or(self.core.state.resume.map(|r| (r.yaw_rad, r.sigma_yaw_rad)));
         if let (true, Some(v), Some((course, sigma_course))) = (self.core.state.leveled, fix.velocity, heading) {
-            {
-                let scale = self.config.gnss.sigma_scale;
-                let t = self.core.state.last_imu_t_s.unwrap_or(fix.t_s);
-                let position = displaced(&fix.position, &(v.v_eb_n_m_per_s * (t - fix.t_s)));
-                self.start(position, fix.sigma_pos_n_m * scale, v.v_eb_n_m_per_s, v.sigma_n_m_per_s * scale, course, sigma_course, t);
-                self.core.state.last_gnss_fused_s = Some(fix.t_s);
-                self.core.state.mode = Mode::Navigating;
-                let mut d = Diagnostic::rejected_early(fix.t_s, MeasurementKind::GnssPosition, RejectReason::NotAligned);
-                d.outcome = Outcome::Reset;
-                self.diagnostics.push(d);
-                return;
-            }
+            let scale = self.config.gnss.sigma_scale;
+            let t = self.core.state.last_imu_t_s.unwrap_or(fix.t_s);
+            let position = displaced(&fix.position, &(v.v_eb_n_m_per_s * (t - fix.t_s)));
+            self.start(position, fix.sigma_pos_n_m * scale, v.v_eb_n_m_per_s, v.sigma_n_m_per_s * scale, course, sigma_course, t);
+            self.core.state.last_gnss_fused_s = Some(fix.t_s);
+            self.core.state.mode = Mode::Navigating;
+            let mut d = Diagnostic::rejected_early(fix.t_s, MeasurementKind::GnssPosition, RejectReason::NotAligned);
+            d.outcome = Outcome::Reset;
+            self.diagnostics.push(d);
+            return;
         }
         self.reject(fix.t_s, RejectReason::NotAligned);
     }

@@ -252,7 +252,7 @@ pub(crate) struct Resume {
 pub const ACCEL_CLIP_HOLD_S: f64 = 0.5;
 
 /// This many fixes in a row refused for their time make a clock mismatch
-/// ([`Navigator::clock_mismatch`]): one is a stray stamp, a run is a wrong time base.
+/// ([`ClockCheck::mismatch`]): one is a stray stamp, a run is a wrong time base.
 pub const CLOCK_MISMATCH_AFTER: u32 = 5;
 
 impl Core {
@@ -317,7 +317,7 @@ pub struct NavCounters {
     /// Their total length (ms).
     #[serde(default)]
     pub imu_gap_ms: u64,
-    /// Gaps too long to bridge: the filter was dropped and alignment started again.
+    /// Gaps too long to bridge: the solution was dropped and resumed at the next fix.
     #[serde(default)]
     pub imu_gaps_realigned: u64,
     /// Static levellings started again because the vehicle was not at rest: a fix's velocity

@@ -33,8 +33,10 @@ pub struct SimSource {
 
 impl SimSource {
     /// Resolve the configuration (scenario, outage schedule) before starting.
-    pub fn new(scenario: &str, sensor: gins_fusion::imu::spec::ImuSpec, gnss_rate_hz: f64, outages: Option<&str>, latency_s: f64, seed: u64, speed: Speed) -> anyhow::Result<Self> {
+    #[allow(clippy::too_many_arguments, reason = "the source table's keys, one each")]
+    pub fn new(scenario: &str, sensor: gins_fusion::imu::spec::ImuSpec, gnss_rate_hz: f64, outages: Option<&str>, latency_s: f64, seed: u64, start_s: f64, speed: Speed) -> anyhow::Result<Self> {
         let scenario = load_scenario(scenario)?;
+        anyhow::ensure!(start_s.is_finite() && (0.0..scenario.duration_s()).contains(&start_s), "start_s = {start_s}: must be in 0..{} s (the scenario)", scenario.duration_s());
         let mut receiver = SimReceiverConfig::white(gnss_rate_hz);
         receiver.latency_s = latency_s;
         receiver.outages = match outages {
@@ -42,7 +44,7 @@ impl SimSource {
             None => crate::eval::experiment::default_outages(scenario.duration_s()),
         };
         receiver.validate()?;
-        Ok(Self { scenario, sensor, receiver, seed, speed, start_s: 0.0 })
+        Ok(Self { scenario, sensor, receiver, seed, speed, start_s })
     }
 
     /// Fly the scenario into the queue on the calling (blocking) thread; returns at its end,
