@@ -246,8 +246,17 @@ fn replay_of_the_drive_scores_against_rtk() {
             }
             assert!(w["max_normalized_horizontal"].as_f64().unwrap() <= 3.0, "{w}");
             assert!(w["max_horizontal_m"].as_f64().unwrap() <= 3.0 * w["sigma_at_max_horizontal_m"].as_f64().unwrap(), "{w}");
+            // Once GNSS is back, the first fixes are fused and the error is inside 3σ within
+            // 2 s (issue 19's bar), with nothing refused over the 10 s after (the last
+            // window's interval is cut short by the file's end: 18 epochs).
+            let after = &w["after_window"];
+            assert!(after["back_inside_3_sigma_s"].as_f64().unwrap() <= 2.0 && after["fixes_refused"] == 0 && after["epochs"].as_u64().unwrap() >= 15, "{w}");
         }
+        // The scored pass's refusals: the same 8 float epochs, none gated.
+        let rejected = o["gnss_rejected_by_reason"].as_object().unwrap();
+        assert!(rejected["fix_type"] == 8 && !rejected.contains_key("gate"), "{o}");
     }
+    assert!(v["reference"].as_str().unwrap().contains("RTK-fixed"), "{}", v["reference"]);
     let mean_max = |i: usize| outages[i]["mean_max_horizontal_m"].as_f64().unwrap();
     assert!(mean_max(0) < 4.3 && mean_max(1) < 37.0, "10 s {:.2} m, 30 s {:.1} m", mean_max(0), mean_max(1));
     assert!(v["rms_horizontal_m_with_gnss"].as_f64().unwrap() < 0.09);
@@ -266,6 +275,69 @@ fn replay_of_the_drive_scores_against_rtk() {
     assert!(a["start_s"].is_null() && a["mode_used"].as_str().unwrap().contains("GNSS course"), "{a}");
     let after = a["navigating_after_s"].as_f64().unwrap();
     assert!(after > 33.0 && after < 60.0 && a["attitude_sigma_deg"].as_f64().unwrap() > 0.0, "{a}");
+}
+
+/// A dataset's `reference = FILE`: the drive scored against a CSV trajectory made of its own
+/// RTK-fixed epochs moved 1 m north, with the attitude of gins's solution turned 2° in yaw.
+/// The GNSS input is unchanged, so the solution is the same; the scores are against the CSV:
+/// an RMS with GNSS of 1 m and an attitude RMS of 2°, the same epochs scored in each window
+/// as against the RTK, and every window's max within 1 m of its max against the RTK.
+#[test]
+fn an_independent_reference_file_is_what_the_replay_scores_against() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let dir = scratch_dir("reference");
+    let solution = dir.join("solution.csv");
+    let run = |config: &std::path::Path, extra: &[&str]| {
+        let out = Command::new(env!("CARGO_BIN_EXE_gins")).current_dir(root).args(["replay", "--json", "--config"]).arg(config).args(extra).output().unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        serde_json::from_slice::<serde_json::Value>(&out.stdout).unwrap()
+    };
+    let drive = root.join("config/datasets/rtklib-drive.toml");
+    let against_rtk = run(&drive, &["--solution", solution.to_str().unwrap()]);
+    // The solution's attitude by time (100 Hz), to give the reference epochs an attitude.
+    let text = std::fs::read_to_string(&solution).unwrap();
+    let columns: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+    let col = |name: &str| columns.iter().position(|c| *c == name).unwrap();
+    let (t, roll, pitch, yaw) = (col("t_s"), col("roll_deg"), col("pitch_deg"), col("yaw_deg"));
+    let attitudes: Vec<[f64; 4]> = text
+        .lines()
+        .skip(1)
+        .map(|l| {
+            let v: Vec<f64> = l.split(',').map(|x| x.parse().unwrap()).collect();
+            [v[t], v[roll], v[pitch], v[yaw]]
+        })
+        .collect();
+    let mut csv = String::from("gps_time_s,lat_deg,lon_deg,h_m,roll_deg,pitch_deg,yaw_deg\n");
+    let mut fixes = gins::input::gnss_file::GnssStream::open(&root.join("data/rtklib-drive/gnss_1934_sf.pos")).unwrap();
+    while let Some(f) = fixes.next_fix().unwrap() {
+        if f.fix != gins_fusion::gnss_fix::FixType::RtkFixed {
+            continue;
+        }
+        let north = gins_fusion::earth::displaced(&f.position, &gins_fusion::Vec3::new(1.0, 0.0, 0.0));
+        let i = attitudes.partition_point(|a| a[0] < f.t_s).min(attitudes.len() - 1);
+        let a = if i > 0 && f.t_s - attitudes[i - 1][0] < attitudes[i][0] - f.t_s { attitudes[i - 1] } else { attitudes[i] };
+        let (lat, lon) = (north.lat_rad.to_degrees(), north.lon_rad.to_degrees());
+        csv += &format!("{:.3},{lat:.10},{lon:.10},{:.4},{},{},{}\n", f.t_s, north.h_m, a[1], a[2], a[3] + 2.0);
+    }
+    std::fs::write(dir.join("reference.csv"), csv).unwrap();
+    let config = std::fs::read_to_string(&drive).unwrap().replace("gnss = \"data/rtklib-drive/gnss_1934_sf.pos\"\n", &format!("gnss = \"data/rtklib-drive/gnss_1934_sf.pos\"\nreference = {:?}\n", dir.join("reference.csv")));
+    assert!(config.contains("reference ="));
+    std::fs::write(dir.join("drive.toml"), config).unwrap();
+    let against_csv = run(&dir.join("drive.toml"), &[]);
+    assert!(against_csv["reference"].as_str().unwrap().ends_with("reference.csv"));
+    let rms = against_csv["rms_horizontal_m_with_gnss"].as_f64().unwrap();
+    assert!((rms - 1.0).abs() < 0.05, "RMS with GNSS {rms} m against a reference 1 m north");
+    let attitude = against_csv["rms_attitude_deg_with_gnss"].as_f64().unwrap();
+    assert!((attitude - 2.0).abs() < 0.2, "attitude RMS {attitude}° against a reference turned 2°");
+    assert!(against_rtk.get("rms_attitude_deg_with_gnss").is_none(), "an RTK reference has no attitude");
+    for (a, b) in against_rtk["outages"].as_array().unwrap().iter().zip(against_csv["outages"].as_array().unwrap()) {
+        for (wa, wb) in a["windows"].as_array().unwrap().iter().zip(b["windows"].as_array().unwrap()) {
+            assert_eq!(wa["epochs"], wb["epochs"], "{wa} {wb}");
+            let (ma, mb) = (wa["max_horizontal_m"].as_f64().unwrap(), wb["max_horizontal_m"].as_f64().unwrap());
+            assert!((ma - mb).abs() <= 1.0 + 1e-6, "{ma} against RTK, {mb} against the CSV");
+            assert!(wb["max_attitude_error_deg"].as_f64().is_some(), "{wb}");
+        }
+    }
 }
 
 /// `gins replay --start-s`: the drive begun at 243400 s, at 9.6 m/s. The files before it are

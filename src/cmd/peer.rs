@@ -63,7 +63,7 @@ pub fn run(command: &Command) -> anyhow::Result<()> {
 /// `gins peer export`.
 fn export(args: &ExportArgs) -> anyhow::Result<()> {
     let d = args.dataset.load()?;
-    let groups = outage_groups(&d, parse_schedule(args.outages.as_deref())?.as_ref(), &gnss_span(&d.gnss)?);
+    let groups = outage_groups(&d, parse_schedule(args.outages.as_deref())?.as_ref(), &gnss_span(&d)?);
     let e = crate::eval::peer::export(&d, &groups, &args.out)?;
     println!("{}: {} IMU samples ({} rows refused)", e.imu.0.display(), e.imu.1, e.imu_refused);
     for (l, path, n) in &e.gnss {
@@ -76,7 +76,7 @@ fn export(args: &ExportArgs) -> anyhow::Result<()> {
 /// `gins peer score`: KF-GINS's results scored as gins's are.
 fn score(args: &ScoreArgs) -> anyhow::Result<()> {
     let (d, runs, json) = (args.dataset.load()?, &args.runs, args.json);
-    let groups = outage_groups(&d, parse_schedule(args.outages.as_deref())?.as_ref(), &gnss_span(&d.gnss)?);
+    let groups = outage_groups(&d, parse_schedule(args.outages.as_deref())?.as_ref(), &gnss_span(&d)?);
     let mut outages = Vec::new();
     let mut rms_with_gnss = None;
     for run in runs {

@@ -102,6 +102,10 @@ pub struct OutageReport {
     /// Windows whose error stayed inside the 3σ predicted at each of its epochs
     /// ([`WindowScore::inside_3_sigma`]); none for a solution without σ (KF-GINS's).
     pub inside_3_sigma: Option<usize>,
+    /// GNSS positions the filter refused over the whole pass, by reason (the withheld ones are
+    /// not offered, so not counted); none for another program's solution.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub gnss_rejected_by_reason: Option<std::collections::BTreeMap<&'static str, u64>>,
 }
 
 impl OutageReport {
@@ -113,7 +117,14 @@ impl OutageReport {
             mean_max_horizontal_m: windows.iter().map(|w| w.max_horizontal_m).sum::<f64>() / n,
             inside_3_sigma: with_sigma.then(|| windows.iter().filter(|w| w.inside_3_sigma()).count()),
             windows,
+            gnss_rejected_by_reason: None,
         }
+    }
+
+    /// The longest time to come back inside 3σ after a window (s); infinite when one never did
+    /// within [`crate::eval::score::AFTER_WINDOW_S`].
+    pub fn worst_back_inside_s(&self) -> f64 {
+        self.windows.iter().map(|w| w.after_window.back_inside_3_sigma_s.unwrap_or(f64::INFINITY)).fold(0.0, f64::max)
     }
 }
 
@@ -126,8 +137,13 @@ pub struct ReplayReport {
     pub mode: ReplayMode,
     /// Per outage length.
     pub outages: Vec<OutageReport>,
-    /// RMS horizontal error at RTK-fixed epochs with GNSS (m).
+    /// RMS horizontal error at reference epochs with GNSS (m).
     pub rms_horizontal_m_with_gnss: f64,
+    /// RMS attitude error with GNSS (deg), where the reference gives attitudes.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rms_attitude_deg_with_gnss: Option<f64>,
+    /// What the scores are against: the GNSS file's RTK-fixed epochs, or the `reference` file.
+    pub reference: String,
     /// IMU samples processed (all passes).
     pub imu_samples: u64,
     /// Wall time of all passes (s).
@@ -198,13 +214,13 @@ pub fn peak_rss_kb() -> Option<u64> {
 pub fn outage_groups(d: &Dataset, schedule: Option<&OutageSchedule>, span: &GnssSpan) -> Vec<(f64, Vec<Window>)> {
     match schedule {
         Some(schedule) => {
-            let set = schedule.windows(span.first_s, span.last_rtk_s);
+            let set = schedule.windows(span.first_s, span.last_reference_s);
             let mut lengths: Vec<f64> = set.iter().map(|w| w.duration_s).collect();
             lengths.sort_by(f64::total_cmp);
             lengths.dedup_by(|a, b| (*a - *b).abs() < 1e-9);
             lengths.iter().map(|&l| (l, set.iter().filter(|w| (w.duration_s - l).abs() < 1e-9).copied().collect())).collect()
         }
-        None => d.outages.durations_s.iter().map(|&l| (l, windows(&d.outages, l, span.last_rtk_s))).collect(),
+        None => d.outages.durations_s.iter().map(|&l| (l, windows(&d.outages, l, span.last_reference_s))).collect(),
     }
 }
 
@@ -220,7 +236,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     // The pass without outages comes first: it also finds the GNSS file's span, which the
     // windows are laid on (both files are streamed; nothing is read ahead).
     let (clean, clean_wall_s, solution_lines) = pass_without_outages(&d, nav, args.solution.as_deref(), progress(show, "pass without outages".into()))?;
-    anyhow::ensure!(clean.span.last_rtk_s.is_finite(), "{}: no RTK-fixed epochs to score against", d.gnss.display());
+    anyhow::ensure!(clean.span.last_reference_s.is_finite(), "{}: no reference epochs to score against (RTK-fixed, or the dataset's `reference`)", d.reference.as_deref().unwrap_or(&d.gnss).display());
     // A window is scored only once the navigator is navigating: before, there is nothing to
     // bridge (with the recording's own start, every window already is).
     let navigating_s = clean.navigating_from.map_or(f64::INFINITY, |(t, _)| t);
@@ -234,7 +250,9 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     for (k, (l, w)) in groups.iter().enumerate() {
         let p = pass(&d, nav, w, None, progress(show, format!("{l} s outages ({}/{})", k + 1, groups.len())))?;
         samples += p.imu_samples;
-        outages.push(OutageReport::new(*l, p.windows, true));
+        let mut o = OutageReport::new(*l, p.windows, true);
+        o.gnss_rejected_by_reason = Some(p.gnss_rejected_by_reason);
+        outages.push(o);
         traces.push((*l, p.trace));
     }
     if show {
@@ -245,6 +263,11 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         mode: args.mode,
         outages,
         rms_horizontal_m_with_gnss: clean.rms_with_gnss_m,
+        rms_attitude_deg_with_gnss: clean.rms_attitude_with_gnss_deg,
+        reference: match &d.reference {
+            Some(path) => path.display().to_string(),
+            None => format!("{} (RTK-fixed epochs)", d.gnss.display()),
+        },
         imu_samples: samples,
         wall_s: started.elapsed().as_secs_f64(),
         pass_without_outages: PassFigures::of(&clean, clean_wall_s, solution_lines),
@@ -368,10 +391,12 @@ fn print_report(d: &Dataset, report: &ReplayReport, clean: &crate::eval::replay:
         _ => println!("alignment: {}; never navigating", a.mode_used),
     }
     println!();
-    let mut t = Table::new(["outage (s)", "windows", "mean max horizontal (m)", "worst window (m)", "worst error/σ", "inside 3σ"]);
+    let mut t = Table::new(["outage (s)", "windows", "mean max horizontal (m)", "worst window (m)", "worst error/σ", "inside 3σ", "worst after (m)", "back inside 3σ (s)", "refused after"]);
     for o in &report.outages {
         let worst = o.windows.iter().map(|w| w.max_horizontal_m).fold(0.0, f64::max);
         let worst_normalized = o.windows.iter().map(|w| w.max_normalized_horizontal).fold(0.0, f64::max);
+        let worst_after = o.windows.iter().map(|w| w.after_window.max_horizontal_m).fold(0.0, f64::max);
+        let back = o.worst_back_inside_s();
         t.row([
             format!("{}", o.duration_s),
             o.windows.len().to_string(),
@@ -379,11 +404,22 @@ fn print_report(d: &Dataset, report: &ReplayReport, clean: &crate::eval::replay:
             sig(worst, 3),
             format!("{worst_normalized:.2}"),
             format!("{}/{}", o.inside_3_sigma.unwrap_or(0), o.windows.len()),
+            sig(worst_after, 3),
+            if back.is_finite() { format!("{back:.2}") } else { "never".into() },
+            o.windows.iter().map(|w| w.after_window.fixes_refused).sum::<u64>().to_string(),
         ]);
     }
-    println!("(inside 3σ: every withheld RTK epoch's error within 3× the σ predicted at that epoch)");
+    println!("scored against {}", report.reference);
+    println!("(inside 3σ: every withheld reference epoch's error within 3× the σ predicted at that epoch; after: the 10 s after each window, the worst over them)");
     print!("{}", t.render());
-    println!("\nRMS horizontal error with GNSS: {} m", sig(report.rms_horizontal_m_with_gnss, 3));
+    let attitude = report.rms_attitude_deg_with_gnss.map_or_else(String::new, |a| format!(", attitude {a:.3}°"));
+    println!("\nRMS horizontal error with GNSS: {} m{attitude}", sig(report.rms_horizontal_m_with_gnss, 3));
+    for o in &report.outages {
+        if let Some(reasons) = o.gnss_rejected_by_reason.as_ref().filter(|r| !r.is_empty()) {
+            let each: Vec<String> = reasons.iter().map(|(reason, n)| format!("{n} {reason}")).collect();
+            println!("{} s outages' pass: GNSS positions refused: {}", o.duration_s, each.join(", "));
+        }
+    }
     let c = clean.counters;
     let reasons = if clean.gnss_rejected_by_reason.is_empty() {
         String::new()

@@ -5,9 +5,10 @@
 
 use crate::config::{parse_toml, ConfigError, Origin};
 use crate::input::gnss_file::GnssStream;
-use crate::input::imu_csv::{ImuClock, ImuCsvReader, ImuFormat, ImuLayout, ImuUnits, };
+use crate::input::imu_csv::{ImuClock, ImuCsvReader, ImuFormat, ImuLayout, ImuUnits};
 use crate::input::mounting::Mounting;
 use crate::input::recording::Recording;
+use crate::input::reference::ReferenceStream;
 use anyhow::Context;
 use gins_fusion::nav::settings::NavigatorSettings;
 use gins_fusion::nav::NavigatorConfig;
@@ -29,6 +30,11 @@ pub struct Dataset {
     pub imu: PathBuf,
     /// The GNSS file (RTKLIB .pos, UBX, NMEA).
     pub gnss: PathBuf,
+    /// The trajectory the replay is scored against, when it is not the GNSS file's own
+    /// RTK-fixed epochs: a GNSS file's RTK-fixed epochs, or a CSV of GPS time, lat, lon, h and
+    /// optionally roll, pitch, yaw from another system ([`crate::input::reference`]).
+    #[serde(default)]
+    pub reference: Option<PathBuf>,
     /// `rates` (t, accel, gyro; the default) or `increments` (t, Δθ, Δv: KF-GINS).
     #[serde(default)]
     pub imu_layout: ImuLayout,
@@ -191,6 +197,11 @@ impl Dataset {
     /// The recording: IMU and GNSS in time order ([`crate::input::recording`]).
     pub fn recording(&self) -> anyhow::Result<Recording> {
         Recording::new(self.imu_reader()?, self.mounting()?, &self.gnss)
+    }
+
+    /// The reference trajectory: the `reference` file, or the GNSS file's RTK-fixed epochs.
+    pub fn reference_stream(&self) -> anyhow::Result<ReferenceStream> {
+        ReferenceStream::open(self.reference.as_deref().unwrap_or(&self.gnss))
     }
 
     /// The mounting of the IMU.

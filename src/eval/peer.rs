@@ -15,7 +15,6 @@
 //! KF-GINS itself is not part of gins (GPL-3): it is built and run beside it.
 
 use crate::eval::dataset::Dataset;
-use crate::input::gnss_file::GnssStream;
 use crate::input::recording::Event;
 use crate::eval::score::{Scorer, SolutionSample, WindowScore};
 use anyhow::Context;
@@ -136,17 +135,18 @@ fn nav_sample(line: &str) -> Option<SolutionSample> {
     let position = Geodetic { lat_rad: v[2].to_radians(), lon_rad: v[3].to_radians(), h_m: v[4] };
     // ZYX Euler angles: C_nb = Rz(yaw) Ry(pitch) Rx(roll), nalgebra's convention too.
     let q_nb = gins_fusion::Quat::from_euler_angles(v[8].to_radians(), v[9].to_radians(), v[10].to_radians());
-    Some(SolutionSample { t_s: v[1], position, q_nb })
+    Some(SolutionSample { t_s: v[1], position, q_nb, sigma_horizontal_m: f64::NAN })
 }
 
-/// Score a KF-GINS navigation result against the dataset's RTK-fixed epochs, with `windows`
+/// Score a KF-GINS navigation result against the dataset's reference (its RTK-fixed epochs
+/// unless it names a `reference`), with `windows`
 /// (the run's withheld epochs); every epoch outside them counts towards the RMS with GNSS.
 /// The file is streamed. KF-GINS gives no horizontal σ here, so the window scores have none.
 pub fn score_nav(d: &Dataset, windows: &[Window], nav: &Path) -> anyhow::Result<(Vec<WindowScore>, f64)> {
     let io = |source| NavResultError::Io { path: nav.to_path_buf(), source };
     let file = std::fs::File::open(nav).map_err(io)?;
     let mut scorer = Scorer::new(windows, gins_fusion::Vec3::from(d.lever_arm_b_m));
-    let mut fixes = GnssStream::open(&d.gnss)?;
+    let mut reference = d.reference_stream()?;
     let mut previous_s = f64::NEG_INFINITY;
     for (k, line) in std::io::BufReader::new(file).lines().enumerate() {
         let line = line.map_err(io)?;
@@ -160,14 +160,12 @@ pub fn score_nav(d: &Dataset, windows: &[Window], nav: &Path) -> anyhow::Result<
         previous_s = s.t_s;
         // The reference epochs before this sample, as the recording's merge orders them
         // ([`crate::input::recording`]); one at the sample's own time is scored with the next.
-        while let Some(f) = fixes.next_before(s.t_s)? {
-            if f.fix == gins_fusion::gnss_fix::FixType::RtkFixed {
-                scorer.push_reference(f);
-            }
+        while let Some(r) = reference.next_before(s.t_s)? {
+            scorer.push_reference(r);
         }
-        scorer.push_solution(s, || f64::NAN, true);
+        scorer.push_solution(s, true);
     }
-    fixes.log_refusals();
+    reference.log_refusals();
     Ok(scorer.finish())
 }
 

@@ -22,57 +22,41 @@ use anyhow::Context;
 use gins_fusion::eskf::control::Outcome;
 use gins_fusion::eskf::state::{ATT, POS};
 use gins_fusion::eskf::MeasurementKind;
-use gins_fusion::gnss_fix::{FixType, GnssFix};
 use gins_fusion::nav::{Mode, Navigator, NavigatorConfig};
 use gins_fusion::Vec3;
 use gins_gnss::outage::Window;
-use std::path::Path;
 
-/// What a pass finds in the GNSS file: the first fix's time and the last RTK-fixed epoch's.
+/// What a pass finds in the files: the first fix's time and the last reference epoch's.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct GnssSpan {
     /// Time of the first fix (s).
     pub first_s: f64,
-    /// Time of the last RTK-fixed fix (s); −∞ if there is none.
-    pub last_rtk_s: f64,
+    /// Time of the last reference epoch (s; the GNSS file's last RTK-fixed fix unless the
+    /// dataset names a `reference`); −∞ if there is none.
+    pub last_reference_s: f64,
 }
 
 impl Default for GnssSpan {
     /// Nothing seen yet.
     fn default() -> Self {
-        Self { first_s: f64::NAN, last_rtk_s: f64::NEG_INFINITY }
+        Self { first_s: f64::NAN, last_reference_s: f64::NEG_INFINITY }
     }
 }
 
-impl GnssSpan {
-    /// Widen the span to take in `f`.
-    pub fn include(&mut self, f: &GnssFix) {
-        if self.first_s.is_nan() {
-            self.first_s = f.t_s;
-        }
-        if f.fix == FixType::RtkFixed {
-            self.last_rtk_s = self.last_rtk_s.max(f.t_s);
-        }
-    }
-}
-
-/// The span of the GNSS file `path`, read through once.
-pub fn gnss_span(path: &Path) -> anyhow::Result<GnssSpan> {
-    let mut fixes = GnssStream::open(path)?;
-    let mut span = GnssSpan::default();
-    while let Some(f) = fixes.next_fix()? {
-        span.include(&f);
-    }
+/// The span of the dataset's files, each read through once.
+pub fn gnss_span(d: &Dataset) -> anyhow::Result<GnssSpan> {
+    let mut fixes = GnssStream::open(&d.gnss)?;
+    let first = fixes.next_fix()?.map(|f| f.t_s);
     fixes.log_refusals();
-    anyhow::ensure!(span.first_s.is_finite(), "{}: no usable fixes", path.display());
-    Ok(span)
+    let first_s = first.with_context(|| format!("{}: no usable fixes", d.gnss.display()))?;
+    Ok(GnssSpan { first_s, last_reference_s: d.reference_stream()?.last_epoch_s()? })
 }
 
 /// The windows of one length under the schedule.
-pub fn windows(s: &crate::eval::dataset::OutageScoring, duration_s: f64, last_rtk_s: f64) -> Vec<Window> {
+pub fn windows(s: &crate::eval::dataset::OutageScoring, duration_s: f64, last_reference_s: f64) -> Vec<Window> {
     (0..)
         .map(|k| Window { start_s: s.first_start_s + k as f64 * s.every_s, duration_s })
-        .take_while(|w| w.end_s() <= last_rtk_s - s.end_margin_s + 1e-9)
+        .take_while(|w| w.end_s() <= last_reference_s - s.end_margin_s + 1e-9)
         .collect()
 }
 
@@ -85,8 +69,10 @@ pub type Trace = Vec<(f64, f64, f64, bool)>;
 pub struct Pass {
     /// Per window.
     pub windows: Vec<WindowScore>,
-    /// RMS horizontal error at fused RTK epochs outside windows, while navigating (m).
+    /// RMS horizontal error at reference epochs outside windows, while navigating (m).
     pub rms_with_gnss_m: f64,
+    /// RMS attitude error there (deg), where the reference gives attitudes.
+    pub rms_attitude_with_gnss_deg: Option<f64>,
     /// IMU samples processed.
     pub imu_samples: u64,
     /// IMU rows refused.
@@ -99,14 +85,15 @@ pub struct Pass {
     /// The navigator's counters.
     pub counters: gins_fusion::nav::NavCounters,
     /// GNSS positions not fused, by reason ([`gins_fusion::eskf::control::RejectReason::name`]):
-    /// the navigator's `gnss_rejected`, broken down.
+    /// the navigator's `gnss_rejected`, broken down (withheld fixes are not offered, so not
+    /// counted).
     pub gnss_rejected_by_reason: std::collections::BTreeMap<&'static str, u64>,
     /// The fused GNSS positions' innovations: how many, Σ NIS and Σ log-likelihood
     /// −½ (NIS + ln det S + 3 ln 2π) (Harvey 1989, eq. 3.4.7).
     pub gnss_innovations: gins_fusion::eskf::control::InnovationSums,
     /// 1 Hz trace.
     pub trace: Trace,
-    /// The GNSS file's span.
+    /// The files' span.
     pub span: GnssSpan,
     /// The first sample navigating (GNSS-aided), and the attitude σ then (largest axis, deg).
     pub navigating_from: Option<(f64, f64)>,
@@ -134,6 +121,7 @@ pub fn pass(
     let mut trace = Vec::new();
     let mut next_trace_s = f64::NEG_INFINITY;
     let mut span = GnssSpan::default();
+    let mut reference = d.reference_stream()?;
     let imu_bytes = std::fs::metadata(&d.imu).map_or(0, |m| m.len()).max(1) as f64;
     let mut recording = d.recording()?;
     let start_s = d.start_s.unwrap_or(f64::NEG_INFINITY);
@@ -155,20 +143,13 @@ pub fn pass(
         }
         let sample = match event {
             Event::Gnss(f) => {
-                if !windows.iter().any(|w| w.contains(f.t_s)) {
+                if !scorer.in_window(f.t_s) {
                     navigator.push_gnss(&f);
                 }
-                span.include(&f);
-                if f.fix == FixType::RtkFixed {
-                    scorer.push_reference(f);
-                }
+                span.first_s = span.first_s.min(f.t_s);
                 continue;
             }
-            // Fixes after the last IMU sample are not fused, but they belong to the file's span.
-            Event::TrailingGnss(f) => {
-                span.include(&f);
-                continue;
-            }
+            Event::TrailingGnss(_) => continue,
             Event::ImuRefused(_) => {
                 refused += 1;
                 continue;
@@ -184,6 +165,7 @@ pub fn pass(
             match (diagnostic.kind, diagnostic.outcome) {
                 (MeasurementKind::GnssPosition, Outcome::Rejected(reason)) => {
                     *rejected_by_reason.entry(reason.name()).or_insert(0) += 1;
+                    scorer.push_refusal(diagnostic.t_s);
                 }
                 (MeasurementKind::GnssPosition, Outcome::Fused) => innovations.add(&diagnostic),
                 _ => {}
@@ -198,22 +180,34 @@ pub fn pass(
             navigating_from = Some((sample.t_s, sigma_att.to_degrees()));
         }
         let n = &filter.nominal().nav;
-        let sigma_h = || filter.sigma(POS.start).hypot(filter.sigma(POS.start + 1));
-        let here = SolutionSample { t_s: n.t_s, position: n.position, q_nb: n.q_nb };
-        scorer.push_solution(here, sigma_h, navigator.mode() == Mode::Navigating);
+        let sigma_h = filter.sigma(POS.start).hypot(filter.sigma(POS.start + 1));
+        let here = SolutionSample { t_s: n.t_s, position: n.position, q_nb: n.q_nb, sigma_horizontal_m: sigma_h };
+        // The reference epochs before this sample, in the order the recording's merge gives
+        // the fixes ([`crate::input::recording`]).
+        while let Some(r) = reference.next_before(here.t_s)? {
+            span.last_reference_s = r.t_s;
+            scorer.push_reference(r);
+        }
+        scorer.push_solution(here, navigator.mode() == Mode::Navigating);
         if n.t_s >= next_trace_s {
             next_trace_s = n.t_s + 1.0;
-            trace.push((n.t_s, scorer.last_error_m(), sigma_h(), windows.iter().any(|w| w.contains(n.t_s))));
+            trace.push((n.t_s, scorer.last_error_m(), sigma_h, windows.iter().any(|w| w.contains(n.t_s))));
             progress((recording.imu().bytes_read() as f64 / imu_bytes).clamp(0.0, 1.0));
         }
     }
     recording.gnss().log_refusals();
     anyhow::ensure!(span.first_s.is_finite(), "{}: no usable fixes", d.gnss.display());
+    // Epochs after the last IMU sample are not scored, but they belong to the span.
+    while let Some(r) = reference.next_before(f64::INFINITY)? {
+        span.last_reference_s = r.t_s;
+    }
+    reference.log_refusals();
     let (window_scores, rms_with_gnss_m) = scorer.finish();
     Ok(Pass {
         span,
         windows: window_scores,
         rms_with_gnss_m,
+        rms_attitude_with_gnss_deg: scorer.rms_attitude_with_gnss_deg(),
         imu_samples: samples,
         imu_refused: refused,
         imu_repeated: recording.imu().repeated_rows(),

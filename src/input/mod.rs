@@ -8,12 +8,15 @@
 //! - [`mounting`]: the IMU's rotation into the body frame and its time offset.
 //! - [`rest`]: the white noise of a recording's rest period.
 //! - [`gnss_file`]: a GNSS file (RTKLIB `.pos`, UBX, NMEA) read as a stream of fixes.
+//! - [`reference`]: the reference trajectory a replay is scored against (the GNSS file's RTK
+//!   epochs, or an independent trajectory).
 //! - [`recording`]: the one time-ordered reader of IMU and GNSS that every consumer shares.
 
 pub mod gnss_file;
 pub mod imu_csv;
 pub mod mounting;
 pub mod recording;
+pub mod reference;
 pub mod rest;
 pub mod sensor_clock;
 pub mod sensor_grid;
