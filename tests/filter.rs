@@ -93,7 +93,12 @@ fn outliers_are_rejected_without_harm() {
     let mut dirty = clean.clone();
     dirty.receiver.outlier_probability = 0.01;
     dirty.receiver.outlier_m = 50.0;
-    let go = |x: &Experiment| summarize(&(0..runs).map(|i| run_once(x, 3000 + i).unwrap()).collect::<Vec<_>>());
+    let go = |x: &Experiment| {
+        let results: Vec<_> = (0..runs).map(|i| run_once(x, 3000 + i).unwrap()).collect();
+        // Outliers do not line up: none is taken for a filter gone wrong (`resets_on_agreeing_fixes`).
+        assert!(results.iter().all(|r| r.counters.resets_on_agreeing_fixes == 0), "{:?}", results.iter().map(|r| r.counters).collect::<Vec<_>>());
+        summarize(&results)
+    };
     let (a, b) = (go(&clean), go(&dirty));
     println!("outliers injected {}, rejected {}; RMS {} vs {}", b.outliers[0], b.outliers[1], b.rms_horizontal_m_with_gnss, a.rms_horizontal_m_with_gnss);
     assert!(b.outliers[0] > 100, "{} outliers", b.outliers[0]);
@@ -118,6 +123,31 @@ fn reacquisition_after_a_long_outage() {
     assert!(at_end > 20.0, "the outage must have let the solution drift");
     assert!(worst < 10.0, "reacquired within 5 s: {worst} m");
     assert!(after.iter().all(|e| e.mode == gins_fusion::nav::Mode::Navigating));
+}
+
+/// A filter that takes every error of its sensor for a tenth of what it is (white noise,
+/// bias, instability, scale factor: σ and densities / 30) drifts through a 30 s outage beyond
+/// its own 3σ, so the gate refuses the returning fixes. They line up (the filter's
+/// error changes smoothly), so it resets to them at once: from 2 s after the outage's end
+/// every epoch's horizontal error is inside 3σ again. (With the line test switched off, the
+/// same run refused 1045 fixes instead of 396 and failed here.)
+#[test]
+fn an_overconfident_filter_is_not_locked_out_after_an_outage() {
+    let mut x = experiment(vec![(392.0, 30.0)]);
+    let (n, k) = (&mut x.navigator.noise, 30.0);
+    (n.gyro_white, n.accel_white) = (n.gyro_white / k, n.accel_white / k);
+    (n.gyro_bias_initial_sigma, n.accel_bias_initial_sigma) = (n.gyro_bias_initial_sigma / k, n.accel_bias_initial_sigma / k);
+    (n.gyro_bias_psd, n.accel_bias_psd) = (n.gyro_bias_psd / (k * k), n.accel_bias_psd / (k * k));
+    (n.gyro_scale_sigma, n.accel_scale_sigma) = (n.gyro_scale_sigma / k, n.accel_scale_sigma / k);
+    let r = run_once(&x, 4100).unwrap();
+    let outside = |e: &&gins::eval::experiment::Epoch| e.pos_err_n_m[0].hypot(e.pos_err_n_m[1]) > 3.0 * e.pos_sigma_n_m[0].hypot(e.pos_sigma_n_m[1]);
+    let end = 422.0;
+    let at_end = r.epochs.iter().filter(|e| e.t_s <= end && e.t_s > end - 1.0).map(|e| e.pos_err_n_m[0].hypot(e.pos_err_n_m[1]) / e.pos_sigma_n_m[0].hypot(e.pos_sigma_n_m[1])).fold(0.0, f64::max);
+    let late: Vec<_> = r.epochs.iter().filter(|e| e.t_s >= end + 2.0 && e.t_s <= end + 12.0).collect();
+    println!("error/σ at the outage's end {at_end:.1}; counters {:?}", r.counters);
+    assert!(at_end > 5.0, "the filter must have been overconfident for this test to mean anything: {at_end}");
+    assert!(r.counters.resets_on_agreeing_fixes >= 1, "{:?}", r.counters);
+    assert!(!late.is_empty() && !late.iter().any(&outside), "{:?}", late.iter().filter(|e| outside(e)).map(|e| e.t_s).collect::<Vec<_>>());
 }
 
 /// The innovations' log-likelihood, which `gins replay` reports to compare measurement-noise

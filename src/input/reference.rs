@@ -129,18 +129,18 @@ fn parse_line(line: &str) -> Option<ReferenceEpoch> {
 /// The reference, whichever its source (module docs).
 pub enum ReferenceStream {
     /// The RTK-fixed epochs of a GNSS file.
-    Gnss(GnssStream),
+    Gnss(Box<GnssStream>),
     /// A CSV trajectory.
-    Csv(Box<CsvReference>),
+    Csv(CsvReference),
 }
 
 impl ReferenceStream {
     /// Open `path`: a `.csv` trajectory, or else a GNSS file's RTK-fixed epochs.
     pub fn open(path: &Path) -> anyhow::Result<Self> {
         if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("csv")) {
-            Ok(Self::Csv(Box::new(CsvReference::open(path)?)))
+            Ok(Self::Csv(CsvReference::open(path)?))
         } else {
-            Ok(Self::Gnss(GnssStream::open(path)?))
+            Ok(Self::Gnss(Box::new(GnssStream::open(path)?)))
         }
     }
 

@@ -227,6 +227,9 @@ struct CoreState {
     last_gnss_fused_s: Option<f64>,
     last_gnss_t_s: Option<f64>,
     gated_since_s: Option<f64>,
+    /// The last two position fixes the gate refused in the current run of refusals, oldest
+    /// first.
+    last_gated: [Option<aid::gnss::GatedFix>; 2],
     still: StillDetector,
     samples: u64,
     /// The last sample on which an accelerometer axis clipped.
@@ -293,8 +296,13 @@ pub struct NavCounters {
     pub gnss_fused: u64,
     /// GNSS fixes rejected (any reason).
     pub gnss_rejected: u64,
-    /// Controlled resets to GNSS.
+    /// Controlled resets to GNSS (after `reset_after_s` of refusals, or at once on three refused
+    /// fixes that agree with each other: [`NavCounters::resets_on_agreeing_fixes`]).
     pub resets: u64,
+    /// Of the resets, those made because three consecutive fixes the gate refused lay on a
+    /// line: the filter, not the fixes, was wrong.
+    #[serde(default)]
+    pub resets_on_agreeing_fixes: u64,
     /// Fixes fused after a rewind.
     pub delayed_fused: u64,
     /// Zero-velocity updates applied.
@@ -387,6 +395,7 @@ impl Navigator {
                     last_gnss_fused_s: None,
                     last_gnss_t_s: None,
                     gated_since_s: None,
+                    last_gated: [None; 2],
                     still: StillDetector::new(),
                     samples: 0,
                     accel_clipped_t_s: None,

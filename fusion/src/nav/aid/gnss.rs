@@ -1,8 +1,24 @@
 //! GNSS aiding: when a fix is fused (its quality and order checked, its time checked against
 //! the IMU's — too far behind or ahead refused, a run of those a clock mismatch —, before
 //! alignment handed to it), and the fusion itself — position with lever arm and the v·Δt of its
-//! time of validity, velocity when configured — with the controlled reset to the fix after
-//! prolonged gating. One diagnostic record per update attempt.
+//! time of validity, velocity when configured — with the controlled reset to the fix when
+//! the gate's refusals say the filter, not the fixes, is wrong. One diagnostic record per
+//! update attempt.
+//!
+//! **When to reset.** A gate refusal means the fix and the filter disagree; which of them is
+//! wrong, one fix cannot say. Three consecutive refused fixes can. An outlier is an event of
+//! its own epoch, and outliers do not line up with each other; a filter that has drifted
+//! beyond its σ (after an outage, or with too small a process noise) is off by an error that
+//! over a second changes almost linearly, by its velocity error. So when the innovations of
+//! three consecutive refused fixes lie on a line — a weighted least-squares line per axis
+//! (weights 1/R), its residuals' chi-square (3 dof: 9 numbers, 6 fitted) inside the gate's
+//! quantile — position is reset to the fix at once and counted as
+//! `resets_on_agreeing_fixes`; the filter's own P is not in the test, since it is what the
+//! refusals put in doubt. Without a fused velocity, the line's slope b is the velocity error
+//! (y = z − ẑ grows at v_true − v̂), so the nominal velocity takes it, with the slope's
+//! variance (or the filter's own, if larger). Refusals that never line up (a receiver
+//! jumping about) reset only after `reset_after_s`, as before. Three, not two: a line through
+//! two points always fits, and two outliers a fix apart would then be believed.
 
 use crate::earth::displaced;
 use crate::eskf::control::{check_quality, Diagnostic, Outcome, RejectReason};
@@ -11,6 +27,41 @@ use crate::eskf::state::{POS, VEL};
 use crate::gnss_fix::GnssFix;
 use crate::nav::rewind::Event;
 use crate::nav::Navigator;
+use crate::Vec3;
+
+/// A position fix the gate refused: what the next refusals are compared with (module docs).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(in crate::nav) struct GatedFix {
+    t_s: f64,
+    /// Its innovation (m, NED).
+    innovation: Vec3,
+    /// Its noise variance per axis (m², NED; σ scaled as fused).
+    r_diag: Vec3,
+}
+
+/// The line through three refused fixes' innovations, if they lie on one (module docs): the
+/// slope per axis (m/s, NED; the velocity error v_true − v̂) and its variance ((m/s)²).
+fn line_through(run: &[GatedFix; 3], gate: f64) -> Option<(Vec3, Vec3)> {
+    let (mut slope, mut slope_var, mut chi2) = (Vec3::zeros(), Vec3::zeros(), 0.0);
+    let t0 = run[2].t_s;
+    for axis in 0..3 {
+        // Weighted least squares y = a + b τ, τ = t − t₀, w = 1/R (any textbook; e.g. Press
+        // et al., Numerical Recipes §15.2).
+        let w: Vec<f64> = run.iter().map(|g| 1.0 / g.r_diag[axis]).collect();
+        let sw: f64 = w.iter().sum();
+        let tau_mean = run.iter().zip(&w).map(|(g, w)| w * (g.t_s - t0)).sum::<f64>() / sw;
+        let y_mean = run.iter().zip(&w).map(|(g, w)| w * g.innovation[axis]).sum::<f64>() / sw;
+        let stt: f64 = run.iter().zip(&w).map(|(g, w)| w * (g.t_s - t0 - tau_mean).powi(2)).sum();
+        if !stt.is_finite() || stt <= 0.0 {
+            return None;
+        }
+        let b = run.iter().zip(&w).map(|(g, w)| w * (g.t_s - t0 - tau_mean) * (g.innovation[axis] - y_mean)).sum::<f64>() / stt;
+        chi2 += run.iter().zip(&w).map(|(g, w)| w * (g.innovation[axis] - y_mean - b * (g.t_s - t0 - tau_mean)).powi(2)).sum::<f64>();
+        slope[axis] = b;
+        slope_var[axis] = 1.0 / stt;
+    }
+    (chi2 <= gate).then_some((slope, slope_var))
+}
 
 impl Navigator {
     /// Feed one GNSS fix (in arrival order). Its diagnostics (position and, when fused,
@@ -94,30 +145,49 @@ impl Navigator {
         match stats {
             Some(s) if s.applied => {
                 core.state.gated_since_s = None;
+                core.state.last_gated = [None; 2];
                 core.state.last_gnss_fused_s = Some(fix.t_s);
             }
             Some(_) => {
                 let since = *core.state.gated_since_s.get_or_insert(fix.t_s);
-                if fix.t_s - since >= config.gnss.reset_after_s {
-                    // Controlled reset: position and velocity to the fix, correlations dropped.
+                let gated = GatedFix { t_s: fix.t_s, innovation: pos.innovation, r_diag: pos.r.diagonal() };
+                let run = &mut core.state.last_gated;
+                let line = match *run {
+                    [Some(a), Some(b)] => line_through(&[a, b, gated], gate),
+                    _ => None,
+                };
+                *run = [run[1], Some(gated)];
+                if line.is_some() || fix.t_s - since >= config.gnss.reset_after_s {
+                    // Controlled reset: position (and velocity) to the fixes, correlations dropped.
                     let mut nominal = *filter.nominal();
                     let lever_n = nominal.nav.q_nb.transform_vector(&config.lever_arm_b_m);
-                    let v = fix.velocity.map(|v| v.v_eb_n_m_per_s).unwrap_or(nominal.nav.v_eb_n);
-                    nominal.nav.position = displaced(&fix.position, &(-lever_n - v * dt));
+                    let fused_velocity = fix.velocity.filter(|_| config.gnss.fuse_velocity);
                     let mut resets = Vec::new();
-                    for i in 0..3 {
-                        resets.push((POS.start + i, (fix.sigma_pos_n_m[i] * scale).powi(2)));
-                    }
-                    if let Some(vel) = fix.velocity {
+                    if let Some(vel) = fused_velocity {
                         nominal.nav.v_eb_n = vel.v_eb_n_m_per_s;
                         for i in 0..3 {
                             resets.push((VEL.start + i, (vel.sigma_n_m_per_s[i] * scale).powi(2).max(1e-4)));
                         }
+                    } else if let Some((slope, slope_var)) = line {
+                        // The line's slope is the velocity error (module docs).
+                        nominal.nav.v_eb_n += slope;
+                        for i in 0..3 {
+                            resets.push((VEL.start + i, slope_var[i].max(filter.covariance()[(VEL.start + i, VEL.start + i)])));
+                        }
+                    }
+                    let v = nominal.nav.v_eb_n;
+                    nominal.nav.position = displaced(&fix.position, &(-lever_n - v * dt));
+                    for i in 0..3 {
+                        resets.push((POS.start + i, (fix.sigma_pos_n_m[i] * scale).powi(2)));
                     }
                     filter.reset(nominal, &resets);
                     core.state.gated_since_s = None;
+                    core.state.last_gated = [None; 2];
                     core.state.last_gnss_fused_s = Some(fix.t_s);
                     record.outcome = Outcome::Reset;
+                    if line.is_some() {
+                        self.counters.resets_on_agreeing_fixes += 1;
+                    }
                 }
             }
             None => {}
