@@ -182,6 +182,17 @@ pub struct PassFigures {
     /// Mean log-likelihood of the fused GNSS positions' innovations, per fix: how well the
     /// noise model predicts the fixes, without the outage score.
     pub gnss_mean_log_likelihood: f64,
+    /// The white noise the filter ran with (the levelling rest's where above the configured).
+    pub white_noise: Option<WhiteNoise>,
+}
+
+/// White-noise densities per body axis, in datasheet units.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct WhiteNoise {
+    /// Angle random walk (°/√h).
+    pub arw_deg_per_sqrt_h: [f64; 3],
+    /// Velocity random walk (m/s/√h).
+    pub vrw_m_per_s_per_sqrt_h: [f64; 3],
 }
 
 impl PassFigures {
@@ -198,6 +209,10 @@ impl PassFigures {
             gnss_rejected_by_reason: clean.gnss_rejected_by_reason.clone(),
             gnss_mean_nis: clean.gnss_innovations.mean_nis(),
             gnss_mean_log_likelihood: clean.gnss_innovations.mean_log_likelihood(),
+            white_noise: clean.white_noise.map(|(arw, vrw)| WhiteNoise {
+                arw_deg_per_sqrt_h: (arw / gins_fusion::units::DEG_PER_SQRT_H).into(),
+                vrw_m_per_s_per_sqrt_h: (vrw / gins_fusion::units::M_PER_S_PER_SQRT_H).into(),
+            }),
         }
     }
 }
@@ -286,7 +301,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         println!("{}", serde_json::to_string_pretty(&report)?);
         return Ok(());
     }
-    print_report(&d, &report, &clean, &nav);
+    print_report(&d, &report, &clean);
     Ok(())
 }
 
@@ -369,21 +384,15 @@ fn write_out(report: &ReplayReport, traces: &[(f64, Trace)], dir: &Path) -> anyh
 }
 
 /// The report as text.
-fn print_report(d: &Dataset, report: &ReplayReport, clean: &crate::eval::replay::Pass, nav: &gins_fusion::nav::NavigatorConfig) {
+fn print_report(d: &Dataset, report: &ReplayReport, clean: &crate::eval::replay::Pass) {
     println!("{} — {:?} mode, {} IMU samples in {:.2} s ({:.0} samples/s over all passes)", d.name, report.mode, report.imu_samples, report.wall_s, report.imu_samples as f64 / report.wall_s);
     let single = &report.pass_without_outages;
     let written = single.solution_lines.map_or_else(String::new, |n| format!(", {n} solution lines written"));
     let rss = report.peak_rss_kb.map_or_else(String::new, |kb| format!("; peak memory {:.1} MB", kb as f64 / 1024.0));
     println!("pass without outages: {} samples in {:.3} s ({:.0} samples/s{written}){rss}", single.imu_samples, single.wall_s, single.samples_per_s);
-    if d.navigator.white_noise_from_rest() {
-        // The values the navigator uses (measured once, in `Dataset::navigator`).
-        let (arw, vrw) = (nav.noise.gyro_white, nav.noise.accel_white);
-        let axes = |v: gins_fusion::Vec3, unit: f64, decimals: usize| v.iter().map(|x| format!("{:.decimals$}", x / unit)).collect::<Vec<_>>().join(" / ");
-        println!(
-            "white noise from the rest period (body x / y / z): ARW {} °/√h, VRW {} m/s/√h",
-            axes(arw, gins_fusion::units::DEG_PER_SQRT_H, 2),
-            axes(vrw, gins_fusion::units::M_PER_S_PER_SQRT_H, 3)
-        );
+    if let Some(w) = &single.white_noise {
+        let axes = |v: &[f64; 3]| v.iter().map(|x| format!("{x:.3}")).collect::<Vec<_>>().join(" / ");
+        println!("white noise in use (body x / y / z; the levelling rest's where above the configured): ARW {} °/√h, VRW {} m/s/√h", axes(&w.arw_deg_per_sqrt_h), axes(&w.vrw_m_per_s_per_sqrt_h));
     }
     let a = &report.alignment;
     match (a.navigating_after_s, a.attitude_sigma_deg) {

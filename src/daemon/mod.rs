@@ -61,22 +61,14 @@ pub struct Summary {
 }
 
 /// The navigator configuration: the catalog sensor's defaults
-/// ([`NavigatorConfig::for_sensor`]) with the settings applied. `white_noise_from_rest` measures
-/// the rest period of the replay source's IMU file, as a dataset does; a live source has no
-/// recording to measure before it starts, so it is refused there.
+/// ([`NavigatorConfig::for_sensor`]) with the settings applied (`white_noise_from_rest`, on by
+/// default, is measured by the navigator at its own levelling rest, live or replayed).
 pub fn navigator_config(config: &DaemonConfig, catalog: &Catalog) -> anyhow::Result<NavigatorConfig> {
     let s = &config.navigator;
     let name = s.sensor.as_deref().context("navigator.sensor: name the catalog IMU (gins sensors lists them)")?;
     let sensor = catalog.resolve(name)?;
     let mut c = NavigatorConfig::for_sensor(&sensor, s.vehicle());
     s.apply(&mut c).context("navigator")?;
-    if s.white_noise_from_rest() {
-        let r = config.sources.iter().find_map(SourceConfig::replay_imu).context("navigator.white_noise_from_rest needs a recording to measure: a replay source")?;
-        let mounting = crate::input::mounting::Mounting::new(r.sensor_to_body, r.imu_time_offset_s)?;
-        let (arw, vrw) = crate::input::rest::white_noise(r.format.open(r.path)?, &mounting, c.alignment.static_s).with_context(|| r.path.display().to_string())?;
-        c.noise.gyro_white = arw;
-        c.noise.accel_white = vrw;
-    }
     Ok(c)
 }
 
@@ -340,8 +332,9 @@ mod tests {
         let c = navigator_config(&DaemonConfig::parse(&tuned, &Origin::Embedded("test")).unwrap(), &load_catalog(None).unwrap()).unwrap();
         assert_eq!((c.gnss.sigma_scale, c.gnss.min_fix, c.gnss.gate_probability), (3.0, gins_fusion::gnss_fix::FixType::RtkFixed, 1.0));
         assert!((c.noise.gyro_white.x - 9.0 * gins_fusion::units::DEG_PER_SQRT_H).abs() < 1e-15);
-        let rest = config::EMBEDDED_DAEMON_CONFIG.replacen("vehicle = \"aircraft\"\n", "vehicle = \"aircraft\"\nwhite_noise_from_rest = true\n", 1);
-        let err = navigator_config(&DaemonConfig::parse(&rest, &Origin::Embedded("test")).unwrap(), &load_catalog(None).unwrap()).unwrap_err();
-        assert!(format!("{err:#}").contains("replay source"), "{err:#}");
+        assert!(c.white_noise_from_rest, "on unless set false");
+        let off = config::EMBEDDED_DAEMON_CONFIG.replacen("vehicle = \"aircraft\"\n", "vehicle = \"aircraft\"\nwhite_noise_from_rest = false\n", 1);
+        let c = navigator_config(&DaemonConfig::parse(&off, &Origin::Embedded("test")).unwrap(), &load_catalog(None).unwrap()).unwrap();
+        assert!(!c.white_noise_from_rest);
     }
 }

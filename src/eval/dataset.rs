@@ -1,7 +1,8 @@
 //! A recorded dataset (`config/datasets/*.toml`): where its IMU and GNSS files are, how the IMU
 //! file is read (layout, units, clock, mounting), the navigator's settings for it and the
-//! outage schedule it is scored on. Two measurements belong to the recording itself and live
-//! here: the white noise of its rest period and the IMU clock's offset from GNSS time.
+//! outage schedule it is scored on. One measurement belongs to the recording itself and lives
+//! here: the IMU clock's offset from GNSS time. (The white noise of its rest is the navigator's
+//! own, measured at its levelling rest: [`gins_fusion::nav::RestNoise`].)
 
 use crate::config::{parse_toml, ConfigError, Origin};
 use crate::input::gnss_file::GnssStream;
@@ -64,10 +65,7 @@ pub struct Dataset {
     #[serde(default)]
     pub lever_arm_b_m: [f64; 3],
     /// The navigator's settings: the same schema as the daemon's `[navigator]`
-    /// ([`NavigatorSettings`]); `sensor` is required here. With `white_noise_from_rest` the
-    /// white-noise terms (ARW, VRW) come from the recording's rest period: per body axis, the
-    /// standard deviation of the rate and specific force over the first `static_s` seconds,
-    /// times √dt — the vibration the installed IMU really sees, measured once per recording.
+    /// ([`NavigatorSettings`]); `sensor` is required here.
     pub navigator: NavigatorSettings,
     /// The scoring schedule.
     pub outages: OutageScoring,
@@ -111,11 +109,6 @@ impl Dataset {
         let origin = Origin::File(path.to_path_buf());
         let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read { origin: origin.clone(), source })?;
         parse_toml(&text, &origin)
-    }
-
-    /// White noise of the rest period per body axis ([`crate::input::rest::white_noise`]).
-    pub fn rest_white_noise(&self, static_s: f64) -> anyhow::Result<(Vec3, Vec3)> {
-        crate::input::rest::white_noise(self.imu_reader()?, &self.mounting()?, static_s).with_context(|| self.imu.display().to_string())
     }
 
     /// The IMU clock's offset from GNSS time, estimated from the turn rates of the recording
@@ -165,8 +158,8 @@ impl Dataset {
         Ok(c)
     }
 
-    /// The navigator settings for a mode: the dataset's settings (`base_navigator`),
-    /// the rest period's white noise if asked for, and the mode's constraints (the mode, not
+    /// The navigator settings for a mode: the dataset's settings (`base_navigator`) and the
+    /// mode's constraints (the mode, not
     /// `navigator.vehicle`, decides the vehicle).
     pub fn navigator(&self, mode: ReplayMode) -> anyhow::Result<NavigatorConfig> {
         let vehicle = match mode {
@@ -174,11 +167,6 @@ impl Dataset {
             ReplayMode::Ground => gins_fusion::sim::Vehicle::Ground,
         };
         let mut c = self.base_navigator(vehicle)?;
-        if self.navigator.white_noise_from_rest() {
-            let (arw, vrw) = self.rest_white_noise(c.alignment.static_s)?;
-            c.noise.gyro_white = arw;
-            c.noise.accel_white = vrw;
-        }
         if matches!(mode, ReplayMode::Ground | ReplayMode::Pedestrian) {
             // The default detector (see `NavigatorConfig::for_sensor`), also while navigating.
             if let Some(z) = c.zupt.as_mut() {

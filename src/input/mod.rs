@@ -6,7 +6,6 @@
 //! - [`sensor_grid`]: a polled sensor's rows rebuilt on its own sample grid, the samples no read
 //!   saw restored.
 //! - [`mounting`]: the IMU's rotation into the body frame and its time offset.
-//! - [`rest`]: the white noise of a recording's rest period.
 //! - [`gnss_file`]: a GNSS file (RTKLIB `.pos`, UBX, NMEA) read as a stream of fixes.
 //! - [`reference`]: the reference trajectory a replay is scored against (the GNSS file's RTK
 //!   epochs, or an independent trajectory).
@@ -17,6 +16,5 @@ pub mod imu_csv;
 pub mod mounting;
 pub mod recording;
 pub mod reference;
-pub mod rest;
 pub mod sensor_clock;
 pub mod sensor_grid;

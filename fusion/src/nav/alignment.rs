@@ -90,6 +90,7 @@ impl Navigator {
             core.state.align_dv += raw.dv_b_m_per_s;
             core.state.align_dtheta += raw.dtheta_b_rad;
             core.state.align_rate_batches.push(raw.dtheta_b_rad, raw.dt_s);
+            core.state.rest_noise.push(raw);
             core.state.align_s += raw.dt_s;
             core.state.leveled = core.state.align_s >= self.config.alignment.static_s;
         } else {
@@ -126,7 +127,7 @@ impl Navigator {
     fn turned_during_rest(&self) -> bool {
         let s = &self.core.state;
         let mean = (s.align_dtheta / s.align_s).norm();
-        let white = (self.config.noise.gyro_white / s.align_s.sqrt()).norm();
+        let white = (self.process_noise().gyro_white / s.align_s.sqrt()).norm();
         mean > OMEGA_IE_RAD_PER_S + self.config.imu_limits.gyro_bias_bound_rad_per_s + 3.0 * white
     }
 
@@ -147,6 +148,7 @@ impl Navigator {
         let s = &mut self.core.state;
         (s.align_dv, s.align_dtheta, s.align_s, s.leveled) = (Vec3::zeros(), Vec3::zeros(), 0.0, false);
         s.align_rate_batches = crate::stats::BatchMeans::new(1.0);
+        s.rest_noise = super::RestNoise::default();
         self.counters.levelling_restarts += 1;
     }
 
@@ -205,7 +207,17 @@ impl Navigator {
         let core = &self.core;
         match core.state.align_rate_batches.standard_error() {
             Some(e) if core.state.align_rate_batches.batches() >= 20 => e,
-            _ => self.config.noise.gyro_white / core.state.align_s.sqrt(),
+            _ => self.process_noise().gyro_white / core.state.align_s.sqrt(),
+        }
+    }
+
+    /// The process noise the filter starts with: the configured one, its white terms raised
+    /// to the levelling rest's when `white_noise_from_rest` ([`super::RestNoise`]).
+    pub fn process_noise(&self) -> crate::eskf::process::ProcessNoise {
+        if self.config.white_noise_from_rest {
+            self.core.state.rest_noise.applied_to(&self.config.noise, &self.config.imu_limits)
+        } else {
+            self.config.noise
         }
     }
 
@@ -214,6 +226,7 @@ impl Navigator {
     #[allow(clippy::too_many_arguments)]
     pub(super) fn start(&mut self, position: Geodetic, sigma_pos: Vec3, velocity: Vec3, sigma_vel: Vec3, yaw: f64, sigma_yaw: f64, t_s: f64) {
         let averaging = self.rest_rate_error();
+        let noise = self.process_noise();
         let core = &mut self.core;
         // Roll and pitch: levelled at rest, or as propagated since then (3-2-1 pitch and roll do
         // not depend on yaw, so the arbitrary yaw of the propagation drops out).
@@ -224,7 +237,6 @@ impl Navigator {
             }
             None => mean_level(&core.state.align_dv),
         };
-        let noise = self.config.noise;
         let earth = LocalEarth::at(position.lat_rad, position.h_m);
         let q_nb = Euler { yaw_rad: yaw, pitch_rad: pitch, roll_rad: roll }.to_q_nb();
         let lever_n = q_nb.transform_vector(&self.config.lever_arm_b_m);

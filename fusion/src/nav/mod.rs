@@ -79,6 +79,64 @@ pub struct NavigatorConfig {
     pub imu_limits: ImuLimits,
     /// What is assumed about the vehicle's motion while no IMU data arrive.
     pub imu_gap: ImuGapModel,
+    /// Raise the white noise (ARW, VRW) of each body axis to what the levelling rest shows
+    /// ([`RestNoise`]), never below `noise`'s.
+    pub white_noise_from_rest: bool,
+}
+
+/// The white noise the levelling rest shows, per body axis: the standard deviation of each
+/// axis's rate and specific force over the rest, times √dt (a white noise of density σ_c
+/// sampled at dt has σ_c/√dt per sample: Groves 2013 eq. 4.31 / §4.4.3). It is the vibration
+/// the installed IMU really sees — an engine running puts it far above the datasheet's figure
+/// and far from equal on the three axes —, measured on every vehicle at its own rest instead
+/// of tuned per recording. A std cannot exceed the sensor's range, so it is bounded there.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct RestNoise {
+    n: u64,
+    sum_dt: f64,
+    sum_w: Vec3,
+    sum_w2: Vec3,
+    sum_f: Vec3,
+    sum_f2: Vec3,
+}
+
+impl RestNoise {
+    /// Fewest samples for a standard deviation worth using (its relative σ is 1/√(2n)).
+    const MIN_SAMPLES: u64 = 50;
+
+    fn push(&mut self, raw: &ImuSample) {
+        let (w, f) = (raw.dtheta_b_rad / raw.dt_s, raw.dv_b_m_per_s / raw.dt_s);
+        self.n += 1;
+        self.sum_dt += raw.dt_s;
+        self.sum_w += w;
+        self.sum_w2 += w.component_mul(&w);
+        self.sum_f += f;
+        self.sum_f2 += f.component_mul(&f);
+    }
+
+    /// (ARW rad/√s, VRW m/s/√s) per body axis, once enough samples were seen.
+    pub fn densities(&self) -> Option<(Vec3, Vec3)> {
+        if self.n < Self::MIN_SAMPLES {
+            return None;
+        }
+        let k = self.n as f64;
+        let std = |sum: Vec3, sum2: Vec3| (sum2 / k - (sum / k).component_mul(&(sum / k))).map(|v| v.max(0.0).sqrt());
+        let root_dt = (self.sum_dt / k).sqrt();
+        Some((std(self.sum_w, self.sum_w2) * root_dt, std(self.sum_f, self.sum_f2) * root_dt))
+    }
+
+    /// `noise` with its white terms raised to the rest's, each bounded by the sensor's range
+    /// (`limits`, as a density over the mean interval).
+    pub fn applied_to(&self, noise: &ProcessNoise, limits: &ImuLimits) -> ProcessNoise {
+        let mut out = *noise;
+        if let Some((arw, vrw)) = self.densities() {
+            let root_dt = (self.sum_dt / self.n as f64).sqrt();
+            let bound = |measured: Vec3, range: f64| measured.map(|m| m.min(range * root_dt));
+            out.gyro_white = noise.gyro_white.sup(&bound(arw, limits.rate_range_rad_per_s));
+            out.accel_white = noise.accel_white.sup(&bound(vrw, limits.specific_force_range_m_per_s2));
+        }
+        out
+    }
 }
 
 /// The vehicle's motion that is not observed while IMU samples are missing
@@ -213,6 +271,8 @@ struct CoreState {
     /// The error of the mean rest rate, by 1 s batches (the rest's vibration averages out of
     /// each batch; per-sample σ/√n would count it).
     align_rate_batches: BatchMeans,
+    /// The white noise of the levelling rest.
+    rest_noise: RestNoise,
     last_imu_t_s: Option<f64>,
     position: Option<Geodetic>,
     position_sigma_m: Vec3,
@@ -386,6 +446,7 @@ impl Navigator {
                     align_dtheta: Vec3::zeros(),
                     align_s: 0.0,
                     align_rate_batches: BatchMeans::new(1.0),
+                    rest_noise: RestNoise::default(),
                     last_imu_t_s: None,
                     position,
                     position_sigma_m: Vec3::repeat(1.0),

@@ -59,6 +59,7 @@ impl NavigatorConfig {
             coast_after_s: 2.0,
             imu_limits: super::ImuLimits::of(sensor),
             imu_gap: ImuGapModel::DEFAULT,
+            white_noise_from_rest: true,
         }
     }
 }
@@ -110,8 +111,8 @@ pub struct NavigatorSettings {
     pub vehicle: Option<Vehicle>,
     /// Explicit process-noise tuning in datasheet units, instead of the catalog's.
     pub noise: Option<NoiseTuning>,
-    /// Take the white noise (ARW, VRW) of each body axis from the recording's rest period (a
-    /// recording's front ends only: the dataset and the daemon's replay source).
+    /// Raise the white noise (ARW, VRW) of each body axis to what the levelling rest shows
+    /// (never below the datasheet's or `noise`'s); on unless set false.
     pub white_noise_from_rest: Option<bool>,
     /// Multiplies the receiver's σ (1 = as reported).
     pub sigma_scale: Option<f64>,
@@ -164,13 +165,7 @@ impl NavigatorSettings {
         self.vehicle.unwrap_or(Vehicle::Aircraft)
     }
 
-    /// Whether the white noise is to be measured on the rest period.
-    pub fn white_noise_from_rest(&self) -> bool {
-        self.white_noise_from_rest.unwrap_or(false)
-    }
-
     /// Apply the settings that are given to `c` (module docs), each checked against its range.
-    /// `white_noise_from_rest` is the front end's, which has the recording.
     pub fn apply(&self, c: &mut NavigatorConfig) -> Result<(), SettingError> {
         let check = |key, value: f64, ok: bool, must| if ok { Ok(value) } else { Err(SettingError { key, value, must }) };
         if let Some(n) = self.noise {
@@ -179,6 +174,9 @@ impl NavigatorSettings {
             check("noise", worst, all.iter().all(|v| v.is_finite() && *v >= 0.0), "finite and not negative")?;
             check("noise.correlation_s", n.correlation_s, n.correlation_s.is_finite() && n.correlation_s > 0.0, "> 0")?;
             n.apply(&mut c.noise);
+        }
+        if let Some(on) = self.white_noise_from_rest {
+            c.white_noise_from_rest = on;
         }
         if let Some(k) = self.sigma_scale {
             c.gnss.sigma_scale = check("sigma_scale", k, k.is_finite() && k > 0.0, "> 0")?;

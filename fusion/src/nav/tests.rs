@@ -28,6 +28,7 @@ fn config(heading: HeadingSource) -> NavigatorConfig {
         coast_after_s: 2.0,
         imu_limits: ImuLimits::NONE,
         imu_gap: ImuGapModel::DEFAULT,
+        white_noise_from_rest: false,
     }
 }
 
