@@ -722,6 +722,98 @@ speed = 20.0
     assert!(compared > 20, "{compared} states compared");
 }
 
+/// The whole drive through the daemon with nothing tuned: only its catalog sensor named (no
+/// `[noise]`; the white noise is the navigator's own measurement at its rest), 30 s outages
+/// every 90 s from 243323 s withheld by the replay source (6 windows). Issue 19's bar, through
+/// the daemon: fewer than 5 % of the fixes offered refused by the gate; every published state
+/// in a window inside 3σ_h (σ_h the state's, with the RTK fix's own); after each window a state
+/// inside 3σ within 2 s of its end; RMS with GNSS of the fresh navigating states ≤ 3 cm (at
+/// the antenna, against the RTK interpolated to the state's time).
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn the_drive_through_the_daemon_untuned_is_honest_in_and_after_its_outages() {
+    let data = concat!(env!("CARGO_MANIFEST_DIR"), "/data/rtklib-drive");
+    let port = free_tcp_port();
+    let body = format!(
+        r#"
+[navigator]
+sensor = "ism330dhcx"
+vehicle = "ground"
+lever_arm_b_m = [0.0, -0.05, 0.0]
+min_fix = "rtk_fixed"
+fuse_velocity = false
+sigma_scale = 3
+static_s = 30.0
+heading = {{ source = "gnss_course", min_speed_m_per_s = 5.0, sideslip_sigma_deg = 10.0 }}
+nhc_mounting_sigma_deg = 2.0
+[[source]]
+kind = "replay"
+imu = "{data}/imu_1934_gpst_si.csv"
+gnss = "{data}/gnss_1934_sf.pos"
+imu_time_offset_s = -0.111
+imu_clock_drift_ppm = 291.7
+imu_clock = "sensor_grid"
+sensor_to_body = [[-0.988660423, -0.092585519, 0.118230661], [-0.093239486, 0.995643711, 0.0], [-0.117715614, -0.011023766, -0.992986158]]
+outages = "periodic:start=243323,every=90,for=30,until=243806"
+speed = 50.0
+"#
+    );
+    let cfg = config_at("drive-untuned", &listening(port), &body, 20.0);
+    let keys = Keys::new(&cfg.prefix());
+    let (_stop, daemon) = start(cfg);
+    let session = connect_alive(port, &keys).await;
+    let states: Arc<Mutex<Vec<State>>> = Arc::default();
+    let _sub = session.declare_subscriber(&keys.state).callback(collect(&states)).await.unwrap();
+    let summary = daemon.await.unwrap().unwrap();
+    let bytes = std::fs::read(format!("{data}/gnss_1934_sf.pos")).unwrap();
+    let (fixes, _, _) = gins_gnss::reader::read_all(&bytes, gins_gnss::reader::Format::Pos);
+    let rtk: Vec<GnssFix> = fixes.into_iter().filter(|f| f.fix == FixType::RtkFixed).collect();
+    let windows: Vec<(f64, f64)> = (0..6).map(|k| (243_323.0 + 90.0 * k as f64, 243_353.0 + 90.0 * k as f64)).collect();
+    let withheld = summary.sources[0].rejected.get("gnss withheld (outage schedule)").copied().unwrap_or(0);
+    assert!(withheld > 6 * 100, "{:?}", summary.sources[0]);
+    let refused = &summary.final_status.refused;
+    let gated = refused.get("gnss gate").copied().unwrap_or(0);
+    let nav = &summary.navigator;
+    let gated_share = gated as f64 / (nav.gnss_fused + gated) as f64;
+    let lever_b = Vec3::new(0.0, -0.05, 0.0);
+    // (t, error at the antenna, σ_h of the state and the fix together), per state with an RTK
+    // epoch on each side within 0.3 s.
+    let states = states.lock().unwrap().clone();
+    let scored: Vec<(f64, f64, f64, Option<f64>)> = states
+        .iter()
+        .filter(|s| s.mode != Mode::Aligning)
+        .filter_map(|s| {
+            let i = rtk.partition_point(|f| f.t_s <= s.t_s);
+            let (a, b) = (rtk.get(i.checked_sub(1)?)?, rtk.get(i)?);
+            if b.t_s - a.t_s > 0.3 {
+                return None;
+            }
+            let w = (s.t_s - a.t_s) / (b.t_s - a.t_s);
+            let lerp = |x: f64, y: f64| x + w * (y - x);
+            let truth = Geodetic { lat_rad: lerp(a.position.lat_rad, b.position.lat_rad), lon_rad: lerp(a.position.lon_rad, b.position.lon_rad), h_m: lerp(a.position.h_m, b.position.h_m) };
+            let q_nb = gins_fusion::attitude::Euler::from_deg(s.yaw_deg, s.pitch_deg, s.roll_deg).to_q_nb();
+            let antenna = gins_fusion::earth::displaced(&Geodetic::from_deg(s.lat_deg, s.lon_deg, s.h_m), &(q_nb * lever_b));
+            let e = curvilinear_difference_n(&antenna, &truth).xy().norm();
+            let sigma = s.sigma_pos_n_m[0].hypot(s.sigma_pos_n_m[1]).hypot(a.sigma_horizontal_m());
+            Some((s.t_s, e, sigma, s.gnss_age_s))
+        })
+        .collect();
+    let in_window = |t: f64| windows.iter().any(|(a, b)| t > *a && t <= *b);
+    let near_window = |t: f64| windows.iter().any(|(a, b)| t > *a && t <= *b + 10.0);
+    let with_gnss: Vec<f64> = scored.iter().filter(|(t, _, _, age)| !near_window(*t) && age.is_some_and(|a| a < 0.3)).map(|x| x.1).collect();
+    let rms = (with_gnss.iter().map(|e| e * e).sum::<f64>() / with_gnss.len() as f64).sqrt();
+    let worst_in: f64 = scored.iter().filter(|x| in_window(x.0)).map(|x| x.1 / x.2).fold(0.0, f64::max);
+    let back: Vec<f64> = windows
+        .iter()
+        .map(|(_, end)| scored.iter().find(|x| x.0 > *end && x.0 <= end + 10.0 && x.1 <= 3.0 * x.2).map_or(f64::INFINITY, |x| x.0 - end))
+        .collect();
+    println!("gated {gated} of {} ({:.1} %), withheld {withheld}; RMS with GNSS {rms:.4} m over {} states; worst error/σ in the windows {worst_in:.2}; back inside 3σ after {back:?} s; counters {nav:?}", nav.gnss_fused + gated, 100.0 * gated_share, with_gnss.len());
+    assert!(gated_share < 0.05, "{gated} gated of {}", nav.gnss_fused + gated);
+    assert!(with_gnss.len() > 1000 && rms <= 0.03, "RMS with GNSS {rms} m over {} states", with_gnss.len());
+    assert!(scored.iter().filter(|x| in_window(x.0)).count() > 6 * 400, "states in the windows");
+    assert!(worst_in <= 3.0, "worst error/σ {worst_in} in the windows");
+    assert!(back.iter().all(|b| *b <= 2.0), "back inside 3σ after {back:?} s");
+}
+
 /// A GNSS file with unreadable records, replayed through the daemon: each one is counted in the
 /// source's status under `gnss record unreadable`, and the good fixes around them all arrive.
 /// The IMU file is read as a polled sensor's (`imu_clock = "polled"`): the rows it repeats are

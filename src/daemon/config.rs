@@ -216,6 +216,9 @@ pub enum SourceConfig {
         /// files only.
         #[serde(default)]
         imu_clock: ImuClock,
+        /// GNSS fixes to withhold (`gins sim --outages` syntax, on the GNSS file's time base):
+        /// an outage-bridging experiment on a recording, through the daemon. Default: none.
+        outages: Option<String>,
         /// Pace.
         #[serde(default = "real_time")]
         speed: Speed,

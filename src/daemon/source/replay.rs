@@ -30,6 +30,8 @@ pub struct ReplaySource {
     pub speed: Speed,
     /// How the IMU file is read.
     pub format: ImuFormat,
+    /// GNSS fixes withheld: valid in one of these windows, (start, end].
+    pub outages: Vec<gins_gnss::outage::Window>,
 }
 
 impl ReplaySource {
@@ -40,7 +42,22 @@ impl ReplaySource {
         let mounting = Mounting::new(sensor_to_body, imu_time_offset_s)?;
         format.open(&imu)?;
         anyhow::ensure!(GnssStream::open(&gnss)?.peek()?.is_some(), "{}: no usable fixes", gnss.display());
-        Ok(Self { imu, gnss, mounting, speed, format })
+        Ok(Self { imu, gnss, mounting, speed, format, outages: Vec::new() })
+    }
+
+    /// Withhold the fixes of the outage schedule `spec` (`gins sim --outages` syntax, the GNSS
+    /// file's time base), laid on the file's span; each withheld fix is counted as
+    /// `gnss withheld (outage schedule)`.
+    pub fn with_outages(mut self, spec: &str) -> anyhow::Result<Self> {
+        let schedule: gins_gnss::outage::OutageSchedule = spec.parse()?;
+        schedule.validate()?;
+        let mut fixes = GnssStream::open(&self.gnss)?;
+        let (mut first, mut last) = (f64::INFINITY, f64::NEG_INFINITY);
+        while let Some(f) = fixes.next_fix()? {
+            (first, last) = (first.min(f.t_s), last.max(f.t_s));
+        }
+        self.outages = schedule.windows(first, last);
+        Ok(self)
     }
 
     /// Play the files into the queue on the calling (blocking) thread; returns at their end,
@@ -56,6 +73,10 @@ impl ReplaySource {
                         break;
                     }
                     Input::Imu(sample)
+                }
+                Event::Gnss(f) | Event::TrailingGnss(f) if self.outages.iter().any(|w| w.contains(f.t_s)) => {
+                    out.stats.refuse("gnss withheld (outage schedule)");
+                    continue;
                 }
                 Event::Gnss(f) | Event::TrailingGnss(f) => Input::Gnss(f),
                 Event::ImuRefused(ImuCsvError::Row { reason, .. }) => {
