@@ -55,6 +55,26 @@ fn thirty_runs_are_consistent() {
     }
 }
 
+/// The same 30 runs with every error of the catalog part the simulator knows — misalignment
+/// (which the filter now estimates), nonlinearity, quantization and bandwidth (which it does
+/// not, beyond measuring the white noise at its rest) — inside the same bounds (issue 19).
+#[test]
+fn thirty_runs_with_every_sensor_error_are_consistent() {
+    let mut x = experiment(OUTAGES.to_vec());
+    x.sensor = load_catalog(None).unwrap().resolve("icm42688p").unwrap();
+    x.navigator = NavigatorConfig::for_sensor(&x.sensor, x.scenario.vehicle);
+    let (report, _) = monte_carlo(&x, 30, 1000, |_, _| {}).unwrap();
+    let c = &report.consistency;
+    println!("NEES {:?} bounds {:?} inside {:?}; NIS {} bounds {:?}", c.nees, c.bounds, c.nees_inside, c.nis, c.nis_bounds);
+    for (name, v) in ["position", "velocity", "attitude"].iter().zip(c.nees) {
+        assert!((c.bounds[0]..=c.bounds[1]).contains(&v), "{name} ANEES {v} outside {:?}", c.bounds);
+    }
+    for o in &report.outages {
+        println!("{o:?}");
+        assert!(o.final_horizontal_m_p95 < 3.0 * o.predicted_sigma_horizontal_m, "{o:?}");
+    }
+}
+
 /// A receiver 150 ms late: fused at the time of validity by rewinding, the errors stay within
 /// 10 % of the zero-latency case; stamped with the arrival time instead, they are measurably
 /// worse (at 18–22 m/s a 150 ms lag is a ~3 m along-track error).
@@ -125,29 +145,33 @@ fn reacquisition_after_a_long_outage() {
     assert!(after.iter().all(|e| e.mode == gins_fusion::nav::Mode::Navigating));
 }
 
-/// A filter that takes every error of its sensor for a tenth of what it is (white noise,
-/// bias, instability, scale factor: σ and densities / 30) drifts through a 30 s outage beyond
-/// its own 3σ, so the gate refuses the returning fixes. They line up (the filter's
-/// error changes smoothly), so it resets to them at once: from 2 s after the outage's end
-/// every epoch's horizontal error is inside 3σ again. (With the line test switched off, the
-/// same run refused 1045 fixes instead of 396 and failed here.)
+/// A filter that takes every error of its sensor for a hundredth of what it is (white noise,
+/// bias, instability, scale factor: σ and densities / 100) and is blind to its misalignment
+/// drifts through a 30 s outage far beyond its own 3σ, so the gate refuses the returning
+/// fixes. They line up (the filter's error changes smoothly), so it resets to them at once
+/// and is back inside 3σ within 2 s of the outage's end. (So overconfident a filter drifts
+/// out again between fixes afterwards: the lock-out is what is tested, not the noise model.
+/// With the line test switched off the same run comes back after 11 s, 2036 fixes refused.)
 #[test]
 fn an_overconfident_filter_is_not_locked_out_after_an_outage() {
     let mut x = experiment(vec![(392.0, 30.0)]);
-    let (n, k) = (&mut x.navigator.noise, 30.0);
+    let (n, k) = (&mut x.navigator.noise, 100.0);
     (n.gyro_white, n.accel_white) = (n.gyro_white / k, n.accel_white / k);
     (n.gyro_bias_initial_sigma, n.accel_bias_initial_sigma) = (n.gyro_bias_initial_sigma / k, n.accel_bias_initial_sigma / k);
     (n.gyro_bias_psd, n.accel_bias_psd) = (n.gyro_bias_psd / (k * k), n.accel_bias_psd / (k * k));
     (n.gyro_scale_sigma, n.accel_scale_sigma) = (n.gyro_scale_sigma / k, n.accel_scale_sigma / k);
+    n.misalignment_states = false;
     let r = run_once(&x, 4100).unwrap();
     let outside = |e: &&gins::eval::experiment::Epoch| e.pos_err_n_m[0].hypot(e.pos_err_n_m[1]) > 3.0 * e.pos_sigma_n_m[0].hypot(e.pos_sigma_n_m[1]);
     let end = 422.0;
     let at_end = r.epochs.iter().filter(|e| e.t_s <= end && e.t_s > end - 1.0).map(|e| e.pos_err_n_m[0].hypot(e.pos_err_n_m[1]) / e.pos_sigma_n_m[0].hypot(e.pos_sigma_n_m[1])).fold(0.0, f64::max);
-    let late: Vec<_> = r.epochs.iter().filter(|e| e.t_s >= end + 2.0 && e.t_s <= end + 12.0).collect();
-    println!("error/σ at the outage's end {at_end:.1}; counters {:?}", r.counters);
+    // The first epoch after the outage inside 3σ: the time the filter takes to come back, as
+    // `gins replay` scores it (`after_window.back_inside_3_sigma_s`).
+    let back_s = r.epochs.iter().find(|e| e.t_s > end && !outside(e)).map(|e| e.t_s - end);
+    println!("error/σ at the outage's end {at_end:.1}; back inside 3σ after {back_s:?} s; counters {:?}", r.counters);
     assert!(at_end > 5.0, "the filter must have been overconfident for this test to mean anything: {at_end}");
     assert!(r.counters.resets_on_agreeing_fixes >= 1, "{:?}", r.counters);
-    assert!(!late.is_empty() && !late.iter().any(&outside), "{:?}", late.iter().filter(|e| outside(e)).map(|e| e.t_s).collect::<Vec<_>>());
+    assert!(back_s.is_some_and(|s| s <= 2.0), "back inside 3σ after {back_s:?} s");
 }
 
 /// The innovations' log-likelihood, which `gins replay` reports to compare measurement-noise

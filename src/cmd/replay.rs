@@ -66,7 +66,7 @@ pub struct Args {
     #[arg(long)]
     pub json: bool,
     /// Write the navigation solution of the pass without outages at every IMU sample to this
-    /// CSV file (position, velocity, attitude, sensor errors, σ of all 21 states).
+    /// CSV file (position, velocity, attitude, sensor errors, σ of the 21 navigation, bias and scale-factor states).
     #[arg(long, value_name = "FILE")]
     pub solution: Option<PathBuf>,
     /// Begin at this GNSS time (s, the files' time base): everything earlier is skipped, as

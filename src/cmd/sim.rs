@@ -82,8 +82,8 @@ pub enum Errors {
     /// Every error of the catalog model.
     All,
     /// Only those the filter estimates or models as noise (biases, instability, white noise,
-    /// scale factors; no misalignment, nonlinearity or quantization), for consistency
-    /// experiments.
+    /// scale factors, misalignment; no nonlinearity, quantization or bandwidth), for
+    /// consistency experiments.
     Modelled,
 }
 
@@ -221,8 +221,8 @@ fn print_report(r: &Report, wall_s: f64, x: &Experiment) {
         c.nis, c.nis_bounds[0], c.nis_bounds[1], c.log_likelihood_per_fix
     );
     let outside = c.nees.iter().any(|v| !(c.bounds[0]..=c.bounds[1]).contains(v));
-    if outside && x.sensor.gyro.misalignment_sigma > 0.0 {
-        println!("  (this sensor model has errors the filter does not estimate — misalignment, nonlinearity,\n   quantization; `--errors modelled` runs the consistency experiment without them)");
+    if outside && (x.sensor.gyro.nonlinearity > 0.0 || x.sensor.gyro.quantum > 0.0) {
+        println!("  (this sensor model has errors the filter does not estimate — nonlinearity, quantization,\n   bandwidth; `--errors modelled` runs the consistency experiment without them)");
     }
     if r.outliers[0] > 0 {
         println!("outliers: {} injected, {} rejected", r.outliers[0], r.outliers[1]);

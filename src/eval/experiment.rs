@@ -375,12 +375,11 @@ pub fn default_outages(duration_s: f64) -> gins_gnss::outage::OutageSchedule {
 }
 
 /// The sensor with only the errors the filter models (biases and their instability, white
-/// noise, scale factors): no misalignment, nonlinearity, quantization or bandwidth limit.
+/// noise, scale factors, misalignment): no nonlinearity, quantization or bandwidth limit.
 /// A consistency experiment must simulate what the filter assumes; the others are there to
 /// show what unmodelled errors do.
 pub fn modelled_errors_only(spec: &ImuSpec) -> ImuSpec {
     let strip = |m: &gins_fusion::imu::spec::AxisModel| gins_fusion::imu::spec::AxisModel {
-        misalignment_sigma: 0.0,
         nonlinearity: 0.0,
         quantum: 0.0,
         bandwidth_hz: 0.0,

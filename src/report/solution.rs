@@ -1,5 +1,6 @@
 //! The navigation solution at IMU rate as CSV: one line per IMU sample with position,
-//! velocity, attitude, the estimated sensor errors and the σ of all 21 error states — what a
+//! velocity, attitude, the estimated biases and scale factors and the σ of those 21 error states (the 12
+//! misalignment states are not written) — what a
 //! post-processing user plots or compares with a reference (the peer filter KF-GINS writes the
 //! same three groups: navigation result, IMU errors, standard deviations).
 //!

@@ -17,7 +17,7 @@
 
 use super::measurement::Linearized;
 use super::process::{discretize, system_matrix, LinearizationPoint, ProcessNoise};
-use super::state::{Nominal, ATT, BA, N, POS, SA, VEL};
+use super::state::{Nominal, ATT, BA, MAL, MAU, N, POS, SA, VEL};
 use crate::earth::displaced;
 use crate::error::InputError;
 use crate::imu::ImuSample;
@@ -122,7 +122,12 @@ struct Scratch {
 impl ErrorStateFilter {
     /// A filter at `nominal` with initial error covariance diag(`initial_variance`).
     pub fn new(nominal: Nominal, initial_variance: &[f64; N], noise: ProcessNoise, covariance_every: u32) -> Self {
-        let p = Box::new(Square::from_diagonal(&SVector::<f64, N>::from_column_slice(initial_variance)));
+        Self::with_covariance(nominal, Square::from_diagonal(&SVector::<f64, N>::from_column_slice(initial_variance)), noise, covariance_every)
+    }
+
+    /// A filter at `nominal` with the full initial error covariance `p0` (symmetric).
+    pub fn with_covariance(nominal: Nominal, p0: Square, noise: ProcessNoise, covariance_every: u32) -> Self {
+        let p = Box::new(p0);
         Self {
             strapdown: Strapdown::new(nominal.nav, StrapdownConfig::default()),
             nominal,
@@ -178,7 +183,8 @@ impl ErrorStateFilter {
         // infinity anywhere makes it non-finite (and finite values this large are no state).
         let p = &n.nav.position;
         let values = p.lat_rad + p.lon_rad + p.h_m + n.nav.v_eb_n.sum() + q.coords.sum();
-        let sensor = n.gyro_bias_rad_per_s.sum() + n.accel_bias_m_per_s2.sum() + n.gyro_scale.sum() + n.accel_scale.sum();
+        let (mg, ma) = (&n.gyro_misalignment, &n.accel_misalignment);
+        let sensor = n.gyro_bias_rad_per_s.sum() + n.accel_bias_m_per_s2.sum() + n.gyro_scale.sum() + n.accel_scale.sum() + mg.upper.sum() + mg.lower.sum() + ma.upper.sum() + ma.lower.sum();
         let pending = r.pending_dt_s + r.pending_dtheta.sum() + r.pending_dv.sum() + r.omega_ib_b.sum() + r.f_ib_b.sum();
         let diagonal = self.p.diagonal();
         let attitude = (ATT.start..ATT.end).map(|i| diagonal[i]).fold(0.0, f64::max);
@@ -231,8 +237,8 @@ impl ErrorStateFilter {
             c_nb: *self.nominal.nav.q_nb.to_rotation_matrix().matrix(),
             f_ib_b: self.recent.pending_dv / dt,
             omega_ib_b: self.recent.pending_dtheta / dt,
-            gyro_scale: self.nominal.gyro_scale,
-            accel_scale: self.nominal.accel_scale,
+            gyro_sensing_inverse: self.nominal.gyro_sensing_inverse(),
+            accel_sensing_inverse: self.nominal.accel_sensing_inverse(),
         };
         let w = &mut *self.scratch;
         system_matrix(&lp, &self.noise, &mut w.f);
@@ -349,7 +355,7 @@ impl ErrorStateFilter {
             // Schmidt's consider form for the accelerometer bias and scale: their rows of K are
             // zero, so they are not learnt; the Joseph form below is exact for any gain
             // (Simon 2006, §7.5).
-            for i in BA.chain(SA) {
+            for i in BA.chain(SA).chain(MAU).chain(MAL) {
                 k.row_mut(i).fill(0.0);
             }
         }

@@ -6,14 +6,14 @@
 //! | model | z | H (non-zero blocks) | reference |
 //! |---|---|---|---|
 //! | [`GnssPosition`] | antenna position, NED metres from the predicted antenna | POS: I, ATT: −[(c_nb l)×] | Groves 2013 eq. 14.110 |
-//! | [`GnssVelocity`] | antenna velocity v + c_nb(ω_ib_b × l) − ω_ie × c_nb l | VEL: I, ATT: −[(c_nb(ω×l))×] + [ω_ie×][(c_nb l)×], BG: c_nb[l×], SG: c_nb[l×]diag(ω) | Groves 2013 eq. 14.111 |
+//! | [`GnssVelocity`] | antenna velocity v + c_nb(ω_ib_b × l) − ω_ie × c_nb l | VEL: I, ATT: −[(c_nb(ω×l))×] + [ω_ie×][(c_nb l)×], BG: c_nb[l×]S⁻¹, SG: c_nb[l×]S⁻¹diag(ω), MG: c_nb[l×]S⁻¹J(ω) | Groves 2013 eq. 14.111 |
 //! | [`ZeroVelocity`] | v = 0 | VEL: I | Groves 2013 §15.3.1 |
 //! | [`NonHolonomic`] | body lateral and vertical velocity = 0 | VEL: rows 2–3 of c_bn, ATT: rows 2–3 of c_bn[v×] | Shin 2001 §4.3; Groves 2013 §15.4.1 |
 //!
 //! l is the lever arm from the IMU to the antenna in the body frame. Every H is checked
 //! against numerical differentiation of its h(x) in `eskf::tests`.
 
-use super::state::{Nominal, ATT, BG, N, POS, SG, VEL};
+use super::state::{Misalignment, Nominal, ATT, BG, MGL, MGU, N, POS, SG, VEL};
 use crate::attitude::skew;
 use crate::earth::{curvilinear_difference_n, Geodetic, LocalEarth};
 use crate::{Mat3, Vec3};
@@ -115,10 +115,13 @@ impl GnssVelocity {
         let mut h = SMatrix::<f64, 3, N>::zeros();
         set(&mut h, 0..3, VEL, &Mat3::identity());
         set(&mut h, 0..3, ATT, &(-skew(&rotating_lever_n) + skew(&omega_ie_n) * skew(&lever_n)));
-        // ω = (raw − b) ⊘ (1 + s): ∂ω/∂b = −D, ∂ω/∂s = −diag(ω) D with D = diag(1/(1+s)).
-        let d = Mat3::from_diagonal(&x.gyro_scale.add_scalar(1.0).map(|v| 1.0 / v));
-        set(&mut h, 0..3, BG, &(c * skew(&self.lever_b_m) * d));
-        set(&mut h, 0..3, SG, &(c * skew(&self.lever_b_m) * Mat3::from_diagonal(omega_ib_b) * d));
+        // ω = S⁻¹ (raw − b): ∂ω/∂b = −S⁻¹, ∂ω/∂s = −S⁻¹ diag(ω), ∂ω/∂m = −S⁻¹ J(ω).
+        let d = c * skew(&self.lever_b_m) * x.gyro_sensing_inverse();
+        let (j_u, j_l) = Misalignment::jacobians(omega_ib_b);
+        set(&mut h, 0..3, BG, &d);
+        set(&mut h, 0..3, SG, &(d * Mat3::from_diagonal(omega_ib_b)));
+        set(&mut h, 0..3, MGU, &(d * j_u));
+        set(&mut h, 0..3, MGL, &(d * j_l));
         h
     }
 

@@ -9,14 +9,18 @@
 //!
 //! ```text
 //! δṙ = F_rr δr + δv
-//! δv̇ = ([v×] A_Ω + G_h) δr + (−[(2ω_ie + ω_en)×] + [v×] B_en) δv − [f_n×] φ − c_nb D_a δb_a − c_nb diag(f_b) D_a δs_a
-//! φ̇  = −A_in δr − B_en δv − [ω_in×] φ − c_nb D_g δb_g − c_nb diag(ω_b) D_g δs_g
-//! δḃ = −δb/τ_b + w_b,   δṡ = −δs/τ_s + w_s
+//! δv̇ = ([v×] A_Ω + G_h) δr + (−[(2ω_ie + ω_en)×] + [v×] B_en) δv − [f_n×] φ
+//!        − c_nb D_a (δb_a + diag(f_b) δs_a + J_U(f_b) δm_a,U + J_L(f_b) δm_a,L)
+//! φ̇  = −A_in δr − B_en δv − [ω_in×] φ
+//!        − c_nb D_g (δb_g + diag(ω_b) δs_g + J_U(ω_b) δm_g,U + J_L(ω_b) δm_g,L)
+//! δḃ = −δb/τ_b + w_b,   δṡ = −δs/τ_s + w_s,   δṁ_g = −δm_g/τ_s + w_m,   δṁ_a = 0
 //! ```
 //!
 //! where A_Ω = ∂(2ω_ie + ω_en)/∂r, A_in = ∂(ω_ie + ω_en)/∂r, B_en = ∂ω_en/∂v, G_h the normal
-//! gravity gradient 2g/R on the down axis, f_b, ω_b the corrected IMU rates, and
-//! D = diag(1/(1 + s)) from the correction u = (raw − b) ⊘ (1 + s).
+//! gravity gradient 2g/R on the down axis, f_b, ω_b the corrected IMU rates, D = S⁻¹ the
+//! inverse sensing matrix of the correction u = S⁻¹ (raw − b), S = I + diag(s) + M, and J_U,
+//! J_L the Jacobians of M u in M's upper and lower elements ([`Misalignment::jacobians`]):
+//! δu = −S⁻¹ (δb + δS u) to first order.
 //!
 //! Discretization over Δt (first order, Groves eq. 3.52 and 3.69): Φ = I + F Δt,
 //! Q_d = Q_c Δt + ½(F Q_c + Q_c Fᵀ) Δt², with Q_c block diagonal in the 3-state blocks: the
@@ -24,7 +28,7 @@
 //! c_nb diag(σ²) c_nbᵀ (Groves eq. 14.80; isotropic σ gives σ² I whatever the attitude), and
 //! the bias and scale-factor blocks are diagonal.
 
-use super::state::{ATT, BA, BG, N, POS, SA, SG, VEL};
+use super::state::{Misalignment, ATT, BA, BG, MAL, MAU, MGL, MGU, N, POS, SA, SG, VEL};
 use crate::attitude::skew;
 use crate::earth::LocalEarth;
 use crate::earth::OMEGA_IE_RAD_PER_S;
@@ -67,6 +71,19 @@ pub struct ProcessNoise {
     pub scale_tau_s: f64,
     /// Whether the scale-factor states are estimated (else they stay zero).
     pub scale_states: bool,
+    /// Gyro misalignment σ per off-diagonal element (rad): initial, and the stationary σ of a
+    /// first-order GM of the scale factors' correlation time `scale_tau_s`. Misalignment is
+    /// mechanical and the simulator draws it constant, but as a random constant in the filter
+    /// it measured overconfident in attitude against truth (`gins sim --runs 10 --errors all`,
+    /// ICM-42688-P: attitude ANEES 1.60, outside 0.56–1.57); with the GM's driving noise,
+    /// 1.48. What the constant model misses is not found yet (issue 19's closing note).
+    pub gyro_misalignment_sigma: f64,
+    /// Accelerometer misalignment σ per off-diagonal element (rad): a random constant, its
+    /// initial correlation with the levelled tilt set by the alignment.
+    pub accel_misalignment_sigma: f64,
+    /// Whether the misalignment states are estimated (else they stay zero): with the
+    /// scale-factor states, for a part whose datasheet gives a misalignment.
+    pub misalignment_states: bool,
 }
 
 /// The filter's default bias correlation time (s): long against any outage.
@@ -100,6 +117,9 @@ impl ProcessNoise {
             accel_scale_sigma: a.scale_factor_sigma,
             scale_tau_s: DEFAULT_BIAS_TAU_S,
             scale_states,
+            gyro_misalignment_sigma: g.misalignment_sigma,
+            accel_misalignment_sigma: a.misalignment_sigma,
+            misalignment_states: scale_states && (g.misalignment_sigma > 0.0 || a.misalignment_sigma > 0.0),
         }
     }
 
@@ -115,6 +135,11 @@ impl ProcessNoise {
         if self.scale_states {
             q[SG.start / 3] = Mat3::from_diagonal_element(gauss_markov_psd(self.gyro_scale_sigma, self.scale_tau_s));
             q[SA.start / 3] = Mat3::from_diagonal_element(gauss_markov_psd(self.accel_scale_sigma, self.scale_tau_s));
+        }
+        if self.misalignment_states {
+            for (b, sigma) in [(MGU, self.gyro_misalignment_sigma), (MGL, self.gyro_misalignment_sigma)] {
+                q[b.start / 3] = Mat3::from_diagonal_element(gauss_markov_psd(sigma, self.scale_tau_s));
+            }
         }
         q
     }
@@ -139,10 +164,10 @@ pub struct LinearizationPoint {
     pub f_ib_b: Vec3,
     /// Corrected angular rate, body (rad/s).
     pub omega_ib_b: Vec3,
-    /// Gyro scale-factor estimate (the correction divides by 1 + s).
-    pub gyro_scale: Vec3,
-    /// Accelerometer scale-factor estimate.
-    pub accel_scale: Vec3,
+    /// The gyro correction's inverse sensing matrix S_g⁻¹ ([`super::state::Nominal::gyro_sensing_inverse`]).
+    pub gyro_sensing_inverse: Mat3,
+    /// The accelerometer's, S_a⁻¹.
+    pub accel_sensing_inverse: Mat3,
 }
 
 fn set_block(m: &mut Square, rows: Range<usize>, cols: Range<usize>, b: &Mat3) {
@@ -187,9 +212,9 @@ pub fn system_matrix(lp: &LinearizationPoint, noise: &ProcessNoise, f: &mut Squa
     set_block(f, VEL, POS, &(sv * (2.0 * d_ie_dr + d_en_dr) + gravity));
     set_block(f, VEL, VEL, &(-skew(&(2.0 * omega_ie + omega_en)) + sv * b_en));
     set_block(f, VEL, ATT, &(-skew(&f_n)));
-    // The correction u = (raw − b) ⊘ (1 + s) gives ∂u/∂b = −1/(1+s) and ∂u/∂s = −u/(1+s).
-    let inv_sa = Mat3::from_diagonal(&lp.accel_scale.add_scalar(1.0).map(|x| 1.0 / x));
-    let inv_sg = Mat3::from_diagonal(&lp.gyro_scale.add_scalar(1.0).map(|x| 1.0 / x));
+    // The correction u = S⁻¹ (raw − b) gives ∂u/∂b = −S⁻¹, ∂u/∂s = −S⁻¹ diag(u) and
+    // ∂u/∂m = −S⁻¹ J(u) (module docs).
+    let (inv_sa, inv_sg) = (lp.accel_sensing_inverse, lp.gyro_sensing_inverse);
     set_block(f, VEL, BA, &(-lp.c_nb * inv_sa));
     set_block(f, ATT, POS, &(-(d_ie_dr + d_en_dr)));
     set_block(f, ATT, VEL, &(-b_en));
@@ -199,10 +224,21 @@ pub fn system_matrix(lp: &LinearizationPoint, noise: &ProcessNoise, f: &mut Squa
     decay(f, BG, noise.gyro_bias_tau_s);
     decay(f, BA, noise.accel_bias_tau_s);
     if noise.scale_states {
-        set_block(f, VEL, SA, &(-lp.c_nb * Mat3::from_diagonal(&lp.f_ib_b) * inv_sa));
-        set_block(f, ATT, SG, &(-lp.c_nb * Mat3::from_diagonal(&lp.omega_ib_b) * inv_sg));
+        set_block(f, VEL, SA, &(-lp.c_nb * inv_sa * Mat3::from_diagonal(&lp.f_ib_b)));
+        set_block(f, ATT, SG, &(-lp.c_nb * inv_sg * Mat3::from_diagonal(&lp.omega_ib_b)));
         decay(f, SG, noise.scale_tau_s);
         decay(f, SA, noise.scale_tau_s);
+    }
+    if noise.misalignment_states {
+        let (a_u, a_l) = Misalignment::jacobians(&lp.f_ib_b);
+        let (g_u, g_l) = Misalignment::jacobians(&lp.omega_ib_b);
+        set_block(f, VEL, MAU, &(-lp.c_nb * inv_sa * a_u));
+        set_block(f, VEL, MAL, &(-lp.c_nb * inv_sa * a_l));
+        set_block(f, ATT, MGU, &(-lp.c_nb * inv_sg * g_u));
+        set_block(f, ATT, MGL, &(-lp.c_nb * inv_sg * g_l));
+        for b in [MGU, MGL] {
+            decay(f, b, noise.scale_tau_s);
+        }
     }
 }
 

@@ -10,21 +10,27 @@
 //! | [`BA`] | δb_a | accelerometer bias error | m/s² |
 //! | [`SG`] | δs_g | gyro scale-factor error | ratio |
 //! | [`SA`] | δs_a | accelerometer scale-factor error | ratio |
+//! | [`MGU`], [`MGL`] | δm_g | gyro misalignment, upper (xy, xz, yz) and lower (yx, zx, zy) off-diagonal elements | rad |
+//! | [`MAU`], [`MAL`] | δm_a | accelerometer misalignment, the same elements | rad |
 //!
 //! Sign: true = nominal + error for everything but the attitude, whose error rotates the
-//! nominal into the truth. The sensor model behind the bias and scale states is
-//! `u_measured = (I + diag(s)) u_true + b + w` (Groves 2013 eqs. 4.16–4.17 without the
-//! cross-coupling terms); [`Nominal::correct`] inverts it.
+//! nominal into the truth. The sensor model behind the bias, scale and misalignment states is
+//! `u_measured = (I + diag(s) + M) u_true + b + w` with M the off-diagonal cross-coupling
+//! (non-orthogonality and mounting; Groves 2013 eqs. 4.16–4.17, Titterton & Weston 2004
+//! eq. 8.1); [`Nominal::correct`] inverts it. Misalignment is what a consumer triad carries
+//! most of (≈ 10 mrad: 0.6° of cross-axis rate in every turn, issue 19); OpenVINS estimates
+//! the same intrinsics online (Yang et al., "Online IMU Intrinsic Calibration: Is It
+//! Necessary?", RSS 2020).
 
 use crate::attitude::{exp_rotation_vector, log_rotation_vector};
 use crate::earth::{curvilinear_difference_n, displaced, Geodetic};
 use crate::imu::ImuSample;
 use crate::strapdown::NavState;
-use crate::{Quat, Vec3};
+use crate::{Mat3, Quat, Vec3};
 use std::ops::Range;
 
 /// Dimension of the error state.
-pub const N: usize = 21;
+pub const N: usize = 33;
 /// Position error block.
 pub const POS: Range<usize> = 0..3;
 /// Velocity error block.
@@ -39,10 +45,54 @@ pub const BA: Range<usize> = 12..15;
 pub const SG: Range<usize> = 15..18;
 /// Accelerometer scale-factor block.
 pub const SA: Range<usize> = 18..21;
+/// Gyro misalignment, upper off-diagonal elements (xy, xz, yz).
+pub const MGU: Range<usize> = 21..24;
+/// Gyro misalignment, lower off-diagonal elements (yx, zx, zy).
+pub const MGL: Range<usize> = 24..27;
+/// Accelerometer misalignment, upper off-diagonal elements.
+pub const MAU: Range<usize> = 27..30;
+/// Accelerometer misalignment, lower off-diagonal elements.
+pub const MAL: Range<usize> = 30..33;
 
 /// Every block with its name, for diagnostics and tests.
-pub const BLOCKS: [(&str, Range<usize>); 7] =
-    [("pos", POS), ("vel", VEL), ("att", ATT), ("bg", BG), ("ba", BA), ("sg", SG), ("sa", SA)];
+pub const BLOCKS: [(&str, Range<usize>); 11] = [
+    ("pos", POS),
+    ("vel", VEL),
+    ("att", ATT),
+    ("bg", BG),
+    ("ba", BA),
+    ("sg", SG),
+    ("sa", SA),
+    ("mgu", MGU),
+    ("mgl", MGL),
+    ("mau", MAU),
+    ("mal", MAL),
+];
+
+/// The off-diagonal misalignment of a triad: M with zero diagonal, its six elements as the
+/// upper (xy, xz, yz) and lower (yx, zx, zy) triples of the layout.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Misalignment {
+    /// m_xy, m_xz, m_yz (rad).
+    pub upper: Vec3,
+    /// m_yx, m_zx, m_zy (rad).
+    pub lower: Vec3,
+}
+
+impl Misalignment {
+    /// M (zero diagonal).
+    pub fn matrix(&self) -> Mat3 {
+        let (u, l) = (self.upper, self.lower);
+        Mat3::new(0.0, u.x, u.y, l.x, 0.0, u.z, l.y, l.z, 0.0)
+    }
+
+    /// ∂(M v)/∂(upper) and ∂(M v)/∂(lower) at `v`: M v = J_U(v) upper + J_L(v) lower.
+    pub fn jacobians(v: &Vec3) -> (Mat3, Mat3) {
+        let upper = Mat3::new(v.y, v.z, 0.0, 0.0, 0.0, v.z, 0.0, 0.0, 0.0);
+        let lower = Mat3::new(0.0, 0.0, 0.0, v.x, 0.0, 0.0, 0.0, v.x, v.y);
+        (upper, lower)
+    }
+}
 
 /// An error-state vector.
 pub type ErrorVector = nalgebra::SVector<f64, N>;
@@ -65,6 +115,10 @@ pub struct Nominal {
     pub gyro_scale: Vec3,
     /// Accelerometer scale-factor estimate (ratio).
     pub accel_scale: Vec3,
+    /// Gyro misalignment estimate.
+    pub gyro_misalignment: Misalignment,
+    /// Accelerometer misalignment estimate.
+    pub accel_misalignment: Misalignment,
 }
 
 impl Nominal {
@@ -76,17 +130,29 @@ impl Nominal {
             accel_bias_m_per_s2: Vec3::zeros(),
             gyro_scale: Vec3::zeros(),
             accel_scale: Vec3::zeros(),
+            gyro_misalignment: Misalignment::default(),
+            accel_misalignment: Misalignment::default(),
         }
     }
 
-    /// The IMU sample with the estimated sensor errors removed: Δ_corrected = (Δ − b·dt) ⊘ (1 + s).
+    /// S_g⁻¹ = (I + diag(s_g) + M_g)⁻¹: what the gyro correction applies (module docs).
+    pub fn gyro_sensing_inverse(&self) -> Mat3 {
+        sensing_inverse(&self.gyro_scale, &self.gyro_misalignment)
+    }
+
+    /// S_a⁻¹ = (I + diag(s_a) + M_a)⁻¹.
+    pub fn accel_sensing_inverse(&self) -> Mat3 {
+        sensing_inverse(&self.accel_scale, &self.accel_misalignment)
+    }
+
+    /// The IMU sample with the estimated sensor errors removed: Δ_corrected = S⁻¹ (Δ − b·dt).
     pub fn correct(&self, raw: &ImuSample) -> ImuSample {
         let dt = raw.dt_s;
         ImuSample {
             t_s: raw.t_s,
             dt_s: dt,
-            dtheta_b_rad: (raw.dtheta_b_rad - self.gyro_bias_rad_per_s * dt).component_div(&self.gyro_scale.add_scalar(1.0)),
-            dv_b_m_per_s: (raw.dv_b_m_per_s - self.accel_bias_m_per_s2 * dt).component_div(&self.accel_scale.add_scalar(1.0)),
+            dtheta_b_rad: self.gyro_sensing_inverse() * (raw.dtheta_b_rad - self.gyro_bias_rad_per_s * dt),
+            dv_b_m_per_s: self.accel_sensing_inverse() * (raw.dv_b_m_per_s - self.accel_bias_m_per_s2 * dt),
         }
     }
 
@@ -100,6 +166,10 @@ impl Nominal {
         self.accel_bias_m_per_s2 += block(dx, BA);
         self.gyro_scale += block(dx, SG);
         self.accel_scale += block(dx, SA);
+        self.gyro_misalignment.upper += block(dx, MGU);
+        self.gyro_misalignment.lower += block(dx, MGL);
+        self.accel_misalignment.upper += block(dx, MAU);
+        self.accel_misalignment.lower += block(dx, MAL);
     }
 
     /// The error that takes `self` to `truth` (the ⊖ of the layout): truth ⊖ self.
@@ -113,6 +183,10 @@ impl Nominal {
         set(BA, truth.accel_bias_m_per_s2 - self.accel_bias_m_per_s2);
         set(SG, truth.gyro_scale - self.gyro_scale);
         set(SA, truth.accel_scale - self.accel_scale);
+        set(MGU, truth.gyro_misalignment.upper - self.gyro_misalignment.upper);
+        set(MGL, truth.gyro_misalignment.lower - self.gyro_misalignment.lower);
+        set(MAU, truth.accel_misalignment.upper - self.accel_misalignment.upper);
+        set(MAL, truth.accel_misalignment.lower - self.accel_misalignment.lower);
         dx
     }
 
@@ -122,9 +196,24 @@ impl Nominal {
     }
 }
 
+/// (I + diag(s) + M)⁻¹; the identity's neighbourhood keeps it invertible (|s|, |m| ≪ 1), and
+/// a matrix that is not (a diverged estimate) leaves the sample uncorrected rather than NaN.
+fn sensing_inverse(scale: &Vec3, m: &Misalignment) -> Mat3 {
+    (Mat3::identity() + Mat3::from_diagonal(scale) + m.matrix()).try_inverse().unwrap_or_else(Mat3::identity)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// M v = J_U(v) upper + J_L(v) lower for any v.
+    #[test]
+    fn misalignment_jacobians_give_m_times_v() {
+        let m = Misalignment { upper: Vec3::new(0.1, -0.2, 0.3), lower: Vec3::new(-0.4, 0.5, 0.6) };
+        let v = Vec3::new(1.5, -2.0, 0.7);
+        let (ju, jl) = Misalignment::jacobians(&v);
+        assert!((m.matrix() * v - (ju * m.upper + jl * m.lower)).norm() < 1e-15);
+    }
 
     #[test]
     fn blocks_tile_the_state() {
@@ -147,6 +236,7 @@ mod tests {
             q_nb: crate::attitude::Euler::from_deg(30.0, 5.0, -10.0).to_q_nb(),
         });
         nominal.gyro_scale = Vec3::new(1e-3, 0.0, -2e-3);
+        nominal.accel_misalignment.lower = Vec3::new(3e-3, 0.0, -1e-3);
         let dx = ErrorVector::from_fn(|i, _| (i as f64 + 1.0) * 1e-3 * if i % 2 == 0 { 1.0 } else { -1.0 });
         let mut truth = nominal;
         truth.inject(&dx);
@@ -162,14 +252,17 @@ mod tests {
             accel_bias_m_per_s2: Vec3::new(0.1, 0.2, -0.3),
             gyro_scale: Vec3::new(0.01, 0.02, -0.01),
             accel_scale: Vec3::new(-0.02, 0.0, 0.01),
+            gyro_misalignment: Misalignment { upper: Vec3::new(0.01, -0.005, 0.002), lower: Vec3::new(-0.003, 0.008, 0.004) },
+            accel_misalignment: Misalignment { upper: Vec3::new(-0.002, 0.006, 0.001), lower: Vec3::new(0.009, -0.004, 0.003) },
         };
         let omega = Vec3::new(0.5, -0.2, 1.0);
         let f = Vec3::new(1.0, 2.0, -9.8);
+        let sensed = |scale: &Vec3, m: &Misalignment, u: &Vec3| (Mat3::identity() + Mat3::from_diagonal(scale) + m.matrix()) * u;
         let measured = ImuSample::from_rates(
             0.01,
             0.01,
-            omega.component_mul(&nominal.gyro_scale.add_scalar(1.0)) + nominal.gyro_bias_rad_per_s,
-            f.component_mul(&nominal.accel_scale.add_scalar(1.0)) + nominal.accel_bias_m_per_s2,
+            sensed(&nominal.gyro_scale, &nominal.gyro_misalignment, &omega) + nominal.gyro_bias_rad_per_s,
+            sensed(&nominal.accel_scale, &nominal.accel_misalignment, &f) + nominal.accel_bias_m_per_s2,
         );
         let c = nominal.correct(&measured);
         assert!((c.dtheta_b_rad / 0.01 - omega).norm() < 1e-12);

@@ -2,7 +2,7 @@
 
 use super::measurement::{GnssPosition, GnssVelocity, NonHolonomic, ZeroVelocity};
 use super::process::{system_matrix, LinearizationPoint, ProcessNoise};
-use super::state::{ErrorVector, Nominal, BLOCKS, N};
+use super::state::{ErrorVector, Misalignment, Nominal, BLOCKS, N};
 use crate::attitude::Euler;
 use crate::earth::Geodetic;
 use crate::imu::spec::ImuSpec;
@@ -23,11 +23,14 @@ fn maneuvering_nominal() -> Nominal {
         accel_bias_m_per_s2: Vec3::new(0.02, -0.01, 0.03),
         gyro_scale: Vec3::new(1e-3, -5e-4, 2e-3),
         accel_scale: Vec3::new(-1e-3, 2e-3, 5e-4),
+        gyro_misalignment: Misalignment { upper: Vec3::new(2e-3, -1e-3, 3e-3), lower: Vec3::new(-2e-3, 1e-3, 4e-3) },
+        accel_misalignment: Misalignment { upper: Vec3::new(-3e-3, 2e-3, 1e-3), lower: Vec3::new(1e-3, -4e-3, 2e-3) },
     }
 }
 
 fn noise() -> ProcessNoise {
     let mut n = ProcessNoise::from_spec(&ImuSpec::ideal(), true);
+    (n.misalignment_states, n.gyro_misalignment_sigma, n.accel_misalignment_sigma) = (true, 0.01, 0.01);
     n.gyro_bias_tau_s = 300.0;
     n.accel_bias_tau_s = 300.0;
     n.scale_tau_s = 500.0;
@@ -35,7 +38,8 @@ fn noise() -> ProcessNoise {
 }
 
 /// One step of the nonlinear model: correct the raw sample with x's sensor errors, then the
-/// strapdown from x's navigation state; bias and scale states decay as their GM models.
+/// strapdown from x's navigation state; bias, scale and misalignment states decay as their
+/// GM models.
 fn step(x: &Nominal, raw: &ImuSample, n: &ProcessNoise) -> Nominal {
     let mut sd = Strapdown::new(x.nav, StrapdownConfig { coning_sculling: false });
     let nav = *sd.step(&x.correct(raw)).unwrap();
@@ -46,6 +50,8 @@ fn step(x: &Nominal, raw: &ImuSample, n: &ProcessNoise) -> Nominal {
         accel_bias_m_per_s2: x.accel_bias_m_per_s2 * decay(n.accel_bias_tau_s),
         gyro_scale: x.gyro_scale * decay(n.scale_tau_s),
         accel_scale: x.accel_scale * decay(n.scale_tau_s),
+        gyro_misalignment: Misalignment { upper: x.gyro_misalignment.upper * decay(n.scale_tau_s), lower: x.gyro_misalignment.lower * decay(n.scale_tau_s) },
+        accel_misalignment: x.accel_misalignment,
     }
 }
 
@@ -66,8 +72,8 @@ fn system_matrix_matches_the_nonlinear_mechanization() {
         c_nb: *x.nav.q_nb.to_rotation_matrix().matrix(),
         f_ib_b: corrected.dv_b_m_per_s / dt,
         omega_ib_b: corrected.dtheta_b_rad / dt,
-        gyro_scale: x.gyro_scale,
-        accel_scale: x.accel_scale,
+        gyro_sensing_inverse: x.gyro_sensing_inverse(),
+        accel_sensing_inverse: x.accel_sensing_inverse(),
     };
     let mut f = Square::zeros();
     system_matrix(&lp, &n, &mut f);
@@ -136,6 +142,7 @@ fn measurement_jacobians_match_numerical_differentiation() {
             9..=11 => 1e-5,
             _ => 1e-4,
         };
+        let gyro_sensing = |s: &Nominal| s.gyro_sensing_inverse().try_inverse().unwrap();
         // Positions pass through latitude/longitude, resolved to ≈ 1e-9 m by f64.
         let pos_tol = 1e-7 + 2e-9 / eps;
         let perturbed = |sign: f64| {
@@ -150,8 +157,8 @@ fn measurement_jacobians_match_numerical_differentiation() {
         let dp = curvilinear_difference_n(&pos.predict(&xp), &pos.predict(&xm)) / (2.0 * eps);
         // Scale-factor and bias perturbations change the corrected rate the model sees.
         let omega_of = |s: &Nominal| {
-            let raw = omega.component_mul(&x.gyro_scale.add_scalar(1.0)) + x.gyro_bias_rad_per_s;
-            (raw - s.gyro_bias_rad_per_s).component_div(&s.gyro_scale.add_scalar(1.0))
+            let raw = gyro_sensing(&x) * omega + x.gyro_bias_rad_per_s;
+            s.gyro_sensing_inverse() * (raw - s.gyro_bias_rad_per_s)
         };
         let dv = (vel.predict(&xp, &omega_of(&xp)) - vel.predict(&xm, &omega_of(&xm))) / (2.0 * eps);
         let dz = (xp.nav.v_eb_n - xm.nav.v_eb_n) / (2.0 * eps);

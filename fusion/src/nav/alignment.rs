@@ -13,8 +13,10 @@ use crate::attitude::{exp_rotation_vector, Euler};
 use crate::earth::{displaced, Geodetic, LocalEarth, OMEGA_IE_RAD_PER_S};
 use crate::eskf::control::{Diagnostic, Outcome, RejectReason};
 use crate::eskf::measurement::MeasurementKind;
-use crate::eskf::state::{Nominal, ATT, BA, BG, N, POS, SA, SG, VEL};
+use crate::eskf::state::{Nominal, ATT, BA, BG, MAL, MAU, MGL, MGU, N, POS, SA, SG, VEL};
+use crate::eskf::filter::Square;
 use crate::eskf::ErrorStateFilter;
+use nalgebra::SVector;
 use crate::gnss_fix::GnssFix;
 use crate::imu::ImuSample;
 use crate::strapdown::NavState;
@@ -63,6 +65,31 @@ pub(super) fn mean_level(dv: &Vec3) -> (f64, f64) {
     (roll, pitch)
 }
 
+/// The tilt error the static levelling leaves, as a function of the accelerometer errors
+/// (rows φ_N, φ_E; columns the error state): levelling makes ĉ_nb f̃ vertical, f̃ = f + δf with
+/// δf = δb_a + diag(f) δs_a + J_U(f) δm_a,U + J_L(f) δm_a,L (the sensor model of
+/// [`crate::eskf::state`]), and with c_true = (I + [φ×]) ĉ and f_n = (0, 0, −g) that gives
+/// φ_N = (c δf)_E / g, φ_E = −(c δf)_N / g (Groves 2013 §5.6.2: the levelling error is the
+/// horizontal accelerometer error over g). Worked out in the level frame (yaw 0, as the
+/// levelling has it) from the mean specific force `f_b` of the rest, then turned about down by
+/// `yaw_turn`, the heading the filter starts with less the levelled frame's.
+/// Without these correlations the filter holds the tilt, the bias and the misalignment
+/// independent, which they are not at the start.
+fn levelling_tilt_jacobian(f_b: &Vec3, yaw_turn: f64) -> nalgebra::SMatrix<f64, 2, N> {
+    use crate::eskf::state::Misalignment;
+    let g = f_b.norm().max(1e-6);
+    let (roll, pitch) = mean_level(f_b);
+    let c = Euler { yaw_rad: 0.0, pitch_rad: pitch, roll_rad: roll }.to_q_nb().to_rotation_matrix().into_inner();
+    let (j_u, j_l) = Misalignment::jacobians(f_b);
+    let mut df = nalgebra::SMatrix::<f64, 3, N>::zeros();
+    for (b, m) in [(BA, crate::Mat3::identity()), (SA, crate::Mat3::from_diagonal(f_b)), (MAU, j_u), (MAL, j_l)] {
+        df.fixed_view_mut::<3, 3>(0, b.start).copy_from(&(c * m));
+    }
+    let level = nalgebra::SMatrix::<f64, 2, N>::from_rows(&[df.row(1) / g, -df.row(0) / g]);
+    let (s, co) = yaw_turn.sin_cos();
+    nalgebra::Matrix2::new(co, -s, s, co) * level
+}
+
 impl Navigator {
     /// Drop the solution at an IMU gap of `gap_s` too long to bridge: nothing of the position
     /// and velocity can be trusted, and the attitude only with its σ grown by the unseen
@@ -77,7 +104,7 @@ impl Navigator {
         let resume = Resume { yaw_rad: Euler::from_q_nb(&q).yaw_rad, sigma_yaw_rad: f.sigma(ATT.start + 2).hypot(unseen).min(std::f64::consts::PI), sigma_tilt_rad: tilt.hypot(unseen) };
         self.drop_filter();
         let s = &mut self.core.state;
-        (s.coarse_q_nb, s.coarse_s, s.resume, s.mode) = (Some(q), 0.0, Some(resume), Mode::Aligning);
+        (s.coarse_q_nb, s.coarse_s, s.coarse_turned_rad, s.resume, s.mode) = (Some(q), 0.0, 0.0, Some(resume), Mode::Aligning);
     }
 
     /// One sample before the filter starts: averaged while at rest, then (levelled) the
@@ -98,8 +125,10 @@ impl Navigator {
             let (roll, pitch) = mean_level(&core.state.align_dv);
             let q = core.state.coarse_q_nb.get_or_insert_with(|| Euler { yaw_rad: 0.0, pitch_rad: pitch, roll_rad: roll }.to_q_nb());
             let rest_rate = core.state.align_dtheta / core.state.align_s;
-            *q *= exp_rotation_vector(&(raw.dtheta_b_rad - rest_rate * raw.dt_s));
+            let turn = raw.dtheta_b_rad - rest_rate * raw.dt_s;
+            *q *= exp_rotation_vector(&turn);
             core.state.coarse_s += raw.dt_s;
+            core.state.coarse_turned_rad += turn.norm();
         }
         let just_leveled = core.state.leveled && core.state.coarse_q_nb.is_none();
         if just_leveled && self.turned_during_rest() {
@@ -251,9 +280,11 @@ impl Navigator {
         // The levelling error is the accelerometer bias over g (they are fully correlated at
         // rest; the filter learns them apart once the vehicle manoeuvres).
         // Propagated since levelling, the tilt also carries the noise and bias of the horizontal
-        // gyros over that time (the larger of the two, for both tilt axes).
+        // gyros over that time (the larger of the two, for both tilt axes), and their scale
+        // and misalignment errors times the angle turned through.
         let (white_h, bias_h) = (noise.gyro_white.x.max(noise.gyro_white.y), gyro_bias_sigma.x.max(gyro_bias_sigma.y));
-        let propagated = (white_h.powi(2) * core.state.coarse_s + (bias_h * core.state.coarse_s).powi(2)).sqrt();
+        let sensing = if noise.scale_states { noise.gyro_scale_sigma } else { 0.0 }.hypot(if noise.misalignment_states { noise.gyro_misalignment_sigma } else { 0.0 });
+        let propagated = (white_h.powi(2) * core.state.coarse_s + (bias_h * core.state.coarse_s).powi(2) + (sensing * core.state.coarse_turned_rad).powi(2)).sqrt();
         let resumed = core.state.resume.take().map_or(0.0, |r| r.sigma_tilt_rad);
         let tilt = (noise.accel_bias_initial_sigma / earth.g_n.z).max(1e-4).hypot(propagated).hypot(resumed);
         let mut p0 = [0.0; N];
@@ -267,9 +298,30 @@ impl Navigator {
             set(SG, Vec3::repeat(noise.gyro_scale_sigma));
             set(SA, Vec3::repeat(noise.accel_scale_sigma));
         }
+        if noise.misalignment_states {
+            for (b, sigma) in [(MGU, noise.gyro_misalignment_sigma), (MGL, noise.gyro_misalignment_sigma), (MAU, noise.accel_misalignment_sigma), (MAL, noise.accel_misalignment_sigma)] {
+                set(b, Vec3::repeat(sigma));
+            }
+        }
         let mut nominal = Nominal::new(nav);
         nominal.gyro_bias_rad_per_s = mean_rate_b - c_bn * earth.omega_ie_n();
-        core.filter = Some(ErrorStateFilter::new(nominal, &p0, noise, self.config.covariance_every));
+        let mut p = Square::from_diagonal(&SVector::<f64, N>::from_column_slice(&p0));
+        if resumed == 0.0 {
+            // The levelled tilt and the accelerometer errors, correlated as the levelling made
+            // them (`levelling_tilt_jacobian`); the gyro-propagated part stays independent.
+            let yaw_turn = yaw - core.state.coarse_q_nb.map_or(0.0, |q| Euler::from_q_nb(&q).yaw_rad);
+            let a = levelling_tilt_jacobian(&(core.state.align_dv / core.state.align_s), yaw_turn);
+            let cross = a * p;
+            let tilt_block = cross * a.transpose() + nalgebra::Matrix2::identity() * (1e-8 + propagated * propagated);
+            for k in 0..2 {
+                for j in 0..N {
+                    p[(ATT.start + k, j)] = cross[(k, j)];
+                    p[(j, ATT.start + k)] = cross[(k, j)];
+                }
+            }
+            p.fixed_view_mut::<2, 2>(ATT.start, ATT.start).copy_from(&tilt_block);
+        }
+        core.filter = Some(ErrorStateFilter::with_covariance(nominal, p, noise, self.config.covariance_every));
         core.state.mode = Mode::Coasting;
     }
 

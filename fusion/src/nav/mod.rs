@@ -284,6 +284,8 @@ struct CoreState {
     /// a hill meanwhile); and the time it has been propagated.
     coarse_q_nb: Option<Quat>,
     coarse_s: f64,
+    /// The angle the coarse attitude has been turned through since levelling (rad, Σ|Δθ|).
+    coarse_turned_rad: f64,
     last_gnss_fused_s: Option<f64>,
     last_gnss_t_s: Option<f64>,
     gated_since_s: Option<f64>,
@@ -453,6 +455,7 @@ impl Navigator {
                     leveled: false,
                     coarse_q_nb: None,
                     coarse_s: 0.0,
+                    coarse_turned_rad: 0.0,
                     last_gnss_fused_s: None,
                     last_gnss_t_s: None,
                     gated_since_s: None,

@@ -114,6 +114,10 @@ pub struct NavigatorSettings {
     /// Raise the white noise (ARW, VRW) of each body axis to what the levelling rest shows
     /// (never below the datasheet's or `noise`'s); on unless set false.
     pub white_noise_from_rest: Option<bool>,
+    /// Estimate the gyro and accelerometer misalignment (the off-diagonal sensing errors) as
+    /// states; on for a part whose datasheet gives one (`false`: a filter of biases and scale
+    /// factors only, as the peer filter is).
+    pub misalignment_states: Option<bool>,
     /// Multiplies the receiver's σ (1 = as reported).
     pub sigma_scale: Option<f64>,
     /// Worst fix type fused (`none`, `fix2d`, `fix3d`, `dgnss`, `rtk_float`, `rtk_fixed`).
@@ -177,6 +181,9 @@ impl NavigatorSettings {
         }
         if let Some(on) = self.white_noise_from_rest {
             c.white_noise_from_rest = on;
+        }
+        if let Some(on) = self.misalignment_states {
+            c.noise.misalignment_states = on;
         }
         if let Some(k) = self.sigma_scale {
             c.gnss.sigma_scale = check("sigma_scale", k, k.is_finite() && k > 0.0, "> 0")?;
