@@ -648,30 +648,40 @@ async fn echo_prints_states_and_exits_after_count() {
     assert_eq!(states.len(), 3);
 }
 
+/// The recorded drive's files.
+const DRIVE: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/data/rtklib-drive");
+
+/// A daemon body replaying the recorded drive on the dataset's time base and mounting, with
+/// the catalog's ism330dhcx in a ground vehicle and the antenna's lever arm; `navigator` and
+/// `source` add keys to those tables.
+fn drive_replay(navigator: &str, source: &str) -> String {
+    format!(
+        r#"
+[navigator]
+sensor = "ism330dhcx"
+vehicle = "ground"
+lever_arm_b_m = [0.0, -0.05, 0.0]
+{navigator}
+[[source]]
+kind = "replay"
+imu = "{DRIVE}/imu_1934_gpst_si.csv"
+gnss = "{DRIVE}/gnss_1934_sf.pos"
+imu_time_offset_s = -0.111
+imu_clock_drift_ppm = 291.7
+sensor_to_body = [[-0.988660423, -0.092585519, 0.118230661], [-0.093239486, 0.995643711, 0.0], [-0.117715614, -0.011023766, -0.992986158]]
+{source}"#
+    )
+}
+
 /// The recorded drive replayed through the daemon as fast as it goes, on the dataset's time
 /// base (offset and clock drift): every IMU row and every fix reaches the solver, the rows
 /// come on the drift-corrected clock, the mounting rotation levels the solution, and while
 /// GNSS is fused the published positions sit on the RTK fixes.
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn replay_of_the_recorded_drive_reaches_the_solver_and_sits_on_rtk() {
-    let data = concat!(env!("CARGO_MANIFEST_DIR"), "/data/rtklib-drive");
+    let data = DRIVE;
     let port = free_tcp_port();
-    let body = format!(
-        r#"
-[navigator]
-sensor = "ism330dhcx"
-vehicle = "ground"
-lever_arm_b_m = [0.0, -0.05, 0.0]
-[[source]]
-kind = "replay"
-imu = "{data}/imu_1934_gpst_si.csv"
-gnss = "{data}/gnss_1934_sf.pos"
-imu_time_offset_s = -0.111
-imu_clock_drift_ppm = 291.7
-sensor_to_body = [[-0.988660423, -0.092585519, 0.118230661], [-0.093239486, 0.995643711, 0.0], [-0.117715614, -0.011023766, -0.992986158]]
-speed = 20.0
-"#
-    );
+    let body = drive_replay("", "speed = 20.0\n");
     let mut cfg = config("drive", &listening(port), &body);
     cfg.duration_s = Some(70.0);
     let keys = Keys::new(&cfg.prefix());
@@ -731,32 +741,13 @@ speed = 20.0
 /// the antenna, against the RTK interpolated to the state's time).
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn the_drive_through_the_daemon_untuned_is_honest_in_and_after_its_outages() {
-    let data = concat!(env!("CARGO_MANIFEST_DIR"), "/data/rtklib-drive");
+    let data = DRIVE;
     let port = free_tcp_port();
-    let body = format!(
-        r#"
-[navigator]
-sensor = "ism330dhcx"
-vehicle = "ground"
-lever_arm_b_m = [0.0, -0.05, 0.0]
-min_fix = "rtk_fixed"
-fuse_velocity = false
-sigma_scale = 3
-static_s = 30.0
-heading = {{ source = "gnss_course", min_speed_m_per_s = 5.0, sideslip_sigma_deg = 10.0 }}
-nhc_mounting_sigma_deg = 2.0
-[[source]]
-kind = "replay"
-imu = "{data}/imu_1934_gpst_si.csv"
-gnss = "{data}/gnss_1934_sf.pos"
-imu_time_offset_s = -0.111
-imu_clock_drift_ppm = 291.7
-imu_clock = "sensor_grid"
-sensor_to_body = [[-0.988660423, -0.092585519, 0.118230661], [-0.093239486, 0.995643711, 0.0], [-0.117715614, -0.011023766, -0.992986158]]
-outages = "periodic:start=243323,every=90,for=30,until=243806"
-speed = 50.0
-"#
-    );
+    // The dataset's settings but its [noise] tuning (config/datasets/rtklib-drive.toml).
+    let navigator = "min_fix = \"rtk_fixed\"\nfuse_velocity = false\nsigma_scale = 3\nstatic_s = 30.0\n\
+                     heading = { source = \"gnss_course\", min_speed_m_per_s = 5.0, sideslip_sigma_deg = 10.0 }\nnhc_mounting_sigma_deg = 2.0\n";
+    let source = "imu_clock = \"sensor_grid\"\noutages = \"periodic:start=243323,every=90,for=30,until=243806\"\nspeed = 50.0\n";
+    let body = drive_replay(navigator, source);
     let cfg = config_at("drive-untuned", &listening(port), &body, 20.0);
     let keys = Keys::new(&cfg.prefix());
     let (_stop, daemon) = start(cfg);
