@@ -648,6 +648,19 @@ async fn echo_prints_states_and_exits_after_count() {
     assert_eq!(states.len(), 3);
 }
 
+/// Run the daemon of `cfg` (listening on `port`) to its end, collecting every state it
+/// publishes.
+async fn run_collecting_states(cfg: DaemonConfig, port: u16) -> (Summary, Vec<State>) {
+    let keys = Keys::new(&cfg.prefix());
+    let (_stop, daemon) = start(cfg);
+    let session = connect_alive(port, &keys).await;
+    let states: Arc<Mutex<Vec<State>>> = Arc::default();
+    let _sub = session.declare_subscriber(&keys.state).callback(collect(&states)).await.unwrap();
+    let summary = daemon.await.unwrap().unwrap();
+    let states = states.lock().unwrap().clone();
+    (summary, states)
+}
+
 /// The recorded drive's files.
 const DRIVE: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/data/rtklib-drive");
 
@@ -684,12 +697,7 @@ async fn replay_of_the_recorded_drive_reaches_the_solver_and_sits_on_rtk() {
     let body = drive_replay("", "speed = 20.0\n");
     let mut cfg = config("drive", &listening(port), &body);
     cfg.duration_s = Some(70.0);
-    let keys = Keys::new(&cfg.prefix());
-    let (_stop, daemon) = start(cfg);
-    let session = connect_alive(port, &keys).await;
-    let states: Arc<Mutex<Vec<State>>> = Arc::default();
-    let _sub = session.declare_subscriber(&keys.state).callback(collect(&states)).await.unwrap();
-    let summary = daemon.await.unwrap().unwrap();
+    let (summary, states) = run_collecting_states(cfg, port).await;
     let src = &summary.sources[0];
     let bytes = std::fs::read(format!("{data}/gnss_1934_sf.pos")).unwrap();
     let (fixes, _, _) = gins_gnss::reader::read_all(&bytes, gins_gnss::reader::Format::Pos);
@@ -711,7 +719,6 @@ async fn replay_of_the_recorded_drive_reaches_the_solver_and_sits_on_rtk() {
     // The recording reader of gins replay hands each fix over before the first sample later
     // than it: fused directly, none by rewinding the navigator.
     assert!(nav.gnss_fused > 0 && nav.delayed_fused == 0, "{nav:?}");
-    let states = states.lock().unwrap().clone();
     let first = states.first().expect("states once aligned");
     // The raw sensor's z points up; the rotation makes the body FRD, so a car on a street has
     // small roll and pitch (levelled at rest to roll −1.1°, then propagated to the first state,
@@ -749,12 +756,7 @@ async fn the_drive_through_the_daemon_untuned_is_honest_in_and_after_its_outages
     let source = "imu_clock = \"sensor_grid\"\noutages = \"periodic:start=243323,every=90,for=30,until=243806\"\nspeed = 50.0\n";
     let body = drive_replay(navigator, source);
     let cfg = config_at("drive-untuned", &listening(port), &body, 20.0);
-    let keys = Keys::new(&cfg.prefix());
-    let (_stop, daemon) = start(cfg);
-    let session = connect_alive(port, &keys).await;
-    let states: Arc<Mutex<Vec<State>>> = Arc::default();
-    let _sub = session.declare_subscriber(&keys.state).callback(collect(&states)).await.unwrap();
-    let summary = daemon.await.unwrap().unwrap();
+    let (summary, states) = run_collecting_states(cfg, port).await;
     let bytes = std::fs::read(format!("{data}/gnss_1934_sf.pos")).unwrap();
     let (fixes, _, _) = gins_gnss::reader::read_all(&bytes, gins_gnss::reader::Format::Pos);
     let rtk: Vec<GnssFix> = fixes.into_iter().filter(|f| f.fix == FixType::RtkFixed).collect();
@@ -768,7 +770,6 @@ async fn the_drive_through_the_daemon_untuned_is_honest_in_and_after_its_outages
     let lever_b = Vec3::new(0.0, -0.05, 0.0);
     // (t, error at the antenna, σ_h of the state and the fix together), per state with an RTK
     // epoch on each side within 0.3 s.
-    let states = states.lock().unwrap().clone();
     let scored: Vec<(f64, f64, f64, Option<f64>)> = states
         .iter()
         .filter(|s| s.mode != Mode::Aligning)
