@@ -761,6 +761,10 @@ async fn the_drive_through_the_daemon_untuned_is_honest_in_and_after_its_outages
     let (fixes, _, _) = gins_gnss::reader::read_all(&bytes, gins_gnss::reader::Format::Pos);
     let rtk: Vec<GnssFix> = fixes.into_iter().filter(|f| f.fix == FixType::RtkFixed).collect();
     let windows: Vec<(f64, f64)> = (0..6).map(|k| (243_323.0 + 90.0 * k as f64, 243_353.0 + 90.0 * k as f64)).collect();
+    // The white noise in use, in the status: the rest's (the pitch gyro's vibration, 14.5 °/√h
+    // on this car, far above the catalog's 0.3), not the datasheet's.
+    let noise = summary.final_status.white_noise.expect("the filter started");
+    assert!(noise.arw_deg_per_sqrt_h[1] > 10.0 && noise.vrw_m_per_s_per_sqrt_h.iter().all(|v| *v > 0.3), "{noise:?}");
     let withheld = summary.sources[0].rejected.get("gnss withheld (outage schedule)").copied().unwrap_or(0);
     assert!(withheld > 6 * 100, "{:?}", summary.sources[0]);
     let refused = &summary.final_status.refused;

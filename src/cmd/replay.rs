@@ -183,16 +183,7 @@ pub struct PassFigures {
     /// noise model predicts the fixes, without the outage score.
     pub gnss_mean_log_likelihood: f64,
     /// The white noise the filter ran with (the levelling rest's where above the configured).
-    pub white_noise: Option<WhiteNoise>,
-}
-
-/// White-noise densities per body axis, in datasheet units.
-#[derive(Debug, Clone, serde::Serialize)]
-pub struct WhiteNoise {
-    /// Angle random walk (°/√h).
-    pub arw_deg_per_sqrt_h: [f64; 3],
-    /// Velocity random walk (m/s/√h).
-    pub vrw_m_per_s_per_sqrt_h: [f64; 3],
+    pub white_noise: Option<crate::daemon::messages::WhiteNoise>,
 }
 
 impl PassFigures {
@@ -209,10 +200,7 @@ impl PassFigures {
             gnss_rejected_by_reason: clean.gnss_rejected_by_reason.clone(),
             gnss_mean_nis: clean.gnss_innovations.mean_nis(),
             gnss_mean_log_likelihood: clean.gnss_innovations.mean_log_likelihood(),
-            white_noise: clean.white_noise.map(|(arw, vrw)| WhiteNoise {
-                arw_deg_per_sqrt_h: (arw / gins_fusion::units::DEG_PER_SQRT_H).into(),
-                vrw_m_per_s_per_sqrt_h: (vrw / gins_fusion::units::M_PER_S_PER_SQRT_H).into(),
-            }),
+            white_noise: clean.white_noise,
         }
     }
 }

@@ -184,6 +184,30 @@ pub struct Status {
     /// States withheld because a number in them was not finite (never expected: the
     /// navigator takes back any input that would make it so).
     pub non_finite_states_withheld: u64,
+    /// The white noise the filter runs with, once it has started: the configured figure, or
+    /// the levelling rest's where larger (`white_noise_from_rest`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub white_noise: Option<WhiteNoise>,
+}
+
+/// White-noise densities per body axis (x, y, z), in datasheet units.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WhiteNoise {
+    /// Angle random walk (°/√h).
+    pub arw_deg_per_sqrt_h: [f64; 3],
+    /// Velocity random walk (m/s/√h).
+    pub vrw_m_per_s_per_sqrt_h: [f64; 3],
+}
+
+impl WhiteNoise {
+    /// The white terms of a process model.
+    pub fn of(noise: &gins_fusion::eskf::process::ProcessNoise) -> Self {
+        Self {
+            arw_deg_per_sqrt_h: (noise.gyro_white / gins_fusion::units::DEG_PER_SQRT_H).into(),
+            vrw_m_per_s_per_sqrt_h: (noise.accel_white / gins_fusion::units::M_PER_S_PER_SQRT_H).into(),
+        }
+    }
 }
 
 /// The GNSS clock against the IMU's (`status.clock`).

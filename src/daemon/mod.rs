@@ -238,6 +238,7 @@ pub async fn run(config: DaemonConfig, shutdown: impl Future<Output = ()>) -> an
             has_solution: solver.state().is_some(),
             clock: solver.clock().into(),
             non_finite_states_withheld: solver.non_finite_withheld(),
+            white_noise: solver.white_noise(),
         }
     };
     let mut tick = tokio::time::interval(Duration::from_secs(1));

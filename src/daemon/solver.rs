@@ -34,6 +34,8 @@ pub struct Solver {
     last_gnss_fused_t_s: Option<f64>,
     height_datum: HeightDatum,
     non_finite_withheld: u64,
+    /// Whether the white noise in use has been logged (once, when the filter starts).
+    white_noise_logged: bool,
 }
 
 fn imu_reason(e: &InputError) -> &'static str {
@@ -62,6 +64,7 @@ impl Solver {
             last_gnss_fused_t_s: None,
             height_datum: HeightDatum::Ellipsoid,
             non_finite_withheld: 0,
+            white_noise_logged: false,
         }
     }
 
@@ -88,6 +91,12 @@ impl Solver {
                 } else {
                     self.first_t_s.get_or_insert(s.t_s);
                     self.last_t_s = Some(s.t_s);
+                }
+                if !self.white_noise_logged {
+                    if let Some(w) = self.white_noise() {
+                        self.white_noise_logged = true;
+                        tracing::info!(arw_deg_per_sqrt_h = ?w.arw_deg_per_sqrt_h, vrw_m_per_s_per_sqrt_h = ?w.vrw_m_per_s_per_sqrt_h, "filter started; white noise in use (body x, y, z)");
+                    }
                 }
                 // ZUPT and NHC records are not published; drain them so they do not pile up.
                 self.nav.drain_diagnostics().for_each(drop);
@@ -157,6 +166,11 @@ impl Solver {
     /// Time of the latest sample processed.
     pub fn last_t_s(&self) -> Option<f64> {
         self.last_t_s
+    }
+
+    /// The white noise the filter runs with, once it has started.
+    pub fn white_noise(&self) -> Option<crate::daemon::messages::WhiteNoise> {
+        self.nav.filter().map(|f| crate::daemon::messages::WhiteNoise::of(f.noise()))
     }
 
     /// The navigator's mode.

@@ -97,9 +97,9 @@ pub struct Pass {
     pub span: GnssSpan,
     /// The first sample navigating (GNSS-aided), and the attitude σ then (largest axis, deg).
     pub navigating_from: Option<(f64, f64)>,
-    /// The white noise the filter ran with at the end, per body axis (ARW rad/√s, VRW m/s/√s):
-    /// the configured figure, or the levelling rest's where larger.
-    pub white_noise: Option<(Vec3, Vec3)>,
+    /// The white noise the filter ran with at the end: the configured figure, or the levelling
+    /// rest's where larger.
+    pub white_noise: Option<crate::daemon::messages::WhiteNoise>,
 }
 
 /// Replay the data once with `windows` withheld.
@@ -220,7 +220,7 @@ pub fn pass(
         gnss_innovations: innovations,
         trace,
         navigating_from,
-        white_noise: navigator.filter().map(|f| (f.noise().gyro_white, f.noise().accel_white)),
+        white_noise: navigator.filter().map(|f| crate::daemon::messages::WhiteNoise::of(f.noise())),
     })
 }
 
