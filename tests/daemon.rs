@@ -161,13 +161,7 @@ async fn the_embedded_default_navigates_within_twenty_seconds() {
     cfg.publish.log_status = false;
     cfg.sources[0].set_speed(gins::daemon::config::Speed::Factor(10.0));
     cfg.duration_s = Some(40.0);
-    let keys = Keys::new(&cfg.prefix());
-    let (_stop, daemon) = start(cfg);
-    let session = connect_alive(port, &keys).await;
-    let states: Arc<Mutex<Vec<State>>> = Arc::default();
-    let _sub = session.declare_subscriber(&keys.state).callback(collect(&states)).await.unwrap();
-    daemon.await.unwrap().unwrap();
-    let states = states.lock().unwrap().clone();
+    let (_, states) = run_collecting_states(cfg, port).await;
     let first = states.iter().find(|s| s.mode == Mode::Navigating).expect("navigating");
     let joined_s = 51.0;
     assert!(first.t_s - joined_s < 20.0, "navigating {:.1} s after the start", first.t_s - joined_s);

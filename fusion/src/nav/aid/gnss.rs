@@ -43,20 +43,20 @@ pub(in crate::nav) struct GatedFix {
 /// slope per axis (m/s, NED; the velocity error v_true − v̂) and its variance ((m/s)²).
 fn line_through(run: &[GatedFix; 3], gate: f64) -> Option<(Vec3, Vec3)> {
     let (mut slope, mut slope_var, mut chi2) = (Vec3::zeros(), Vec3::zeros(), 0.0);
-    let t0 = run[2].t_s;
     for axis in 0..3 {
-        // Weighted least squares y = a + b τ, τ = t − t₀, w = 1/R (any textbook; e.g. Press
-        // et al., Numerical Recipes §15.2).
-        let w: Vec<f64> = run.iter().map(|g| 1.0 / g.r_diag[axis]).collect();
+        // Weighted least squares y = a + b τ, w = 1/R, about the weighted mean time and value
+        // (any textbook; e.g. Press et al., Numerical Recipes §15.2).
+        let w = run.map(|g| 1.0 / g.r_diag[axis]);
         let sw: f64 = w.iter().sum();
-        let tau_mean = run.iter().zip(&w).map(|(g, w)| w * (g.t_s - t0)).sum::<f64>() / sw;
+        let t_mean = run.iter().zip(&w).map(|(g, w)| w * g.t_s).sum::<f64>() / sw;
         let y_mean = run.iter().zip(&w).map(|(g, w)| w * g.innovation[axis]).sum::<f64>() / sw;
-        let stt: f64 = run.iter().zip(&w).map(|(g, w)| w * (g.t_s - t0 - tau_mean).powi(2)).sum();
+        let (tau, y) = (run.map(|g| g.t_s - t_mean), run.map(|g| g.innovation[axis] - y_mean));
+        let stt: f64 = (0..3).map(|k| w[k] * tau[k] * tau[k]).sum();
         if !stt.is_finite() || stt <= 0.0 {
             return None;
         }
-        let b = run.iter().zip(&w).map(|(g, w)| w * (g.t_s - t0 - tau_mean) * (g.innovation[axis] - y_mean)).sum::<f64>() / stt;
-        chi2 += run.iter().zip(&w).map(|(g, w)| w * (g.innovation[axis] - y_mean - b * (g.t_s - t0 - tau_mean)).powi(2)).sum::<f64>();
+        let b = (0..3).map(|k| w[k] * tau[k] * y[k]).sum::<f64>() / stt;
+        chi2 += (0..3).map(|k| w[k] * (y[k] - b * tau[k]).powi(2)).sum::<f64>();
         slope[axis] = b;
         slope_var[axis] = 1.0 / stt;
     }
