@@ -340,29 +340,37 @@ fn an_independent_reference_file_is_what_the_replay_scores_against() {
     }
 }
 
-/// `gins replay --start-s`: the drive begun at 243400 s, at 9.6 m/s. The files before it are
-/// skipped; the navigator sees a moving car and does not level on it (no rest follows that
-/// is long enough), so it never navigates, no window is scored, and the report says so.
-/// In-motion alignment (issue 20) is what will make it navigate.
+/// `gins replay --start-s`: the drive begun at 243400 s (9.6 m/s), 243550 s (16 m/s) and
+/// 243620 s (the parking lot's turns, 5 m/s), in both modes. The files before it are skipped;
+/// the navigator sees a moving car, does not level on it, aligns in motion (velocity
+/// matching) and navigates within 5 s; with GNSS it is within 3 cm RMS of RTK, and every
+/// later outage window stays inside its 3σ (issue 20's bar).
 #[test]
-fn a_replay_started_on_the_move_does_not_level_on_it() {
-    let out = Command::new(env!("CARGO_BIN_EXE_gins"))
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .args(["replay", "--config", "config/datasets/rtklib-drive.toml", "--json", "--start-s", "243400"])
-        .output()
-        .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    let a = &v["alignment"];
-    assert_eq!(a["start_s"], 243_400.0);
-    assert!(a["navigating_after_s"].is_null(), "{a}");
-    assert!(v["outages"].as_array().unwrap().is_empty());
-    let pass = &v["pass_without_outages"];
-    // 243400 → the file's end (≈ 243810) at 4 Hz: ≈ 1640 epochs, every one before alignment.
-    let rejected = pass["gnss_rejected_by_reason"]["not_aligned"].as_u64().unwrap();
-    assert!(pass["gnss_fused"] == 0 && (1550..1700).contains(&rejected), "{pass}");
-    // The 138 s before the start (13 800 of the 55 128 samples) were skipped.
-    assert!((40_000..42_500).contains(&pass["imu_samples"].as_u64().unwrap()), "{pass}");
+fn a_replay_started_on_the_move_aligns_in_motion() {
+    for (start, mode) in [(243_400.0, "general"), (243_550.0, "ground"), (243_620.0, "general"), (243_620.0, "ground")] {
+        let out = Command::new(env!("CARGO_BIN_EXE_gins"))
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .args(["replay", "--config", "config/datasets/rtklib-drive.toml", "--json", "--mode", mode, "--start-s", &start.to_string()])
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        let a = &v["alignment"];
+        assert_eq!(a["start_s"], start);
+        assert!(a["mode_used"].as_str().unwrap().starts_with("in motion"), "{a}");
+        assert!(a["navigating_after_s"].as_f64().unwrap() < 5.0, "{start} {mode}: {a}");
+        let pass = &v["pass_without_outages"];
+        assert_eq!(pass["navigator"]["in_motion_alignments"], 1, "{pass}");
+        assert_eq!(pass["navigator"]["levelling_restarts"].as_u64().map(|n| n > 0), Some(true), "{pass}");
+        let rms = v["rms_horizontal_m_with_gnss"].as_f64().unwrap();
+        assert!(rms < 0.03, "{start} {mode}: {rms} m RMS");
+        let outages = v["outages"].as_array().unwrap();
+        assert!(!outages.is_empty());
+        for o in outages {
+            let windows = o["windows"].as_array().unwrap().len() as u64;
+            assert_eq!(o["inside_3_sigma"].as_u64(), Some(windows), "{start} {mode}: {o}");
+        }
+    }
 }
 
 /// The drive with gins configured as the peer filter (its noise figures, RTKLIB's σ as

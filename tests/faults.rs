@@ -409,17 +409,15 @@ async fn a_silence_is_bridged_with_an_honest_sigma_or_the_solution_resumes_at_th
 /// mid-flight): levelling there would take the turn rate for the gyro bias and tilt by the
 /// centripetal acceleration (with the gyro-bias bound check alone, which a slow part of the
 /// turn passes, the states reached 209 m of error against a 3σ_h of 24 m). The fixes'
-/// velocity shows the motion, so the levelling starts again at each, and the first
-/// state comes after the stop, levelled on it, headed by the course after it: honest, but
-/// late (to navigate within seconds of such a start needs in-motion alignment: issue 20).
+/// velocity shows the motion, so it aligns in motion (velocity matching over a second,
+/// `gins_fusion::nav::in_motion`) and navigates within two seconds, honestly to the end.
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
-async fn a_daemon_started_on_a_moving_vehicle_levels_only_at_rest() {
+async fn a_daemon_started_on_a_moving_vehicle_aligns_in_motion() {
     let r = run_flight(Autopilot::Px4, Fault::StartAt(52.0), PX4, WITH_A_STOP).await;
     r.assert_kept_running_and_honest_with(100);
-    assert!(r.summary.navigator.levelling_restarts > 100, "{:?}", r.summary.navigator);
-    let first = Run::flight_t(&r.states[0]);
-    // The stop is 118–133 s; away again at 5 m/s (the course's minimum) near 137 s.
-    assert!(first > 133.0 && first < 140.0, "first state at {first} s");
+    assert_eq!(r.summary.navigator.in_motion_alignments, 1, "{:?}", r.summary.navigator);
+    let first = Run::flight_t(r.states.iter().find(|s| s.mode == Mode::Navigating).unwrap());
+    assert!(first < 54.0, "navigating at {first} s, started at 52 s");
 }
 
 /// ArduPilot's Unix-time GPS stamps read as if on the boot clock (`gnss_time` left at its

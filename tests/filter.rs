@@ -193,3 +193,63 @@ fn the_innovation_likelihood_peaks_at_the_true_gnss_sigma() {
         assert!(l < truth - 0.1, "σ × {k}: {l} not below the true σ's {truth}");
     }
 }
+
+/// In-motion alignment (velocity matching, `gins_fusion::nav::in_motion`) against truth: the
+/// survey UAV joined in flight, 30 seeds, at two points — straight and level at 18 m/s, and
+/// in a 9 °/s turn; the consumer ICM-42688-P, whose 0.5 °/s turn-on gyro bias no rest has
+/// measured. The attitude error when the filter starts, normalized by the σ it starts
+/// with, has a mean square per axis inside the two-sided 95 % chi-square interval for 30
+/// runs (χ²(0.025, 30)/30 = 0.57 … χ²(0.975, 30)/30 = 1.57; each axis on its own, since the
+/// yaw and the tilt have different error sources); and every run is navigating within 2 s.
+/// The simulated aircraft flies coordinated turns, so the course is the heading: no sideslip
+/// allowance here (a real vehicle's is configured).
+#[test]
+fn in_motion_alignment_is_consistent_with_its_sigma() {
+    use gins_fusion::attitude::log_rotation_vector;
+    use gins_fusion::imu::model::ImuErrorModel;
+    use gins_fusion::nav::{HeadingSource, Mode, Navigator};
+    use gins_fusion::sim::TruthGenerator;
+    use gins_gnss::sim::SimReceiver;
+    let x = experiment(vec![]);
+    let trajectory = x.scenario.trajectory().unwrap();
+    let mut config = x.navigator;
+    config.alignment.heading = HeadingSource::GnssCourse { min_speed_m_per_s: 5.0, sideslip_sigma_deg: 0.0 };
+    for (label, start_s) in [("straight", 180.0), ("turn", 220.0)] {
+        let mut sum_sq = gins_fusion::Vec3::zeros();
+        for seed in 0..30u64 {
+            let [imu_seed, receiver_seed] = gins_fusion::sim::run_seeds(seed);
+            let mut unit = ImuErrorModel::new(&x.sensor, imu_seed);
+            let mut receiver = SimReceiver::new(x.receiver.clone(), receiver_seed, 0.0, trajectory.duration_s).unwrap();
+            let mut nav = Navigator::new(config);
+            let mut aligned = None;
+            for epoch in TruthGenerator::new(&trajectory, 1.0 / x.scenario.imu_rate_hz) {
+                let t = epoch.state.t_s;
+                let sample = unit.apply(&epoch.imu).unwrap();
+                let fix = receiver.observe(&epoch.state);
+                if t < start_s {
+                    continue;
+                }
+                nav.push_imu(&sample).unwrap();
+                if let Some(f) = fix {
+                    nav.push_gnss(&f.fix);
+                }
+                if let Some(s) = nav.solution() {
+                    aligned = Some((t, s, epoch.state.q_nb));
+                    break;
+                }
+            }
+            let (t, s, q_true) = aligned.expect("aligned");
+            assert_eq!(s.mode, Mode::Navigating);
+            assert!(t - start_s < 2.0, "{label} {seed}: navigating {:.2} s after the start", t - start_s);
+            assert_eq!(nav.counters().in_motion_alignments, 1);
+            // φ: the small rotation taking the estimate to the truth, in n (the error state's).
+            let phi = log_rotation_vector(&(q_true * s.nominal.nav.q_nb.inverse()));
+            sum_sq += phi.component_div(&s.sigma_att_rad).map(|z| z * z);
+        }
+        let mean_sq = sum_sq / 30.0;
+        println!("{label}: mean squared normalized attitude error N/E/D {mean_sq:?}");
+        for k in 0..3 {
+            assert!((0.57..=1.57).contains(&mean_sq[k]), "{label}: axis {k} {mean_sq:?}");
+        }
+    }
+}

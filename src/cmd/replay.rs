@@ -184,6 +184,8 @@ pub struct PassFigures {
     pub gnss_mean_log_likelihood: f64,
     /// The white noise the filter ran with (the levelling rest's where above the configured).
     pub white_noise: Option<crate::daemon::messages::WhiteNoise>,
+    /// The navigator's counters (resets, alignments in motion, attitudes found again …).
+    pub navigator: gins_fusion::nav::NavCounters,
 }
 
 impl PassFigures {
@@ -197,6 +199,7 @@ impl PassFigures {
             imu_repeated_rows: clean.imu_repeated,
             imu_restored: clean.imu_restored,
             gnss_fused: clean.counters.gnss_fused,
+            navigator: clean.counters,
             gnss_rejected_by_reason: clean.gnss_rejected_by_reason.clone(),
             gnss_mean_nis: clean.gnss_innovations.mean_nis(),
             gnss_mean_log_likelihood: clean.gnss_innovations.mean_log_likelihood(),
@@ -277,7 +280,10 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         peak_rss_kb: peak_rss_kb(),
         alignment: AlignmentReport {
             start_s: args.start_s,
-            mode_used: format!("static levelling at rest, heading {}", heading_name(&nav.alignment.heading)),
+            mode_used: match clean.counters.in_motion_alignments {
+                0 => format!("static levelling at rest, heading {}", heading_name(&nav.alignment.heading)),
+                _ => format!("in motion: velocity matching, yaw prior {}", heading_name(&nav.alignment.heading)),
+            },
             navigating_after_s: clean.navigating_from.map(|(t, _)| t - args.start_s.unwrap_or(clean.span.first_s)),
             attitude_sigma_deg: clean.navigating_from.map(|(_, s)| s),
         },

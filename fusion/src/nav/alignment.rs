@@ -7,7 +7,13 @@
 //! carries is the real one. Position comes from configuration or the first usable fix. The gyro
 //! bias starts at the mean rest rate less the Earth rate (only its vertical part when the
 //! heading is still unknown), with σ from what that cannot resolve.
+//!
+//! Levelling needs a rest, and is checked to have had one: a fix whose velocity is not zero
+//! within its σ, or a mean rate beyond the Earth rate and the sensor's largest bias, starts it
+//! again. A vehicle seen moving is aligned in motion instead ([`super::in_motion`]), whatever
+//! the heading source: the source's yaw, when it has one, is a prior there.
 
+use super::in_motion::{self, InMotionAttitude, MotionWindow};
 use super::{Mode, Navigator, Resume};
 use crate::attitude::{exp_rotation_vector, Euler};
 use crate::earth::{displaced, Geodetic, LocalEarth, OMEGA_IE_RAD_PER_S};
@@ -20,7 +26,8 @@ use nalgebra::SVector;
 use crate::gnss_fix::GnssFix;
 use crate::imu::ImuSample;
 use crate::strapdown::NavState;
-use crate::Vec3;
+use crate::eskf::process::ProcessNoise;
+use crate::{Mat3, Vec3};
 
 /// Where the initial heading comes from.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -90,6 +97,59 @@ fn levelling_tilt_jacobian(f_b: &Vec3, yaw_turn: f64) -> nalgebra::SMatrix<f64, 
     nalgebra::Matrix2::new(co, -s, s, co) * level
 }
 
+/// The covariance of an attitude found in motion (`a`) against a state of covariance `p`:
+/// the window integrated samples corrected with the state's sensor errors, so its attitude
+/// error is φ = J_g δb_g + J_a δa (+ the estimator's own noise: the velocities' and the yaw
+/// prior's, [`InMotionAttitude::p_att_measured`]), δb_g and δa the errors of the gyro bias and
+/// of the accelerometer's bias, scale and misalignment as `p` has them. Independent of those,
+/// the gyros' white noise over the window, and their scale and misalignment errors times the
+/// angle turned through (as the coarse attitude's in [`Navigator::start`]). Returns φ's
+/// covariance and its cross-covariance with every state of `p` (its attitude columns: with the
+/// attitude error `p` has, which the new one replaces).
+fn attitude_from_window(a: &InMotionAttitude, noise: &ProcessNoise, p: &Square) -> (Mat3, nalgebra::SMatrix<f64, 3, N>) {
+    let sensing = if noise.scale_states { noise.gyro_scale_sigma } else { 0.0 }.hypot(if noise.misalignment_states { noise.gyro_misalignment_sigma } else { 0.0 });
+    let white = noise.gyro_white.norm_squared() / 3.0 * a.imu_s;
+    let blocks: [(std::ops::Range<usize>, Mat3); 5] = [
+        (BG, a.d_att_d_gyro_bias),
+        (BA, a.d_att_d_accel.fixed_columns::<3>(0).into()),
+        (SA, a.d_att_d_accel.fixed_columns::<3>(3).into()),
+        (MAU, a.d_att_d_accel.fixed_columns::<3>(6).into()),
+        (MAL, a.d_att_d_accel.fixed_columns::<3>(9).into()),
+    ];
+    let mut cross = nalgebra::SMatrix::<f64, 3, N>::zeros();
+    for (block, j) in &blocks {
+        cross += j * p.fixed_rows::<3>(block.start);
+    }
+    let mut p_att = a.p_att_measured + Mat3::identity() * ((sensing * a.turned_rad).powi(2) + white);
+    for (block, j) in &blocks {
+        p_att += cross.fixed_columns::<3>(block.start) * j.transpose();
+    }
+    (p_att, cross)
+}
+
+/// The filter's initial covariance, diagonal: position, velocity, attitude and gyro bias as
+/// given, the other sensor errors at their datasheet σ (the scale and misalignment states
+/// where the filter has them).
+fn initial_covariance(noise: &ProcessNoise, pos: &Vec3, vel: &Vec3, att: &Vec3, gyro_bias: &Vec3) -> Square {
+    let mut p0 = [0.0; N];
+    let mut set = |b: std::ops::Range<usize>, v: &Vec3| b.zip(v.iter()).for_each(|(i, s)| p0[i] = s * s);
+    set(POS, pos);
+    set(VEL, vel);
+    set(ATT, att);
+    set(BG, gyro_bias);
+    set(BA, &Vec3::repeat(noise.accel_bias_initial_sigma));
+    if noise.scale_states {
+        set(SG, &Vec3::repeat(noise.gyro_scale_sigma));
+        set(SA, &Vec3::repeat(noise.accel_scale_sigma));
+    }
+    if noise.misalignment_states {
+        for (b, sigma) in [(MGU, noise.gyro_misalignment_sigma), (MGL, noise.gyro_misalignment_sigma), (MAU, noise.accel_misalignment_sigma), (MAL, noise.accel_misalignment_sigma)] {
+            set(b, &Vec3::repeat(sigma));
+        }
+    }
+    Square::from_diagonal(&SVector::<f64, N>::from_column_slice(&p0))
+}
+
 impl Navigator {
     /// Drop the solution at an IMU gap of `gap_s` too long to bridge: nothing of the position
     /// and velocity can be trusted, and the attitude only with its σ grown by the unseen
@@ -111,6 +171,9 @@ impl Navigator {
     /// coarse attitude propagated until a heading is known; the filter starts once heading and
     /// position are.
     pub(super) fn align(&mut self, raw: &ImuSample) {
+        if let Some(w) = self.motion.as_mut() {
+            w.push(raw);
+        }
         let core = &mut self.core;
         core.state.mode = Mode::Aligning;
         if !core.state.leveled {
@@ -190,13 +253,10 @@ impl Navigator {
         self.core.state.position = Some(fix.position);
         self.core.state.position_sigma_m = fix.sigma_pos_n_m * self.config.gnss.sigma_scale;
         self.core.state.last_gnss_t_s = Some(fix.t_s);
-        let course = match self.config.alignment.heading {
-            HeadingSource::GnssCourse { min_speed_m_per_s, sideslip_sigma_deg } => fix.velocity.filter(|v| v.v_eb_n_m_per_s.xy().norm() >= min_speed_m_per_s).map(|v| {
-                let speed = v.v_eb_n_m_per_s.xy().norm();
-                (v.v_eb_n_m_per_s.y.atan2(v.v_eb_n_m_per_s.x), v.sigma_n_m_per_s.xy().norm() / speed + sideslip_sigma_deg.to_radians())
-            }),
-            _ => None,
-        };
+        let course = self.course(fix);
+        if !self.core.state.leveled && self.core.state.resume.is_none() && self.align_in_motion(fix, course) {
+            return;
+        }
         // After a gap: the course when there is one, else the last heading with its grown σ.
         let heading = course.or(self.core.state.resume.map(|r| (r.yaw_rad, r.sigma_yaw_rad)));
         if let (true, Some(v), Some((course, sigma_course))) = (self.core.state.leveled, fix.velocity, heading) {
@@ -212,6 +272,136 @@ impl Navigator {
             return;
         }
         self.reject(fix.t_s, RejectReason::NotAligned);
+    }
+
+    /// A fix while the vehicle moves and is not levelled: feed the velocity-matching window
+    /// ([`Self::motion_window_fix`]) and, once it gives an attitude, start the filter from it;
+    /// `true` when the filter started.
+    fn align_in_motion(&mut self, fix: &GnssFix, course: Option<(f64, f64)>) -> bool {
+        let noise = self.config.noise;
+        let sigma_v = fix.velocity.map_or_else(Vec3::zeros, |v| v.sigma_n_m_per_s) * self.config.gnss.sigma_scale;
+        // The gyro bias is not known in motion: the sensor's turn-on σ (the configured initial σ
+        // may be what a rest leaves of it).
+        let sigma_bg = self.config.imu_limits.gyro_turn_on_bias_sigma().unwrap_or(0.0).max(noise.gyro_bias_initial_sigma);
+        let p0 = initial_covariance(&noise, &(fix.sigma_pos_n_m * self.config.gnss.sigma_scale), &sigma_v, &Vec3::zeros(), &Vec3::repeat(sigma_bg));
+        let Some((a, p_att, mut cross)) = self.motion_window_fix(fix, course, &p0, in_motion::MAX_SIGMA_RAD) else { return false };
+        cross.fixed_columns_mut::<3>(ATT.start).copy_from(&p_att);
+        let mut p = p0;
+        p.fixed_rows_mut::<3>(ATT.start).copy_from(&cross);
+        p.fixed_columns_mut::<3>(ATT.start).copy_from(&cross.transpose());
+        let noise = self.in_motion_noise(&a);
+        // A source without vertical velocity (NMEA, MAVLink's GPS_RAW_INT): the window's
+        // mean, from its heights.
+        let mut v = fix.velocity.map_or_else(Vec3::zeros, |v| v.v_eb_n_m_per_s);
+        if fix.velocity.is_some_and(|v| !v.has_down) {
+            v.z = a.mean_down_velocity.0;
+            p[(VEL.start + 2, VEL.start + 2)] = a.mean_down_velocity.1.powi(2);
+        }
+        self.start_in_motion(fix, &a.q_nb, &v, p, noise);
+        self.counters.in_motion_alignments += 1;
+        self.core.state.last_gnss_fused_s = Some(fix.t_s);
+        self.core.state.mode = Mode::Navigating;
+        let mut d = Diagnostic::rejected_early(fix.t_s, MeasurementKind::GnssPosition, RejectReason::NotAligned);
+        d.outcome = Outcome::Reset;
+        self.diagnostics.push(d);
+        true
+    }
+
+    /// After a fix is fused: a yaw whose σ has outgrown [`in_motion::REALIGN_ABOVE_RAD`] (the
+    /// gyro bias, not known in motion, walked it away while nothing observed it: straight and
+    /// steady) is found again by velocity matching, from samples corrected with the filter's
+    /// sensor errors, once that halves its σ; it replaces the filter's, with its covariance
+    /// against every state (counted). The linear corrections a large yaw error would receive
+    /// once a turn makes it observable would spread it into every correlated state.
+    pub(in crate::nav) fn realign_unsure_yaw(&mut self, fix: &GnssFix) {
+        if self.replaying {
+            return;
+        }
+        let Some(f) = self.core.filter.as_ref() else { return };
+        let sigma_yaw = f.sigma(ATT.start + 2);
+        if sigma_yaw <= in_motion::REALIGN_ABOVE_RAD {
+            self.motion = None;
+            return;
+        }
+        let course = self.course(fix);
+        let p = *f.covariance();
+        if let Some((a, p_att, cross)) = self.motion_window_fix(fix, course, &p, sigma_yaw / 2.0) {
+            let mut row = cross.row(2).transpose();
+            row[ATT.start + 2] = p_att[(2, 2)];
+            let f = self.core.filter.as_mut().expect("checked above");
+            f.replace_yaw(Euler::from_q_nb(&a.q_nb).yaw_rad, &row);
+            self.counters.yaw_realignments += 1;
+        }
+    }
+
+    /// The GNSS course of a fix and its σ as a heading, when the heading source is the course
+    /// and the vehicle fast enough.
+    pub(super) fn course(&self, fix: &GnssFix) -> Option<(f64, f64)> {
+        match self.config.alignment.heading {
+            HeadingSource::GnssCourse { min_speed_m_per_s, sideslip_sigma_deg } => fix.velocity.filter(|v| v.v_eb_n_m_per_s.xy().norm() >= min_speed_m_per_s).map(|v| {
+                let speed = v.v_eb_n_m_per_s.xy().norm();
+                (v.v_eb_n_m_per_s.y.atan2(v.v_eb_n_m_per_s.x), v.sigma_n_m_per_s.xy().norm() / speed + sideslip_sigma_deg.to_radians())
+            }),
+            _ => None,
+        }
+    }
+
+    /// Feed a fix of a moving vehicle to the velocity-matching window ([`super::in_motion`]):
+    /// open it, add to it, or — complete — solve it. Returns the attitude, its covariance and
+    /// its cross-covariance with a state of covariance `p` ([`attitude_from_window`]) when
+    /// every axis's σ is within [`in_motion::MAX_SIGMA_RAD`] and the yaw's within `max_yaw`
+    /// (rad); a window that falls short (straight and steady without a yaw prior) is dropped
+    /// and the next one opened at this fix. A fix of a vehicle not moving, or without velocity,
+    /// closes the window; a velocity without its down component is matched on the horizontal
+    /// alone.
+    fn motion_window_fix(&mut self, fix: &GnssFix, course: Option<(f64, f64)>, p: &Square, max_yaw: f64) -> Option<(InMotionAttitude, Mat3, nalgebra::SMatrix<f64, 3, N>)> {
+        let Some(v) = fix.velocity.filter(|_| self.moving(fix)) else {
+            self.motion = None;
+            return None;
+        };
+        let scale = self.config.gnss.sigma_scale;
+        let mut sigma_v = v.sigma_n_m_per_s * scale;
+        if !v.has_down {
+            sigma_v.z = f64::INFINITY;
+        }
+        let h = (fix.position.h_m, fix.sigma_pos_n_m.z * scale);
+        let prior = match self.config.alignment.heading {
+            HeadingSource::Fixed { yaw_deg, sigma_deg } if self.core.filter.is_none() => Some((yaw_deg.to_radians(), sigma_deg.to_radians())),
+            HeadingSource::GnssCourse { .. } => course,
+            _ => None,
+        };
+        let open = MotionWindow::new(fix.t_s, v.v_eb_n_m_per_s, sigma_v, h, prior, self.config.lever_arm_b_m);
+        let Some(mut w) = self.motion.take() else {
+            self.motion = Some(open);
+            return None;
+        };
+        w.add_fix(fix.t_s, v.v_eb_n_m_per_s, sigma_v, h);
+        if !w.complete() {
+            self.motion = Some(w);
+            return None;
+        }
+        let g_n = LocalEarth::at(fix.position.lat_rad, fix.position.h_m).g_n;
+        let found = w.attitude(&g_n).map(|a| (a, attitude_from_window(&a, &self.in_motion_noise(&a), p)));
+        match found {
+            Some((a, (p_att, cross))) if (0..3).all(|i| p_att[(i, i)].sqrt() <= in_motion::MAX_SIGMA_RAD) && p_att[(2, 2)].sqrt() <= max_yaw => Some((a, p_att, cross)),
+            _ => {
+                self.motion = Some(open);
+                None
+            }
+        }
+    }
+
+    /// Start the filter after an in-motion alignment, at attitude `q_nb` with covariance `p`
+    /// and process noise `noise` ([`Self::in_motion_noise`]): position and velocity from the
+    /// fix, the sensor errors at zero.
+    fn start_in_motion(&mut self, fix: &GnssFix, q_nb: &crate::Quat, v: &Vec3, p: Square, noise: ProcessNoise) {
+        let v = *v;
+        let t = self.core.state.last_imu_t_s.unwrap_or(fix.t_s);
+        let lever_n = q_nb.transform_vector(&self.config.lever_arm_b_m);
+        let nav = NavState { t_s: t, position: displaced(&fix.position, &(v * (t - fix.t_s) - lever_n)), v_eb_n: v, q_nb: *q_nb };
+        self.core.filter = Some(ErrorStateFilter::with_covariance(Nominal::new(nav), p, noise, self.config.covariance_every));
+        self.core.state.mode = Mode::Coasting;
+        self.motion = None;
     }
 
     /// Heading and its σ by gyrocompassing the rest period (Groves 2013 eq. 5.103).
@@ -238,6 +428,21 @@ impl Navigator {
             Some(e) if core.state.align_rate_batches.batches() >= 20 => e,
             _ => self.process_noise().gyro_white / core.state.align_s.sqrt(),
         }
+    }
+
+    /// The process noise of a filter started in motion: the configured one, its white terms
+    /// raised to what the window's samples show ([`in_motion::WhiteNoiseInMotion`]) when
+    /// `white_noise_from_rest` (the same switch: measured white noise, here on the move), each
+    /// bounded by the sensor's range as the rest's is.
+    fn in_motion_noise(&self, a: &InMotionAttitude) -> ProcessNoise {
+        let mut noise = self.config.noise;
+        if let (true, Some((arw, vrw, dt))) = (self.config.white_noise_from_rest, a.white_noise) {
+            let limits = &self.config.imu_limits;
+            let bound = |measured: Vec3, range: f64| measured.map(|m| m.min(range * dt.sqrt()));
+            noise.gyro_white = noise.gyro_white.sup(&bound(arw, limits.rate_range_rad_per_s));
+            noise.accel_white = noise.accel_white.sup(&bound(vrw, limits.specific_force_range_m_per_s2));
+        }
+        noise
     }
 
     /// The process noise the filter starts with: the configured one, its white terms raised
@@ -287,25 +492,9 @@ impl Navigator {
         let propagated = (white_h.powi(2) * core.state.coarse_s + (bias_h * core.state.coarse_s).powi(2) + (sensing * core.state.coarse_turned_rad).powi(2)).sqrt();
         let resumed = core.state.resume.take().map_or(0.0, |r| r.sigma_tilt_rad);
         let tilt = (noise.accel_bias_initial_sigma / earth.g_n.z).max(1e-4).hypot(propagated).hypot(resumed);
-        let mut p0 = [0.0; N];
-        let mut set = |b: std::ops::Range<usize>, v: Vec3| b.zip(v.iter()).for_each(|(i, s)| p0[i] = s * s);
-        set(POS, sigma_pos);
-        set(VEL, sigma_vel);
-        set(ATT, Vec3::new(tilt, tilt, sigma_yaw));
-        set(BG, gyro_bias_sigma);
-        set(BA, Vec3::repeat(noise.accel_bias_initial_sigma));
-        if noise.scale_states {
-            set(SG, Vec3::repeat(noise.gyro_scale_sigma));
-            set(SA, Vec3::repeat(noise.accel_scale_sigma));
-        }
-        if noise.misalignment_states {
-            for (b, sigma) in [(MGU, noise.gyro_misalignment_sigma), (MGL, noise.gyro_misalignment_sigma), (MAU, noise.accel_misalignment_sigma), (MAL, noise.accel_misalignment_sigma)] {
-                set(b, Vec3::repeat(sigma));
-            }
-        }
         let mut nominal = Nominal::new(nav);
         nominal.gyro_bias_rad_per_s = mean_rate_b - c_bn * earth.omega_ie_n();
-        let mut p = Square::from_diagonal(&SVector::<f64, N>::from_column_slice(&p0));
+        let mut p = initial_covariance(&noise, &sigma_pos, &sigma_vel, &Vec3::new(tilt, tilt, sigma_yaw), &gyro_bias_sigma);
         if resumed == 0.0 {
             // The levelled tilt and the accelerometer errors, correlated as the levelling made
             // them (`levelling_tilt_jacobian`); the gyro-propagated part stays independent.

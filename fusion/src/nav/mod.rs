@@ -6,6 +6,7 @@
 //!   (GNSS fused within `coast_after_s`) ↔ `coasting` (inertial only), reported with every
 //!   state;
 //! - [`alignment`]: levelling, heading and the filter's start;
+//! - [`in_motion`]: the attitude of a vehicle already moving, by velocity matching;
 //! - [`stillness`]: the detector that says the vehicle is at rest;
 //! - [`rewind`]: delayed fixes fused at their time of validity by buffer-and-replay;
 //! - [`settings`]: the navigator's settings as a user writes them, and the defaults;
@@ -28,6 +29,7 @@ use std::collections::VecDeque;
 
 pub mod aid;
 pub mod alignment;
+pub mod in_motion;
 pub mod rewind;
 pub mod settings;
 pub mod stillness;
@@ -228,6 +230,13 @@ impl ImuLimits {
         }
     }
 
+    /// The 1σ turn-on gyro bias per axis (rad/s): what is known of it before any rest has
+    /// measured it (from [`Self::gyro_bias_bound_rad_per_s`]); `None` without a bound.
+    pub fn gyro_turn_on_bias_sigma(&self) -> Option<f64> {
+        let sigma = self.gyro_bias_bound_rad_per_s / (3.0 * 3f64.sqrt());
+        sigma.is_finite().then_some(sigma)
+    }
+
     /// The axes of `s` at the range (see [`CLIP_FRACTION`]).
     pub fn clipped(&self, s: &ImuSample) -> Clipped {
         let at = |x: f64, range: f64| x.abs() / s.dt_s >= CLIP_FRACTION * range;
@@ -395,6 +404,13 @@ pub struct NavCounters {
     /// sensor's largest bias.
     #[serde(default)]
     pub levelling_restarts: u64,
+    /// Alignments on a moving vehicle, by velocity matching ([`in_motion`]).
+    #[serde(default)]
+    pub in_motion_alignments: u64,
+    /// Yaws found again by velocity matching because their σ had outgrown the error state's
+    /// small-angle regime ([`Navigator::realign_unsure_yaw`]).
+    #[serde(default)]
+    pub yaw_realignments: u64,
 }
 
 /// The navigator (module docs).
@@ -416,6 +432,9 @@ pub struct Navigator {
     /// How the fixes' clock compares with the IMU's (outside [`Core`]: a rewind does not
     /// take it back).
     clock: ClockCheck,
+    /// Before the filter starts, on a moving vehicle: the velocity-matching window
+    /// ([`in_motion`]; outside [`Core`]: nothing is rewound before the filter exists).
+    motion: Option<in_motion::MotionWindow>,
 }
 
 /// How the GNSS fixes' time stamps compare with the IMU's.
@@ -475,6 +494,7 @@ impl Navigator {
             counters: NavCounters::default(),
             gates: [0, 1, 2, 3].map(|k| gate_threshold(config.gnss.gate_probability, k)),
             clock: ClockCheck::default(),
+            motion: None,
         }
     }
 
@@ -584,6 +604,9 @@ impl Navigator {
             self.core.state.accel_clipped_t_s = Some(raw.t_s);
         }
         filter.set_accel_bias_learning(!self.core.state.accel_clipped_t_s.is_some_and(|t| raw.t_s - t < ACCEL_CLIP_HOLD_S));
+        if let Some(w) = self.motion.as_mut() {
+            w.push(&filter.nominal().correct(raw));
+        }
         filter.propagate(raw)?;
         if clipped.any() {
             // The true value lies beyond the range the axis reports, by an unknown amount:

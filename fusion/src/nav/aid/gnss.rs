@@ -121,6 +121,7 @@ impl Navigator {
             return self.align_with_fix(fix);
         }
         self.fuse_in_order(fix);
+        self.realign_unsure_yaw(fix);
     }
 
     /// Fuse a fix that passed the quality checks into the current state (at or just after its
