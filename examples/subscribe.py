@@ -6,7 +6,7 @@ latency from the daemon's publication to this process; with --key gins/*/status,
 status (mode, whether there is a solution, the GNSS clock check). With --json, prints each
 decoded message as one JSON object. The schema is documented in docs/daemon.md: optional
 fields (gnss_age_s, a status's t_s and sigma_horizontal_m ...) may be absent, and no field is
-ever null or NaN.
+ever null or NaN. A state with has_solution false (waiting, aligning) carries only its mode.
 
     python3 examples/subscribe.py                      # the default daemon on this machine
     python3 examples/subscribe.py --connect tcp/192.168.1.10:7447 --count 10
@@ -20,7 +20,7 @@ import time
 
 import zenoh
 
-SCHEMAS = ("gins.state/1", "gins.status/1")
+SCHEMAS = ("gins.state/2", "gins.status/1")
 
 
 def num(message: dict, key: str, spec: str) -> str:
@@ -37,6 +37,8 @@ def describe(key: str, m: dict) -> str:
             f"{key}  t {num(m, 't_s', '.3f')} s  {m['mode']:<10}  solution {m.get('has_solution')}  "
             f"sigma_h {num(m, 'sigma_horizontal_m', '.2f')} m  gnss age {num(m, 'gnss_age_s', '.1f')} s{mismatch}"
         )
+    if not m["has_solution"]:
+        return f"{key}  t {num(m, 't_s', '.3f')} s  {m['mode']:<10}  no solution yet"
     sigma_h = math.hypot(m["sigma_pos_n_m"][0], m["sigma_pos_n_m"][1])
     latency_ms = (time.time() - m["publish_unix_s"]) * 1e3
     return (

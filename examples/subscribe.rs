@@ -17,7 +17,8 @@ fn num(v: &Value, digits: usize) -> String {
 
 fn describe(m: &Value) -> Option<String> {
     match m["schema"].as_str()? {
-        "gins.state/1" => Some(format!(
+        "gins.state/2" if m["has_solution"].as_bool() == Some(false) => Some(format!("t {} s  {}  no solution yet", num(&m["t_s"], 3), m["mode"].as_str()?)),
+        "gins.state/2" => Some(format!(
             "t {} s  {}  {} {} {} m ({})  gnss age {} s",
             num(&m["t_s"], 3),
             m["mode"].as_str()?,
@@ -74,15 +75,18 @@ async fn main() -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
 mod tests {
     use super::*;
 
-    /// Every message the schema allows prints: a state without the optional `gnss_age_s`, a
-    /// status without a solution and with a clock mismatch; another schema does not.
+    /// Every message the schema allows prints: a state without the optional `gnss_age_s`, one
+    /// without a solution, a status without a solution and with a clock mismatch; another
+    /// schema does not.
     #[test]
     fn every_message_of_the_schema_prints_and_absent_fields_show_as_dashes() {
-        let state = serde_json::json!({"schema": "gins.state/1", "t_s": 1.5, "mode": "coasting", "lat_deg": 47.4, "lon_deg": 8.5, "h_m": 430.0, "height_datum": "mean_sea_level"});
+        let state = serde_json::json!({"schema": "gins.state/2", "t_s": 1.5, "mode": "coasting", "has_solution": true, "lat_deg": 47.4, "lon_deg": 8.5, "h_m": 430.0, "height_datum": "mean_sea_level"});
         assert_eq!(describe(&state).unwrap(), "t 1.500 s  coasting  47.4000000 8.5000000 430.00 m (mean_sea_level)  gnss age - s");
         let status = serde_json::json!({"schema": "gins.status/1", "mode": "aligning", "has_solution": false, "clock": {"gnss_minus_imu_s": 1.7e9, "refused_in_a_row": 9, "mismatch": true}});
         let line = describe(&status).unwrap();
         assert!(line.starts_with("t - s  aligning  solution false  sigma_h - m  CLOCK MISMATCH"), "{line}");
+        let early = serde_json::json!({"schema": "gins.state/2", "seq": 0, "publish_unix_s": 1.0, "mode": "waiting", "has_solution": false});
+        assert_eq!(describe(&early).unwrap(), "t - s  waiting  no solution yet");
         assert!(describe(&serde_json::json!({"schema": "gins.innovation/1"})).is_none());
     }
 }

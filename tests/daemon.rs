@@ -6,7 +6,7 @@
 use gins::daemon::bus::{self, Keys};
 use gins::config::Origin;
 use gins::daemon::config::DaemonConfig;
-use gins::daemon::messages::{GnssIn, ImuIn, State, Status, IMU_SCHEMA};
+use gins::daemon::messages::{GnssIn, ImuIn, State, StateMessage, Status, IMU_SCHEMA};
 use gins::daemon::Summary;
 use gins_fusion::earth::{curvilinear_difference_n, Geodetic, LocalEarth};
 use gins_fusion::gnss_fix::{FixType, GnssFix, ReportedAccuracy, Velocity};
@@ -75,8 +75,36 @@ fn collect<T: serde::de::DeserializeOwned + Send + 'static>(sink: &Arc<Mutex<Vec
     }
 }
 
-/// The latest state from the queryable.
+/// A subscriber callback keeping the solution states of `<prefix>/state` (the states before a
+/// solution are checked to be of the schema and left out).
+fn collect_solutions(sink: &Arc<Mutex<Vec<State>>>) -> impl Fn(zenoh::sample::Sample) + Send + Sync + 'static {
+    let sink = sink.clone();
+    move |s| {
+        let m: StateMessage = serde_json::from_slice(&s.payload().to_bytes()).expect("a state of the documented schema");
+        if let StateMessage::Solution(state) = m {
+            sink.lock().unwrap().push(state);
+        }
+    }
+}
+
+/// Ask the queryable until it answers with a solution (20 s at most).
+async fn wait_for_solution(session: &zenoh::Session, keys: &Keys) -> State {
+    for _ in 0..200 {
+        if let Some(s) = query_state(session, keys).await {
+            return s;
+        }
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+    panic!("no solution within 20 s");
+}
+
+/// The latest solution from the queryable (none while it answers that there is none yet).
 async fn query_state(session: &zenoh::Session, keys: &Keys) -> Option<State> {
+    query_message(session, keys).await.and_then(|m| m.solution().cloned())
+}
+
+/// The latest state message from the queryable, with a solution or without.
+async fn query_message(session: &zenoh::Session, keys: &Keys) -> Option<StateMessage> {
     let replies = session.get(&keys.state).await.unwrap();
     let reply = replies.recv_async().await.ok()?;
     let sample = reply.result().ok()?;
@@ -103,15 +131,15 @@ async fn sim_states_match_the_truth_within_sigma_and_the_token_comes_and_goes() 
     let (_stop, daemon) = start(cfg);
     let session = connect_alive(port, &keys).await;
     let states: Arc<Mutex<Vec<State>>> = Arc::default();
-    let _sub = session.declare_subscriber(&keys.state).callback(collect(&states)).await.unwrap();
+    let _sub = session.declare_subscriber(&keys.state).callback(collect_solutions(&states)).await.unwrap();
     let alive: Arc<Mutex<Vec<SampleKind>>> = Arc::default();
     let a = alive.clone();
     let _live = session.liveliness().declare_subscriber(&keys.alive).history(true).callback(move |s| a.lock().unwrap().push(s.kind())).await.unwrap();
 
     // Mid-run, the queryable answers with the latest state.
     tokio::time::sleep(Duration::from_secs(4)).await;
-    let queried = query_state(&session, &keys).await.expect("the queryable answers");
-    assert_eq!(queried.schema, "gins.state/1");
+    let queried = query_state(&session, &keys).await.expect("the queryable answers with a solution");
+    assert_eq!(queried.schema, "gins.state/2");
     assert!(queried.seq > 0 && queried.t_s > 60.0, "{queried:?}");
 
     let summary = daemon.await.unwrap().unwrap();
@@ -479,7 +507,7 @@ async fn through_a_router_clients_get_the_same_stream() {
     .unwrap();
     let states: Arc<Mutex<Vec<State>>> = Arc::default();
     let statuses: Arc<Mutex<Vec<Status>>> = Arc::default();
-    let _s1 = subscriber.declare_subscriber(&keys.state).callback(collect(&states)).await.unwrap();
+    let _s1 = subscriber.declare_subscriber(&keys.state).callback(collect_solutions(&states)).await.unwrap();
     let _s2 = subscriber.declare_subscriber(&keys.status).callback(collect(&statuses)).await.unwrap();
     let (_stop, daemon) = start(cfg);
     let summary = daemon.await.unwrap().unwrap();
@@ -501,7 +529,8 @@ async fn the_python_subscriber_decodes_the_state() {
     let cfg = config("py", &listening(port), SIM);
     let keys = Keys::new(&cfg.prefix());
     let (stop, daemon) = start(cfg);
-    let _up = connect_alive(port, &keys).await;
+    let up = connect_alive(port, &keys).await;
+    wait_for_solution(&up, &keys).await;
     let script = concat!(env!("CARGO_MANIFEST_DIR"), "/examples/subscribe.py");
     let out = tokio::task::spawn_blocking(move || {
         std::process::Command::new("python3")
@@ -515,7 +544,7 @@ async fn the_python_subscriber_decodes_the_state() {
     let lines: Vec<serde_json::Value> = String::from_utf8_lossy(&out.stdout).lines().map(|l| serde_json::from_str(l).unwrap()).collect();
     assert_eq!(lines.len(), 5);
     for v in &lines {
-        assert_eq!(v["schema"], "gins.state/1");
+        assert_eq!(v["schema"], "gins.state/2");
         assert_eq!(v["key"], "gins/py/state");
         assert_eq!(v["encoding"], "application/json");
         // Python decoded the same numbers the daemon published: a state of this scenario, and
@@ -613,13 +642,47 @@ fn a_config_error_names_file_line_and_key_and_nothing_starts() {
     std::fs::remove_dir_all(path.parent().unwrap()).ok();
 }
 
+/// A daemon publishes a state from its first moment: before any input the queryable answers
+/// `waiting`, while it levels the states say `aligning` with no solution (once a second of
+/// input time), and then the solutions follow; every one of the schema, in one sequence.
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn a_state_says_no_solution_yet_from_the_start() {
+    let port = free_tcp_port();
+    let cfg = config("early", &listening(port), &SIM.replace("speed = 25.0", "speed = 10.0"));
+    let keys = Keys::new(&cfg.prefix());
+    let messages: Arc<Mutex<Vec<StateMessage>>> = Arc::default();
+    let (stop, daemon) = start(cfg);
+    let session = connect_alive(port, &keys).await;
+    let _sub = session.declare_subscriber(&keys.state).callback(collect(&messages)).await.unwrap();
+    let first = query_message(&session, &keys).await.expect("the queryable answers at once");
+    assert!(first.solution().is_none() && matches!(first.mode(), Mode::Waiting | Mode::Aligning), "{first:?}");
+    wait_for_solution(&session, &keys).await;
+    tokio::time::sleep(Duration::from_millis(500)).await;
+    stop.send(()).unwrap();
+    daemon.await.unwrap().unwrap();
+    let messages = messages.lock().unwrap().clone();
+    let before: Vec<_> = messages.iter().take_while(|m| m.solution().is_none()).collect();
+    assert!(before.len() >= 5 && before.iter().all(|m| matches!(m.mode(), Mode::Waiting | Mode::Aligning)), "{before:?}");
+    // Once a second of input time, not at the state rate.
+    if let (StateMessage::NoSolution(a), StateMessage::NoSolution(b)) = (before[before.len() - 2], before[before.len() - 1]) {
+        assert!((b.t_s.unwrap() - a.t_s.unwrap() - 1.0).abs() < 0.05, "{a:?} {b:?}");
+    }
+    assert!(messages[before.len()..].iter().all(|m| m.solution().is_some()), "no solution once navigating");
+    let seq = |m: &StateMessage| match m {
+        StateMessage::Solution(s) => s.seq,
+        StateMessage::NoSolution(n) => n.seq,
+    };
+    assert!(messages.windows(2).all(|w| seq(&w[1]) > seq(&w[0])));
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn echo_prints_states_and_exits_after_count() {
     let port = free_tcp_port();
     let cfg = config("echo", &listening(port), SIM);
     let keys = Keys::new(&cfg.prefix());
     let (stop, daemon) = start(cfg);
-    let _up = connect_alive(port, &keys).await;
+    let up = connect_alive(port, &keys).await;
+    wait_for_solution(&up, &keys).await;
     let endpoint = format!("tcp/127.0.0.1:{port}");
     let run = |json: bool| {
         let endpoint = endpoint.clone();
@@ -638,8 +701,8 @@ async fn echo_prints_states_and_exits_after_count() {
     let lines: Vec<String> = String::from_utf8_lossy(&readable.stdout).lines().map(String::from).collect();
     assert_eq!(lines.len(), 3, "{lines:?}");
     assert!(lines.iter().all(|l| l.starts_with("t ") && l.contains("54.2") && l.contains(" m/s ")), "{lines:?}");
-    let states: Vec<State> = String::from_utf8_lossy(&raw.stdout).lines().map(|l| serde_json::from_str(l).unwrap()).collect();
-    assert_eq!(states.len(), 3);
+    let states: Vec<StateMessage> = String::from_utf8_lossy(&raw.stdout).lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert!(states.len() == 3 && states.iter().all(|s| s.solution().is_some()), "{states:?}");
 }
 
 /// Run the daemon of `cfg` (listening on `port`) to its end, collecting every state it
@@ -649,7 +712,7 @@ async fn run_collecting_states(cfg: DaemonConfig, port: u16) -> (Summary, Vec<St
     let (_stop, daemon) = start(cfg);
     let session = connect_alive(port, &keys).await;
     let states: Arc<Mutex<Vec<State>>> = Arc::default();
-    let _sub = session.declare_subscriber(&keys.state).callback(collect(&states)).await.unwrap();
+    let _sub = session.declare_subscriber(&keys.state).callback(collect_solutions(&states)).await.unwrap();
     let summary = daemon.await.unwrap().unwrap();
     let states = states.lock().unwrap().clone();
     (summary, states)

@@ -302,7 +302,14 @@ async fn run_flight(autopilot: Autopilot, fault: Fault, mavlink: &str, more: &st
     let sink = states.clone();
     let _sub = session
         .declare_subscriber(&keys.state)
-        .callback(move |s| sink.lock().unwrap().push(serde_json::from_slice(&s.payload().to_bytes()).expect("a state of the schema")))
+        .callback(move |s| {
+            // The states before a solution are of the schema too; the faults are judged on the
+            // solutions.
+            let m: gins::daemon::messages::StateMessage = serde_json::from_slice(&s.payload().to_bytes()).expect("a state of the schema");
+            if let gins::daemon::messages::StateMessage::Solution(state) = m {
+                sink.lock().unwrap().push(state);
+            }
+        })
         .await
         .unwrap();
     // The newest IMU time the solver has processed, from the 1 Hz status (states may not come).

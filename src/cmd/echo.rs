@@ -3,7 +3,7 @@
 
 use crate::daemon::bus;
 use crate::daemon::config::DEFAULT_ENDPOINT;
-use crate::daemon::messages::State;
+use crate::daemon::messages::{State, StateMessage};
 
 /// Arguments of `gins echo`.
 #[derive(Debug, clap::Args)]
@@ -62,8 +62,12 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             if args.json {
                 println!("{text}");
             } else {
-                match serde_json::from_slice::<State>(&bytes) {
-                    Ok(s) => println!("{}", format_state(&s)),
+                match serde_json::from_slice::<StateMessage>(&bytes) {
+                    Ok(StateMessage::Solution(s)) => println!("{}", format_state(&s)),
+                    Ok(StateMessage::NoSolution(n)) => {
+                        let t = n.t_s.map_or_else(|| "-".into(), |t| format!("{t:.3}"));
+                        println!("t {t} s  {:<10}  no solution yet", format!("{:?}", n.mode).to_lowercase());
+                    }
                     Err(_) => println!("{}: {text}", sample.key_expr()),
                 }
             }

@@ -18,7 +18,7 @@ use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
 /// Schema of [`State`].
-pub const STATE_SCHEMA: &str = "gins.state/1";
+pub const STATE_SCHEMA: &str = "gins.state/2";
 /// Schema of [`Status`].
 pub const STATUS_SCHEMA: &str = "gins.status/1";
 /// Schema of [`Innovation`].
@@ -47,6 +47,8 @@ pub struct State {
     pub publish_unix_s: f64,
     /// Navigator mode.
     pub mode: Mode,
+    /// Always `true` here: a navigation solution ([`NoSolution`] is the state before one).
+    pub has_solution: bool,
     /// Latitude (deg), longitude (deg), ellipsoidal height (m) of the IMU.
     pub lat_deg: f64,
     /// Longitude (deg).
@@ -99,6 +101,7 @@ impl State {
             t_s: nav.t_s,
             publish_unix_s: unix_now_s(),
             mode: s.mode,
+            has_solution: true,
             lat_deg: nav.position.lat_rad.to_degrees(),
             lon_deg: nav.position.lon_rad.to_degrees(),
             h_m: nav.position.h_m,
@@ -113,6 +116,64 @@ impl State {
             accel_bias_mg: arr(s.nominal.accel_bias_m_per_s2.map(|a| a / gins_fusion::units::G0 * 1e3)),
             gnss_age_s,
             height_datum,
+        }
+    }
+}
+
+/// The state before the navigator has a solution (`waiting` for data, `aligning`): published
+/// on `<prefix>/state` at the state rate like a solution, and what the queryable answers with,
+/// so that a subscriber sees from the first second that the daemon runs and what it waits for.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NoSolution {
+    /// [`STATE_SCHEMA`].
+    pub schema: String,
+    /// Sequence number of this message (from 0, shared with the solution states).
+    pub seq: u64,
+    /// The newest IMU sample's time (s); absent before the first.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub t_s: Option<f64>,
+    /// Publication wall-clock time (s since the Unix epoch).
+    pub publish_unix_s: f64,
+    /// Navigator mode: `waiting` or `aligning`.
+    pub mode: Mode,
+    /// Always `false` here: no solution yet.
+    pub has_solution: bool,
+}
+
+/// A message on `<prefix>/state`: a solution, or the state before one (told apart by
+/// `has_solution`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum StateMessage {
+    /// A navigation solution.
+    Solution(State),
+    /// No solution yet.
+    NoSolution(NoSolution),
+}
+
+impl StateMessage {
+    /// The solution, if this is one.
+    pub fn solution(&self) -> Option<&State> {
+        match self {
+            Self::Solution(s) => Some(s),
+            Self::NoSolution(_) => None,
+        }
+    }
+
+    /// The navigator's mode.
+    pub fn mode(&self) -> Mode {
+        match self {
+            Self::Solution(s) => s.mode,
+            Self::NoSolution(n) => n.mode,
+        }
+    }
+
+    /// Whether every number is finite ([`State::is_finite`]).
+    pub fn is_finite(&self) -> bool {
+        match self {
+            Self::Solution(s) => s.is_finite(),
+            Self::NoSolution(n) => n.t_s.is_none_or(f64::is_finite) && n.publish_unix_s.is_finite(),
         }
     }
 }

@@ -241,6 +241,9 @@ pub async fn run(config: DaemonConfig, shutdown: impl Future<Output = ()>) -> an
             white_noise: solver.white_noise(),
         }
     };
+    // A state from the first moment, before any input: `waiting`, no solution yet; the
+    // queryable answers with it until the next.
+    post(&mailbox, Which::State, &solver.take_state());
     let mut tick = tokio::time::interval(Duration::from_secs(1));
     tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
     tokio::pin!(shutdown);

@@ -3,7 +3,7 @@
 //! configured rate of input time) and one innovation record per GNSS update attempt.
 
 use super::input::Input;
-use super::messages::{Innovation, State};
+use super::messages::{unix_now_s, Innovation, NoSolution, State, StateMessage, STATE_SCHEMA};
 use gins_fusion::eskf::MeasurementKind;
 use gins_fusion::eskf::control::Outcome;
 use gins_fusion::nav::{Mode, NavCounters, Navigator, NavigatorConfig};
@@ -11,11 +11,14 @@ use gins_fusion::gnss_fix::HeightDatum;
 use gins_fusion::InputError;
 use std::collections::BTreeMap;
 
+/// The longest interval between two states without a solution (s of input time).
+pub const NO_SOLUTION_PERIOD_S: f64 = 1.0;
+
 /// What the solver hands the publisher.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Output {
-    /// A state to publish on `state` (and answer queries with).
-    State(State),
+    /// A state to publish on `state` (and answer queries with): a solution, or none yet.
+    State(StateMessage),
     /// A GNSS update attempt for `innovation`.
     Innovation(Innovation),
 }
@@ -100,18 +103,16 @@ impl Solver {
                 }
                 // ZUPT and NHC records are not published; drain them so they do not pile up.
                 self.nav.drain_diagnostics().for_each(drop);
-                if s.t_s - self.last_state_t_s >= self.state_period_s - 1e-9 {
-                    match self.state() {
-                        Some(state) if state.is_finite() => {
-                            self.last_state_t_s = s.t_s;
-                            self.seq += 1;
-                            out(Output::State(state));
-                        }
-                        Some(_) => {
-                            tracing::error!(t_s = s.t_s, "state with a non-finite number withheld");
-                            self.non_finite_withheld += 1;
-                        }
-                        None => {}
+                // Before a solution only the mode changes: once a second is enough.
+                let period = if self.nav.solution().is_some() { self.state_period_s } else { self.state_period_s.max(NO_SOLUTION_PERIOD_S) };
+                if s.t_s - self.last_state_t_s >= period - 1e-9 {
+                    let state = self.state_message();
+                    if state.is_finite() {
+                        self.last_state_t_s = s.t_s;
+                        out(Output::State(self.take_state()));
+                    } else {
+                        tracing::error!(t_s = s.t_s, "state with a non-finite number withheld");
+                        self.non_finite_withheld += 1;
                     }
                 }
             }
@@ -135,9 +136,24 @@ impl Solver {
         }
     }
 
-    /// The current state message, once aligned.
+    /// The current solution, once aligned.
     pub fn state(&self) -> Option<State> {
         self.nav.solution().map(|s| State::from_solution(self.seq, &s, self.gnss_age_s(), self.height_datum))
+    }
+
+    /// The current state message: the solution, or the mode before one.
+    pub fn state_message(&self) -> StateMessage {
+        match self.state() {
+            Some(s) => StateMessage::Solution(s),
+            None => StateMessage::NoSolution(NoSolution { schema: STATE_SCHEMA.into(), seq: self.seq, t_s: self.last_t_s, publish_unix_s: unix_now_s(), mode: self.nav.mode(), has_solution: false }),
+        }
+    }
+
+    /// The current state message, taking its sequence number.
+    pub fn take_state(&mut self) -> StateMessage {
+        let m = self.state_message();
+        self.seq += 1;
+        m
     }
 
     /// How the fixes' clock compares with the IMU's.
@@ -188,7 +204,7 @@ impl Solver {
         &self.refused
     }
 
-    /// States produced so far.
+    /// State messages produced so far (with a solution or without).
     pub fn states(&self) -> u64 {
         self.seq
     }
