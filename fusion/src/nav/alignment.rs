@@ -64,6 +64,12 @@ pub struct AlignmentConfig {
     pub position: Option<Geodetic>,
 }
 
+/// The largest heading σ a static alignment starts the filter with (rad, 45°): the error
+/// state's yaw is a small angle, and at 45° its linearization is off by 10 % (sin) and 29 %
+/// (1 − cos); a gyrocompass whose gyro bias hides the Earth rate reports up to π, which is not
+/// a heading. The walk starts with 23° (its course with the pedestrian's sideslip allowance).
+pub const MAX_HEADING_SIGMA_RAD: f64 = std::f64::consts::FRAC_PI_4;
+
 /// Roll and pitch of the mean specific force at rest (Groves 2013 eq. 5.101).
 pub(super) fn mean_level(dv: &Vec3) -> (f64, f64) {
     // f_b at rest is −g resolved in b: roll = atan2(−f_y, −f_z), pitch = atan2(f_x, √(f_y² + f_z²)).
@@ -182,7 +188,9 @@ impl Navigator {
             core.state.align_rate_batches.push(raw.dtheta_b_rad, raw.dt_s);
             core.state.rest_noise.push(raw);
             core.state.align_s += raw.dt_s;
-            core.state.leveled = core.state.align_s >= self.config.alignment.static_s;
+            // A rest the IMU cannot tell from steady motion (a GNSS outage in straight flight)
+            // is not levelled on while the last fix said the vehicle moves.
+            core.state.leveled = core.state.align_s >= self.config.alignment.static_s && !core.state.last_fix_moving;
         } else {
             // Savage 1998 eq. 7.2.2.1-5 with the rest rate (bias + Earth rate) removed.
             let (roll, pitch) = mean_level(&core.state.align_dv);
@@ -204,6 +212,9 @@ impl Navigator {
                 HeadingSource::Gyrocompass => Some(self.gyrocompass()),
                 HeadingSource::GnssCourse { .. } => None,
             };
+            // A heading not known (gyrocompassing with a gyro whose bias hides the Earth rate)
+            // does not start the filter.
+            let known_heading = known_heading.filter(|&(_, sigma)| sigma <= MAX_HEADING_SIGMA_RAD);
             if let (Some((yaw, sigma_yaw)), Some(position)) = (known_heading, self.core.state.position) {
                 let sigma_pos = self.core.state.position_sigma_m;
                 self.start(position, sigma_pos, Vec3::zeros(), Vec3::repeat(0.05), yaw, sigma_yaw, raw.t_s);
@@ -247,7 +258,9 @@ impl Navigator {
     /// A fix before the filter exists gives the alignment its position — and, with the
     /// course as heading source, starts the filter once the vehicle moves fast enough.
     pub(super) fn align_with_fix(&mut self, fix: &GnssFix) {
-        if !self.core.state.leveled && self.core.state.align_s > 0.0 && self.moving(fix) {
+        let moving = self.moving(fix);
+        self.core.state.last_fix_moving = moving;
+        if !self.core.state.leveled && self.core.state.align_s > 0.0 && moving {
             self.restart_levelling();
         }
         self.core.state.position = Some(fix.position);
@@ -258,7 +271,7 @@ impl Navigator {
             return;
         }
         // After a gap: the course when there is one, else the last heading with its grown σ.
-        let heading = course.or(self.core.state.resume.map(|r| (r.yaw_rad, r.sigma_yaw_rad)));
+        let heading = course.or(self.core.state.resume.map(|r| (r.yaw_rad, r.sigma_yaw_rad))).filter(|&(_, sigma)| sigma <= MAX_HEADING_SIGMA_RAD);
         if let (true, Some(v), Some((course, sigma_course))) = (self.core.state.leveled, fix.velocity, heading) {
             let scale = self.config.gnss.sigma_scale;
             let t = self.core.state.last_imu_t_s.unwrap_or(fix.t_s);
@@ -515,3 +528,4 @@ impl Navigator {
     }
 
 }
+

@@ -287,6 +287,8 @@ struct CoreState {
     position_sigma_m: Vec3,
     /// The rest period has been averaged (alignment waits only for a position or heading).
     leveled: bool,
+    /// The last fix's velocity was inconsistent with rest ([`Navigator::moving`]).
+    last_fix_moving: bool,
     /// After levelling, while waiting for a heading: the attitude propagated by the gyros
     /// (bias-compensated by the mean rest rate) from the levelled roll and pitch with yaw 0,
     /// so that the vehicle's tilt when the heading arrives is known (a car may have driven up
@@ -472,6 +474,7 @@ impl Navigator {
                     position,
                     position_sigma_m: Vec3::repeat(1.0),
                     leveled: false,
+                    last_fix_moving: false,
                     coarse_q_nb: None,
                     coarse_s: 0.0,
                     coarse_turned_rad: 0.0,
