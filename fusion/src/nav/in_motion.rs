@@ -463,23 +463,26 @@ mod tests {
     }
 
     /// A turning, accelerating vehicle (constant body rate, constant NED acceleration) flown
-    /// through a window with a gyro bias and an accelerometer bias: the attitude error is the
-    /// one the Jacobians predict from them, and without them it is nil.
+    /// through a window with a gyro bias and every accelerometer error of the sensor model
+    /// (bias, scale factor, misalignment: f̃ = (I + diag(s) + M) f + b): the attitude error is
+    /// the one the Jacobians predict from them, and without them it is nil.
     #[test]
     fn the_attitude_error_is_what_the_sensor_errors_predict() {
         let g_n = Vec3::new(0.0, 0.0, 9.8);
         let (rate_b, accel_n) = (Vec3::new(0.01, -0.02, 0.15), Vec3::new(0.8, 1.5, -0.1));
         let c0 = Euler { yaw_rad: 2.0, pitch_rad: 0.1, roll_rad: -0.3 }.to_q_nb();
         let (v0, dt, fix_every) = (Vec3::new(10.0, -3.0, 0.2), 0.005, 20);
-        let fly = |gyro_bias: Vec3, accel_bias: Vec3| {
+        let fly = |gyro_bias: Vec3, accel: AccelErrors| {
             let mut w = MotionWindow::new(0.0, v0, Vec3::repeat(0.02), (0.0, 0.02), Some((2.0, 0.02)), Vec3::new(0.5, 0.2, -0.3));
+            let sensing = Mat3::identity() + Mat3::from_diagonal(&accel.fixed_rows::<3>(3).into_owned()) + Misalignment { upper: accel.fixed_rows::<3>(6).into_owned(), lower: accel.fixed_rows::<3>(9).into_owned() }.matrix();
             let mut q = c0;
             for k in 1..=200 {
                 let mid = q * exp_rotation_vector(&(rate_b * dt * 0.5));
                 let f_b = mid.inverse_transform_vector(&(accel_n - g_n));
                 let t = k as f64 * dt;
                 let lever_velocity = |q: &Quat| q.transform_vector(&rate_b.cross(&Vec3::new(0.5, 0.2, -0.3)));
-                w.push(&ImuSample { t_s: t, dt_s: dt, dtheta_b_rad: (rate_b + gyro_bias) * dt, dv_b_m_per_s: (f_b + accel_bias) * dt });
+                let f_raw = sensing * f_b + accel.fixed_rows::<3>(0);
+                w.push(&ImuSample { t_s: t, dt_s: dt, dtheta_b_rad: (rate_b + gyro_bias) * dt, dv_b_m_per_s: f_raw * dt });
                 q *= exp_rotation_vector(&(rate_b * dt));
                 if k % fix_every == 0 {
                     w.add_fix(t, v0 + accel_n * t + lever_velocity(&q) - lever_velocity(&c0), Vec3::repeat(0.02), (0.0, 0.02));
@@ -487,12 +490,15 @@ mod tests {
             }
             (w.attitude(&g_n).unwrap(), q)
         };
-        let (clean, truth) = fly(Vec3::zeros(), Vec3::zeros());
+        let (clean, truth) = fly(Vec3::zeros(), AccelErrors::zeros());
         assert!(log_rotation_vector(&(truth * clean.q_nb.inverse())).norm() < 1e-5, "{:?}", clean.q_nb);
-        let (b_g, b_a) = (Vec3::new(3e-3, -5e-3, 8e-3), Vec3::new(0.1, -0.15, 0.05));
-        let (biased, truth) = fly(b_g, b_a);
-        let phi = log_rotation_vector(&(truth * biased.q_nb.inverse()));
-        let predicted = biased.d_att_d_gyro_bias * b_g + biased.d_att_d_accel.fixed_columns::<3>(0) * b_a;
-        assert!((phi - predicted).norm() < 0.05 * phi.norm(), "φ {phi:?} predicted {predicted:?}");
+        let b_g = Vec3::new(3e-3, -5e-3, 8e-3);
+        let accel = AccelErrors::from_column_slice(&[0.1, -0.15, 0.05, 0.01, -0.02, 0.015, 0.01, -0.01, 0.02, -0.015, 0.01, 0.01]);
+        for (b_g, accel) in [(b_g, AccelErrors::zeros()), (Vec3::zeros(), accel), (b_g, accel)] {
+            let (erred, truth) = fly(b_g, accel);
+            let phi = log_rotation_vector(&(truth * erred.q_nb.inverse()));
+            let predicted = erred.d_att_d_gyro_bias * b_g + erred.d_att_d_accel * accel;
+            assert!((phi - predicted).norm() < 0.05 * phi.norm(), "φ {phi:?} predicted {predicted:?}");
+        }
     }
 }
