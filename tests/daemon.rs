@@ -796,6 +796,88 @@ async fn replay_of_the_recorded_drive_reaches_the_solver_and_sits_on_rtk() {
     assert!(compared > 20, "{compared} states compared");
 }
 
+/// The drive's published states scored against its RTK-fixed epochs: each state with an RTK
+/// epoch on each side within 0.3 s, its error at the antenna against the RTK interpolated to
+/// its time, and σ_h the state's and the fix's together.
+struct DriveScore {
+    /// RMS horizontal error of the states with a fix fused within 0.3 s, away from the windows
+    /// (m), and how many.
+    rms: f64,
+    with_gnss: usize,
+    /// The worst error/σ_h of the states inside the outage windows, and how many were scored.
+    worst_in: f64,
+    in_windows: usize,
+    /// Per window, from its end to the first state back inside 3σ (s; ∞ if none in 10 s).
+    back: Vec<f64>,
+}
+
+impl DriveScore {
+    fn of(states: &[State], windows: &[(f64, f64)]) -> Self {
+        let bytes = std::fs::read(format!("{DRIVE}/gnss_1934_sf.pos")).unwrap();
+        let (fixes, _, _) = gins_gnss::reader::read_all(&bytes, gins_gnss::reader::Format::Pos);
+        let rtk: Vec<GnssFix> = fixes.into_iter().filter(|f| f.fix == FixType::RtkFixed).collect();
+        let lever_b = Vec3::new(0.0, -0.05, 0.0);
+        // (t, error at the antenna, σ_h of the state and the fix together), per state with an RTK
+        // epoch on each side within 0.3 s.
+        let scored: Vec<(f64, f64, f64, Option<f64>)> = states
+            .iter()
+            .filter(|s| s.mode != Mode::Aligning)
+            .filter_map(|s| {
+                let i = rtk.partition_point(|f| f.t_s <= s.t_s);
+                let (a, b) = (rtk.get(i.checked_sub(1)?)?, rtk.get(i)?);
+                if b.t_s - a.t_s > 0.3 {
+                    return None;
+                }
+                let w = (s.t_s - a.t_s) / (b.t_s - a.t_s);
+                let lerp = |x: f64, y: f64| x + w * (y - x);
+                let truth = Geodetic { lat_rad: lerp(a.position.lat_rad, b.position.lat_rad), lon_rad: lerp(a.position.lon_rad, b.position.lon_rad), h_m: lerp(a.position.h_m, b.position.h_m) };
+                let q_nb = gins_fusion::attitude::Euler::from_deg(s.yaw_deg, s.pitch_deg, s.roll_deg).to_q_nb();
+                let antenna = gins_fusion::earth::displaced(&Geodetic::from_deg(s.lat_deg, s.lon_deg, s.h_m), &(q_nb * lever_b));
+                let e = curvilinear_difference_n(&antenna, &truth).xy().norm();
+                let sigma = s.sigma_pos_n_m[0].hypot(s.sigma_pos_n_m[1]).hypot(a.sigma_horizontal_m());
+                Some((s.t_s, e, sigma, s.gnss_age_s))
+            })
+            .collect();
+        let in_window = |t: f64| windows.iter().any(|(a, b)| t > *a && t <= *b);
+        let near_window = |t: f64| windows.iter().any(|(a, b)| t > *a && t <= *b + 10.0);
+        let with_gnss: Vec<f64> = scored.iter().filter(|(t, _, _, age)| !near_window(*t) && age.is_some_and(|a| a < 0.3)).map(|x| x.1).collect();
+        let rms = (with_gnss.iter().map(|e| e * e).sum::<f64>() / with_gnss.len() as f64).sqrt();
+        let worst_in: f64 = scored.iter().filter(|x| in_window(x.0)).map(|x| x.1 / x.2).fold(0.0, f64::max);
+        let back: Vec<f64> = windows
+            .iter()
+            .map(|(_, end)| scored.iter().find(|x| x.0 > *end && x.0 <= end + 10.0 && x.1 <= 3.0 * x.2).map_or(f64::INFINITY, |x| x.0 - end))
+            .collect();
+        Self { rms, with_gnss: with_gnss.len(), worst_in, in_windows: scored.iter().filter(|x| in_window(x.0)).count(), back }
+    }
+}
+
+/// A daemon started on the moving drive (the replay source's `start_s` at 243400 s, 9.6 m/s:
+/// a restart mid-drive), untuned, with 30 s outages withheld: it aligns in motion and
+/// navigates within 5 s of its first sample; then, as from the drive's own start, RMS with GNSS
+/// ≤ 3 cm, every state in a window inside 3σ_h, back inside 3σ within 2 s of each window's end,
+/// and fewer than 5 % of the fixes refused by the gate.
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn a_daemon_started_on_the_moving_drive_navigates_at_once_and_stays_honest() {
+    let port = free_tcp_port();
+    let navigator = "min_fix = \"rtk_fixed\"\nfuse_velocity = false\nsigma_scale = 3\nstatic_s = 30.0\n\
+                     heading = { source = \"gnss_course\", min_speed_m_per_s = 5.0, sideslip_sigma_deg = 10.0 }\nnhc_mounting_sigma_deg = 2.0\n";
+    let source = "imu_clock = \"sensor_grid\"\noutages = \"periodic:start=243413,every=90,for=30,until=243806\"\nstart_s = 243400.0\nspeed = 50.0\n";
+    let cfg = config_at("drive-moving", &listening(port), &drive_replay(navigator, source), 20.0);
+    let (summary, states) = run_collecting_states(cfg, port).await;
+    let nav = &summary.navigator;
+    assert_eq!(nav.in_motion_alignments, 1, "{nav:?}");
+    let first = states.iter().find(|s| s.mode == Mode::Navigating).expect("navigating");
+    assert!(first.t_s < 243_405.0, "navigating at {} s, started at 243400 s", first.t_s);
+    let windows: Vec<(f64, f64)> = (0..5).map(|k| (243_413.0 + 90.0 * k as f64, 243_443.0 + 90.0 * k as f64)).collect();
+    let d = DriveScore::of(&states, &windows);
+    let gated = summary.final_status.refused.get("gnss gate").copied().unwrap_or(0);
+    println!("RMS with GNSS {:.4} m over {} states; worst error/σ in the windows {:.2}; back inside 3σ after {:?} s; gated {gated}; {nav:?}", d.rms, d.with_gnss, d.worst_in, d.back);
+    assert!((gated as f64) < 0.05 * (nav.gnss_fused + gated) as f64, "{gated} gated");
+    assert!(d.with_gnss > 1000 && d.rms <= 0.03, "RMS with GNSS {} m over {} states", d.rms, d.with_gnss);
+    assert!(d.in_windows > 5 * 400 && d.worst_in <= 3.0, "worst error/σ {} over {} states in the windows", d.worst_in, d.in_windows);
+    assert!(d.back.iter().all(|b| *b <= 2.0), "back inside 3σ after {:?} s", d.back);
+}
+
 /// The whole drive through the daemon with nothing tuned: only its catalog sensor named (no
 /// `[noise]`; the white noise is the navigator's own measurement at its rest), 30 s outages
 /// every 90 s from 243323 s withheld by the replay source (6 windows). Issue 19's bar, through
@@ -805,7 +887,6 @@ async fn replay_of_the_recorded_drive_reaches_the_solver_and_sits_on_rtk() {
 /// the antenna, against the RTK interpolated to the state's time).
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn the_drive_through_the_daemon_untuned_is_honest_in_and_after_its_outages() {
-    let data = DRIVE;
     let port = free_tcp_port();
     // The dataset's settings but its [noise] tuning (config/datasets/rtklib-drive.toml).
     let navigator = "min_fix = \"rtk_fixed\"\nfuse_velocity = false\nsigma_scale = 3\nstatic_s = 30.0\n\
@@ -814,9 +895,6 @@ async fn the_drive_through_the_daemon_untuned_is_honest_in_and_after_its_outages
     let body = drive_replay(navigator, source);
     let cfg = config_at("drive-untuned", &listening(port), &body, 20.0);
     let (summary, states) = run_collecting_states(cfg, port).await;
-    let bytes = std::fs::read(format!("{data}/gnss_1934_sf.pos")).unwrap();
-    let (fixes, _, _) = gins_gnss::reader::read_all(&bytes, gins_gnss::reader::Format::Pos);
-    let rtk: Vec<GnssFix> = fixes.into_iter().filter(|f| f.fix == FixType::RtkFixed).collect();
     let windows: Vec<(f64, f64)> = (0..6).map(|k| (243_323.0 + 90.0 * k as f64, 243_353.0 + 90.0 * k as f64)).collect();
     // The white noise in use, in the status: the rest's (the pitch gyro's vibration, 14.5 °/√h
     // on this car, far above the catalog's 0.3), not the datasheet's.
@@ -828,41 +906,12 @@ async fn the_drive_through_the_daemon_untuned_is_honest_in_and_after_its_outages
     let gated = refused.get("gnss gate").copied().unwrap_or(0);
     let nav = &summary.navigator;
     let gated_share = gated as f64 / (nav.gnss_fused + gated) as f64;
-    let lever_b = Vec3::new(0.0, -0.05, 0.0);
-    // (t, error at the antenna, σ_h of the state and the fix together), per state with an RTK
-    // epoch on each side within 0.3 s.
-    let scored: Vec<(f64, f64, f64, Option<f64>)> = states
-        .iter()
-        .filter(|s| s.mode != Mode::Aligning)
-        .filter_map(|s| {
-            let i = rtk.partition_point(|f| f.t_s <= s.t_s);
-            let (a, b) = (rtk.get(i.checked_sub(1)?)?, rtk.get(i)?);
-            if b.t_s - a.t_s > 0.3 {
-                return None;
-            }
-            let w = (s.t_s - a.t_s) / (b.t_s - a.t_s);
-            let lerp = |x: f64, y: f64| x + w * (y - x);
-            let truth = Geodetic { lat_rad: lerp(a.position.lat_rad, b.position.lat_rad), lon_rad: lerp(a.position.lon_rad, b.position.lon_rad), h_m: lerp(a.position.h_m, b.position.h_m) };
-            let q_nb = gins_fusion::attitude::Euler::from_deg(s.yaw_deg, s.pitch_deg, s.roll_deg).to_q_nb();
-            let antenna = gins_fusion::earth::displaced(&Geodetic::from_deg(s.lat_deg, s.lon_deg, s.h_m), &(q_nb * lever_b));
-            let e = curvilinear_difference_n(&antenna, &truth).xy().norm();
-            let sigma = s.sigma_pos_n_m[0].hypot(s.sigma_pos_n_m[1]).hypot(a.sigma_horizontal_m());
-            Some((s.t_s, e, sigma, s.gnss_age_s))
-        })
-        .collect();
-    let in_window = |t: f64| windows.iter().any(|(a, b)| t > *a && t <= *b);
-    let near_window = |t: f64| windows.iter().any(|(a, b)| t > *a && t <= *b + 10.0);
-    let with_gnss: Vec<f64> = scored.iter().filter(|(t, _, _, age)| !near_window(*t) && age.is_some_and(|a| a < 0.3)).map(|x| x.1).collect();
-    let rms = (with_gnss.iter().map(|e| e * e).sum::<f64>() / with_gnss.len() as f64).sqrt();
-    let worst_in: f64 = scored.iter().filter(|x| in_window(x.0)).map(|x| x.1 / x.2).fold(0.0, f64::max);
-    let back: Vec<f64> = windows
-        .iter()
-        .map(|(_, end)| scored.iter().find(|x| x.0 > *end && x.0 <= end + 10.0 && x.1 <= 3.0 * x.2).map_or(f64::INFINITY, |x| x.0 - end))
-        .collect();
-    println!("gated {gated} of {} ({:.1} %), withheld {withheld}; RMS with GNSS {rms:.4} m over {} states; worst error/σ in the windows {worst_in:.2}; back inside 3σ after {back:?} s; counters {nav:?}", nav.gnss_fused + gated, 100.0 * gated_share, with_gnss.len());
+    let d = DriveScore::of(&states, &windows);
+    let DriveScore { rms, with_gnss, worst_in, in_windows, ref back } = d;
+    println!("gated {gated} of {} ({:.1} %), withheld {withheld}; RMS with GNSS {rms:.4} m over {with_gnss} states; worst error/σ in the windows {worst_in:.2}; back inside 3σ after {back:?} s; counters {nav:?}", nav.gnss_fused + gated, 100.0 * gated_share);
     assert!(gated_share < 0.05, "{gated} gated of {}", nav.gnss_fused + gated);
-    assert!(with_gnss.len() > 1000 && rms <= 0.03, "RMS with GNSS {rms} m over {} states", with_gnss.len());
-    assert!(scored.iter().filter(|x| in_window(x.0)).count() > 6 * 400, "states in the windows");
+    assert!(with_gnss > 1000 && rms <= 0.03, "RMS with GNSS {rms} m over {with_gnss} states");
+    assert!(in_windows > 6 * 400, "states in the windows");
     assert!(worst_in <= 3.0, "worst error/σ {worst_in} in the windows");
     assert!(back.iter().all(|b| *b <= 2.0), "back inside 3σ after {back:?} s");
 }

@@ -219,6 +219,9 @@ pub enum SourceConfig {
         /// GNSS fixes to withhold (`gins sim --outages` syntax, on the GNSS file's time base):
         /// an outage-bridging experiment on a recording, through the daemon. Default: none.
         outages: Option<String>,
+        /// Begin at this time of the files' time base (s): everything earlier is not played,
+        /// as if the daemon were started there (moving or not). Default: the files' start.
+        start_s: Option<f64>,
         /// Pace.
         #[serde(default = "real_time")]
         speed: Speed,

@@ -85,12 +85,13 @@ async fn prepare(s: &SourceConfig, catalog: &Catalog) -> anyhow::Result<Prepared
         SourceConfig::Sim { scenario, sensor, gnss_rate_hz, outages, latency_s, seed, start_s, speed } => {
             Prepared::Sim(Box::new(source::sim::SimSource::new(scenario, catalog.resolve(sensor)?, *gnss_rate_hz, outages.as_deref(), *latency_s, *seed, *start_s, *speed)?))
         }
-        SourceConfig::Replay { gnss, speed, outages, .. } => {
+        SourceConfig::Replay { gnss, speed, outages, start_s, .. } => {
             let r = s.replay_imu().context("a replay source")?;
             let mut replay = source::replay::ReplaySource::new(r.path.to_path_buf(), gnss.clone(), r.format, r.sensor_to_body, r.imu_time_offset_s, *speed)?;
             if let Some(spec) = outages {
                 replay = replay.with_outages(spec)?;
             }
+            replay.start_s = *start_s;
             Prepared::Replay(Box::new(replay))
         }
         SourceConfig::Zenoh { max_payload_bytes } => Prepared::Zenoh(*max_payload_bytes),

@@ -32,6 +32,8 @@ pub struct ReplaySource {
     pub format: ImuFormat,
     /// GNSS fixes withheld: valid in one of these windows, (start, end].
     pub outages: Vec<gins_gnss::outage::Window>,
+    /// Nothing before this time is played (s, the files' time base): a daemon started there.
+    pub start_s: Option<f64>,
 }
 
 impl ReplaySource {
@@ -42,7 +44,7 @@ impl ReplaySource {
         let mounting = Mounting::new(sensor_to_body, imu_time_offset_s)?;
         format.open(&imu)?;
         anyhow::ensure!(GnssStream::open(&gnss)?.peek()?.is_some(), "{}: no usable fixes", gnss.display());
-        Ok(Self { imu, gnss, mounting, speed, format, outages: Vec::new() })
+        Ok(Self { imu, gnss, mounting, speed, format, outages: Vec::new(), start_s: None })
     }
 
     /// Withhold the fixes of the outage schedule `spec` (`gins sim --outages` syntax, the GNSS
@@ -66,8 +68,11 @@ impl ReplaySource {
         let mut pacer = Pacer::new(self.speed);
         let mut recording = Recording::new(self.format.open(&self.imu)?, self.mounting, &self.gnss)?;
         let (mut repeats_counted, mut refusals_counted) = (0, 0);
+        let before_start = |t: f64| self.start_s.is_some_and(|s| t < s);
         while let Some(event) = recording.next() {
             let input = match event? {
+                Event::Imu(sample) if before_start(sample.t_s) => continue,
+                Event::Gnss(f) | Event::TrailingGnss(f) if before_start(f.t_s) => continue,
                 Event::Imu(sample) => {
                     if !pacer.wait(sample.t_s, cancel) {
                         break;
