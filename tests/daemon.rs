@@ -718,6 +718,11 @@ async fn run_collecting_states(cfg: DaemonConfig, port: u16) -> (Summary, Vec<St
     (summary, states)
 }
 
+/// The drive dataset's navigator settings without its [noise] tuning
+/// (config/datasets/rtklib-drive.toml): only the catalog sensor `drive_replay` names.
+const DRIVE_UNTUNED: &str = "min_fix = \"rtk_fixed\"\nfuse_velocity = false\nsigma_scale = 3\nstatic_s = 30.0\n\
+                             heading = { source = \"gnss_course\", min_speed_m_per_s = 5.0, sideslip_sigma_deg = 10.0 }\nnhc_mounting_sigma_deg = 2.0\n";
+
 /// The recorded drive's files.
 const DRIVE: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/data/rtklib-drive");
 
@@ -859,10 +864,8 @@ impl DriveScore {
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn a_daemon_started_on_the_moving_drive_navigates_at_once_and_stays_honest() {
     let port = free_tcp_port();
-    let navigator = "min_fix = \"rtk_fixed\"\nfuse_velocity = false\nsigma_scale = 3\nstatic_s = 30.0\n\
-                     heading = { source = \"gnss_course\", min_speed_m_per_s = 5.0, sideslip_sigma_deg = 10.0 }\nnhc_mounting_sigma_deg = 2.0\n";
     let source = "imu_clock = \"sensor_grid\"\noutages = \"periodic:start=243413,every=90,for=30,until=243806\"\nstart_s = 243400.0\nspeed = 50.0\n";
-    let cfg = config_at("drive-moving", &listening(port), &drive_replay(navigator, source), 20.0);
+    let cfg = config_at("drive-moving", &listening(port), &drive_replay(DRIVE_UNTUNED, source), 20.0);
     let (summary, states) = run_collecting_states(cfg, port).await;
     let nav = &summary.navigator;
     assert_eq!(nav.in_motion_alignments, 1, "{nav:?}");
@@ -888,11 +891,8 @@ async fn a_daemon_started_on_the_moving_drive_navigates_at_once_and_stays_honest
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn the_drive_through_the_daemon_untuned_is_honest_in_and_after_its_outages() {
     let port = free_tcp_port();
-    // The dataset's settings but its [noise] tuning (config/datasets/rtklib-drive.toml).
-    let navigator = "min_fix = \"rtk_fixed\"\nfuse_velocity = false\nsigma_scale = 3\nstatic_s = 30.0\n\
-                     heading = { source = \"gnss_course\", min_speed_m_per_s = 5.0, sideslip_sigma_deg = 10.0 }\nnhc_mounting_sigma_deg = 2.0\n";
     let source = "imu_clock = \"sensor_grid\"\noutages = \"periodic:start=243323,every=90,for=30,until=243806\"\nspeed = 50.0\n";
-    let body = drive_replay(navigator, source);
+    let body = drive_replay(DRIVE_UNTUNED, source);
     let cfg = config_at("drive-untuned", &listening(port), &body, 20.0);
     let (summary, states) = run_collecting_states(cfg, port).await;
     let windows: Vec<(f64, f64)> = (0..6).map(|k| (243_323.0 + 90.0 * k as f64, 243_353.0 + 90.0 * k as f64)).collect();

@@ -113,7 +113,7 @@ fn levelling_tilt_jacobian(f_b: &Vec3, yaw_turn: f64) -> nalgebra::SMatrix<f64, 
 /// covariance and its cross-covariance with every state of `p` (its attitude columns: with the
 /// attitude error `p` has, which the new one replaces).
 fn attitude_from_window(a: &InMotionAttitude, noise: &ProcessNoise, p: &Square) -> (Mat3, nalgebra::SMatrix<f64, 3, N>) {
-    let sensing = if noise.scale_states { noise.gyro_scale_sigma } else { 0.0 }.hypot(if noise.misalignment_states { noise.gyro_misalignment_sigma } else { 0.0 });
+    let sensing = gyro_sensing_sigma(noise);
     let white = noise.gyro_white.norm_squared() / 3.0 * a.imu_s;
     let blocks: [(std::ops::Range<usize>, Mat3); 5] = [
         (BG, a.d_att_d_gyro_bias),
@@ -131,6 +131,13 @@ fn attitude_from_window(a: &InMotionAttitude, noise: &ProcessNoise, p: &Square) 
         p_att += cross.fixed_columns::<3>(block.start) * j.transpose();
     }
     (p_att, cross)
+}
+
+/// The σ of the gyros' scale and misalignment errors together, per unit of angle turned
+/// through, as the filter models them (only the states it has).
+fn gyro_sensing_sigma(noise: &ProcessNoise) -> f64 {
+    let scale = if noise.scale_states { noise.gyro_scale_sigma } else { 0.0 };
+    scale.hypot(if noise.misalignment_states { noise.gyro_misalignment_sigma } else { 0.0 })
 }
 
 /// The filter's initial covariance, diagonal: position, velocity, attitude and gyro bias as
@@ -297,7 +304,8 @@ impl Navigator {
         // may be what a rest leaves of it).
         let sigma_bg = self.config.imu_limits.gyro_turn_on_bias_sigma().unwrap_or(0.0).max(noise.gyro_bias_initial_sigma);
         let p0 = initial_covariance(&noise, &(fix.sigma_pos_n_m * self.config.gnss.sigma_scale), &sigma_v, &Vec3::zeros(), &Vec3::repeat(sigma_bg));
-        let Some((a, p_att, mut cross)) = self.motion_window_fix(fix, course, &p0, in_motion::MAX_SIGMA_RAD) else { return false };
+        let Some(a) = self.motion_window_fix(fix, course) else { return false };
+        let Some((p_att, mut cross)) = self.window_against(&a, &p0, in_motion::MAX_SIGMA_RAD) else { return false };
         cross.fixed_columns_mut::<3>(ATT.start).copy_from(&p_att);
         let mut p = p0;
         p.fixed_rows_mut::<3>(ATT.start).copy_from(&cross);
@@ -310,7 +318,7 @@ impl Navigator {
             v.z = a.mean_down_velocity.0;
             p[(VEL.start + 2, VEL.start + 2)] = a.mean_down_velocity.1.powi(2);
         }
-        self.start_in_motion(fix, &a.q_nb, &v, p, noise);
+        self.start_in_motion(fix, &a.q_nb, v, p, noise);
         self.counters.in_motion_alignments += 1;
         self.core.state.last_gnss_fused_s = Some(fix.t_s);
         self.core.state.mode = Mode::Navigating;
@@ -336,15 +344,15 @@ impl Navigator {
             self.motion = None;
             return;
         }
-        let course = self.course(fix);
-        let p = *f.covariance();
-        if let Some((a, p_att, cross)) = self.motion_window_fix(fix, course, &p, sigma_yaw / 2.0) {
-            let mut row = cross.row(2).transpose();
-            row[ATT.start + 2] = p_att[(2, 2)];
-            let f = self.core.filter.as_mut().expect("checked above");
-            f.replace_yaw(Euler::from_q_nb(&a.q_nb).yaw_rad, &row);
-            self.counters.yaw_realignments += 1;
-        }
+        let Some(a) = self.motion_window_fix(fix, self.course(fix)) else { return };
+        let Some((p_att, cross)) = self.core.filter.as_ref().and_then(|f| self.window_against(&a, f.covariance(), sigma_yaw / 2.0)) else { return };
+        let mut row = cross.row(2).transpose();
+        row[ATT.start + 2] = p_att[(2, 2)];
+        let f = self.core.filter.as_mut().expect("checked above");
+        f.replace_yaw(Euler::from_q_nb(&a.q_nb).yaw_rad, &row);
+        // The window that gave it is used up: the next opens at the next fix.
+        self.motion = None;
+        self.counters.yaw_realignments += 1;
     }
 
     /// The GNSS course of a fix and its σ as a heading, when the heading source is the course
@@ -360,14 +368,11 @@ impl Navigator {
     }
 
     /// Feed a fix of a moving vehicle to the velocity-matching window ([`super::in_motion`]):
-    /// open it, add to it, or — complete — solve it. Returns the attitude, its covariance and
-    /// its cross-covariance with a state of covariance `p` ([`attitude_from_window`]) when
-    /// every axis's σ is within [`in_motion::MAX_SIGMA_RAD`] and the yaw's within `max_yaw`
-    /// (rad); a window that falls short (straight and steady without a yaw prior) is dropped
-    /// and the next one opened at this fix. A fix of a vehicle not moving, or without velocity,
-    /// closes the window; a velocity without its down component is matched on the horizontal
-    /// alone.
-    fn motion_window_fix(&mut self, fix: &GnssFix, course: Option<(f64, f64)>, p: &Square, max_yaw: f64) -> Option<(InMotionAttitude, Mat3, nalgebra::SMatrix<f64, 3, N>)> {
+    /// open it, add to it, or — complete — solve it and open the next one at this fix.
+    /// Returns the solved window's attitude. A fix of a vehicle not moving, or without
+    /// velocity, closes the window; a velocity without its down component is matched on the
+    /// horizontal alone.
+    fn motion_window_fix(&mut self, fix: &GnssFix, course: Option<(f64, f64)>) -> Option<InMotionAttitude> {
         let Some(v) = fix.velocity.filter(|_| self.moving(fix)) else {
             self.motion = None;
             return None;
@@ -384,31 +389,29 @@ impl Navigator {
             _ => None,
         };
         let open = MotionWindow::new(fix.t_s, v.v_eb_n_m_per_s, sigma_v, h, prior, self.config.lever_arm_b_m);
-        let Some(mut w) = self.motion.take() else {
-            self.motion = Some(open);
-            return None;
-        };
+        let Some(mut w) = self.motion.replace(open) else { return None };
         w.add_fix(fix.t_s, v.v_eb_n_m_per_s, sigma_v, h);
         if !w.complete() {
             self.motion = Some(w);
             return None;
         }
-        let g_n = LocalEarth::at(fix.position.lat_rad, fix.position.h_m).g_n;
-        let found = w.attitude(&g_n).map(|a| (a, attitude_from_window(&a, &self.in_motion_noise(&a), p)));
-        match found {
-            Some((a, (p_att, cross))) if (0..3).all(|i| p_att[(i, i)].sqrt() <= in_motion::MAX_SIGMA_RAD) && p_att[(2, 2)].sqrt() <= max_yaw => Some((a, p_att, cross)),
-            _ => {
-                self.motion = Some(open);
-                None
-            }
-        }
+        w.attitude(&LocalEarth::at(fix.position.lat_rad, fix.position.h_m).g_n)
+    }
+
+    /// A solved window's attitude covariance and cross-covariance against a state of
+    /// covariance `p` ([`attitude_from_window`]), when every axis's σ is within
+    /// [`in_motion::MAX_SIGMA_RAD`] and the yaw's within `max_yaw` (rad); `None` when the
+    /// window falls short (straight and steady without a yaw prior).
+    fn window_against(&self, a: &InMotionAttitude, p: &Square, max_yaw: f64) -> Option<(Mat3, nalgebra::SMatrix<f64, 3, N>)> {
+        let (p_att, cross) = attitude_from_window(a, &self.in_motion_noise(a), p);
+        let within = (0..3).all(|i| p_att[(i, i)].sqrt() <= in_motion::MAX_SIGMA_RAD) && p_att[(2, 2)].sqrt() <= max_yaw;
+        within.then_some((p_att, cross))
     }
 
     /// Start the filter after an in-motion alignment, at attitude `q_nb` with covariance `p`
     /// and process noise `noise` ([`Self::in_motion_noise`]): position and velocity from the
     /// fix, the sensor errors at zero.
-    fn start_in_motion(&mut self, fix: &GnssFix, q_nb: &crate::Quat, v: &Vec3, p: Square, noise: ProcessNoise) {
-        let v = *v;
+    fn start_in_motion(&mut self, fix: &GnssFix, q_nb: &crate::Quat, v: Vec3, p: Square, noise: ProcessNoise) {
         let t = self.core.state.last_imu_t_s.unwrap_or(fix.t_s);
         let lever_n = q_nb.transform_vector(&self.config.lever_arm_b_m);
         let nav = NavState { t_s: t, position: displaced(&fix.position, &(v * (t - fix.t_s) - lever_n)), v_eb_n: v, q_nb: *q_nb };
@@ -448,14 +451,10 @@ impl Navigator {
     /// `white_noise_from_rest` (the same switch: measured white noise, here on the move), each
     /// bounded by the sensor's range as the rest's is.
     fn in_motion_noise(&self, a: &InMotionAttitude) -> ProcessNoise {
-        let mut noise = self.config.noise;
-        if let (true, Some((arw, vrw, dt))) = (self.config.white_noise_from_rest, a.white_noise) {
-            let limits = &self.config.imu_limits;
-            let bound = |measured: Vec3, range: f64| measured.map(|m| m.min(range * dt.sqrt()));
-            noise.gyro_white = noise.gyro_white.sup(&bound(arw, limits.rate_range_rad_per_s));
-            noise.accel_white = noise.accel_white.sup(&bound(vrw, limits.specific_force_range_m_per_s2));
+        match (self.config.white_noise_from_rest, a.white_noise) {
+            (true, Some((arw, vrw, dt))) => super::raise_white_noise(&self.config.noise, (arw, vrw), dt, &self.config.imu_limits),
+            _ => self.config.noise,
         }
-        noise
     }
 
     /// The process noise the filter starts with: the configured one, its white terms raised
@@ -501,7 +500,7 @@ impl Navigator {
         // gyros over that time (the larger of the two, for both tilt axes), and their scale
         // and misalignment errors times the angle turned through.
         let (white_h, bias_h) = (noise.gyro_white.x.max(noise.gyro_white.y), gyro_bias_sigma.x.max(gyro_bias_sigma.y));
-        let sensing = if noise.scale_states { noise.gyro_scale_sigma } else { 0.0 }.hypot(if noise.misalignment_states { noise.gyro_misalignment_sigma } else { 0.0 });
+        let sensing = gyro_sensing_sigma(&noise);
         let propagated = (white_h.powi(2) * core.state.coarse_s + (bias_h * core.state.coarse_s).powi(2) + (sensing * core.state.coarse_turned_rad).powi(2)).sqrt();
         let resumed = core.state.resume.take().map_or(0.0, |r| r.sigma_tilt_rad);
         let tilt = (noise.accel_bias_initial_sigma / earth.g_n.z).max(1e-4).hypot(propagated).hypot(resumed);

@@ -263,16 +263,16 @@ impl MotionWindow {
     }
 
     /// A fix at `t_s` with the antenna's velocity `v_n` (σ per axis, as [`Self::new`]) and
-    /// height `h` (m, σ): one more pair of the window. `false` when the window is full.
-    pub(super) fn add_fix(&mut self, t_s: f64, v_n: Vec3, sigma_v: Vec3, h: (f64, f64)) -> bool {
+    /// height `h` (m, σ): one more pair of the window (a full window, [`Self::complete`], takes
+    /// no more).
+    pub(super) fn add_fix(&mut self, t_s: f64, v_n: Vec3, sigma_v: Vec3, h: (f64, f64)) {
         if self.n == MAX_EPOCHS {
-            return false;
+            return;
         }
         self.h_newest = (t_s, h.0, h.1);
         let lever_b0 = self.q_b0b[0].transform_vector(&self.rate_b.cross(&self.lever_arm_b_m)) - self.lever_at_t0;
         self.epochs[self.n] = Some(Epoch { v_n, sigma_v, dt_s: t_s - self.t0_s, beta_b0: self.beta_b0, d_beta_d_accel: self.d_beta_d_accel, lever_b0 });
         self.n += 1;
-        true
     }
 
     fn epochs(&self) -> impl Iterator<Item = &Epoch> {

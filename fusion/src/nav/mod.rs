@@ -127,18 +127,21 @@ impl RestNoise {
         Some((std(self.sum_w, self.sum_w2) * root_dt, std(self.sum_f, self.sum_f2) * root_dt))
     }
 
-    /// `noise` with its white terms raised to the rest's, each bounded by the sensor's range
-    /// (`limits`, as a density over the mean interval).
+    /// `noise` with its white terms raised to the rest's ([`raise_white_noise`]).
     pub fn applied_to(&self, noise: &ProcessNoise, limits: &ImuLimits) -> ProcessNoise {
-        let mut out = *noise;
-        if let Some((arw, vrw)) = self.densities() {
-            let root_dt = (self.sum_dt / self.n as f64).sqrt();
-            let bound = |measured: Vec3, range: f64| measured.map(|m| m.min(range * root_dt));
-            out.gyro_white = noise.gyro_white.sup(&bound(arw, limits.rate_range_rad_per_s));
-            out.accel_white = noise.accel_white.sup(&bound(vrw, limits.specific_force_range_m_per_s2));
+        match self.densities() {
+            Some(measured) => raise_white_noise(noise, measured, self.sum_dt / self.n as f64, limits),
+            None => *noise,
         }
-        out
     }
+}
+
+/// `noise` with its white terms (ARW, VRW per body axis) raised to `measured`, never below the
+/// configured ones, each bounded by the sensor's range (`limits`) as a density over the mean
+/// sample interval `mean_dt_s`: a standard deviation cannot exceed the range.
+pub(crate) fn raise_white_noise(noise: &ProcessNoise, (arw, vrw): (Vec3, Vec3), mean_dt_s: f64, limits: &ImuLimits) -> ProcessNoise {
+    let bound = |measured: Vec3, range: f64| measured.map(|m| m.min(range * mean_dt_s.sqrt()));
+    ProcessNoise { gyro_white: noise.gyro_white.sup(&bound(arw, limits.rate_range_rad_per_s)), accel_white: noise.accel_white.sup(&bound(vrw, limits.specific_force_range_m_per_s2)), ..*noise }
 }
 
 /// The vehicle's motion that is not observed while IMU samples are missing
