@@ -14,6 +14,13 @@
 //! S = H P Hᵀ + R, K = P Hᵀ S⁻¹, δx = K y, P ← (I − K H) P (I − K H)ᵀ + K R Kᵀ (evaluated in
 //! its expanded, exactly equal form P − K H P − P Hᵀ Kᵀ + K S Kᵀ), then
 //! δx is injected into the nominal state ([`super::state::Nominal::inject`]) and reset to 0.
+//!
+//! The reset moves the attitude error's origin, so the covariance follows it (Solà 2017,
+//! "Quaternion kinematics for the error-state Kalman filter", §7.2; Markley 2003): with
+//! c_true = exp([φ×]) c and the injection c⁺ = exp([δφ̂×]) c, the new error is
+//! φ⁺ = log(exp(φ) exp(−δφ̂)) ≈ φ − δφ̂ + ½ δφ̂ × φ (BCH to first order), so
+//! P ← G P Gᵀ with G = I + ½[δφ̂×] on the attitude block (the sign of Solà's eq. 287 flipped
+//! for this global, left-multiplied error). Every other block's error is additive: G = I.
 
 use super::measurement::Linearized;
 use super::process::{discretize, system_matrix, LinearizationPoint, ProcessNoise};
@@ -59,6 +66,22 @@ fn joseph_expanded<const M: usize>(p: &mut Square, k: &SMatrix<f64, N, M>, pht: 
             }
         }
     }
+}
+
+/// G = ∂φ⁺/∂φ = I + ½[δφ̂×]: how the attitude error after injecting `dphi` depends on the
+/// error before it (module docs).
+pub(super) fn attitude_reset_jacobian(dphi: &Vec3) -> crate::Mat3 {
+    crate::Mat3::identity() + crate::attitude::skew(dphi) * 0.5
+}
+
+/// P ← G P Gᵀ with G = I + ½[δφ̂×] on the attitude block after injecting the attitude
+/// correction `dphi` (module docs): the attitude rows, then the attitude columns, O(N).
+fn reset_attitude_origin(p: &mut Square, dphi: &Vec3) {
+    let g = attitude_reset_jacobian(dphi);
+    let rows: SMatrix<f64, 3, N> = g * p.fixed_rows::<3>(ATT.start);
+    p.fixed_rows_mut::<3>(ATT.start).copy_from(&rows);
+    let cols: SMatrix<f64, N, 3> = p.fixed_columns::<3>(ATT.start) * g.transpose();
+    p.fixed_columns_mut::<3>(ATT.start).copy_from(&cols);
 }
 
 /// What the fusion math found for one measurement.
@@ -366,6 +389,7 @@ impl ErrorStateFilter {
         joseph_expanded(&mut self.p, &k, &pht, &s);
         self.symmetrize();
         self.nominal.inject(&dx);
+        reset_attitude_origin(&mut self.p, &super::state::block(&dx, ATT));
         self.strapdown.set_state(self.nominal.nav);
         stats.applied = true;
         Some(stats)

@@ -176,7 +176,7 @@ fn measurement_jacobians_match_numerical_differentiation() {
 }
 
 /// The hand-written products and the expanded Joseph form agree with nalgebra's and with the
-/// textbook (I − KH)P(I − KH)ᵀ + KRKᵀ; the update's ln det S with the determinant of S.
+/// textbook G((I − KH)P(I − KH)ᵀ + KRKᵀ)Gᵀ (G the attitude reset); the update's ln det S with the determinant of S.
 #[test]
 fn covariance_helpers_match_the_textbook_forms() {
     use super::filter::{ErrorStateFilter, Square};
@@ -197,7 +197,13 @@ fn covariance_helpers_match_the_textbook_forms() {
     let s = m.h * p * m.h.transpose() + m.r;
     let k = p * m.h.transpose() * s.try_inverse().unwrap();
     let a = Square::identity() - k * m.h;
-    let textbook = a * p * a.transpose() + k * m.r * k.transpose();
+    let joseph = a * p * a.transpose() + k * m.r * k.transpose();
+    // …followed by the reset of the attitude error's origin, G = I + ½[δφ̂×] on its block.
+    let dphi = super::state::block(&(k * m.innovation), super::state::ATT);
+    let mut g = Square::identity();
+    g.fixed_view_mut::<3, 3>(super::state::ATT.start, super::state::ATT.start).copy_from(&super::filter::attitude_reset_jacobian(&dphi));
+    assert!(dphi.norm() > 1e-3, "the update corrects the attitude: {dphi}");
+    let textbook = g * joseph * g.transpose();
     let stats = f.update(&m, None).unwrap();
     assert!((f.covariance() - textbook).norm() < 1e-12, "{}", (f.covariance() - textbook).norm());
     // ln det S from the Cholesky factor against nalgebra's LU determinant.
@@ -239,4 +245,26 @@ fn per_axis_white_noise_is_rotated_into_n_and_discretized_as_the_dense_form() {
     let dense = q_dense * dt + (f * q_dense + q_dense * f.transpose()) * (0.5 * dt * dt);
     assert!((qd - dense).norm() < 1e-15 * dense.norm().max(1.0), "{}", (qd - dense).norm());
     assert!((phi - (Square::identity() + f * dt)).norm() < 1e-15);
+}
+
+/// The covariance reset after injection: G = I + ½[δφ̂×] is the derivative of the new attitude
+/// error φ⁺ = log(exp(φ) exp(−δφ̂)) with respect to the old one at the estimate φ = δφ̂,
+/// to first order in δφ̂ (Solà 2017 §7.2, sign for the left error). The numerical derivative
+/// of the exact rotation differs from I by ½|δφ̂| and from G by O(|δφ̂|²); the wrong sign or
+/// no reset would fail the second bound.
+#[test]
+fn the_attitude_reset_jacobian_is_the_derivative_of_the_reset() {
+    use crate::attitude::{exp_rotation_vector, log_rotation_vector};
+    let dphi = Vec3::new(0.02, -0.03, 0.05);
+    let after = |phi: &Vec3| log_rotation_vector(&(exp_rotation_vector(phi) * exp_rotation_vector(&-dphi)));
+    let h = 1e-6;
+    let numerical = crate::Mat3::from_fn(|i, j| {
+        let mut e = Vec3::zeros();
+        e[j] = h;
+        (after(&(dphi + e)) - after(&(dphi - e)))[i] / (2.0 * h)
+    });
+    let g = super::filter::attitude_reset_jacobian(&dphi);
+    let size = (g - crate::Mat3::identity()).norm();
+    assert!((numerical - crate::Mat3::identity()).norm() > 0.9 * size, "the reset changes the error: {numerical}");
+    assert!((numerical - g).norm() < 0.05 * size, "G {g} against the numerical {numerical}");
 }
