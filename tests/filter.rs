@@ -55,24 +55,40 @@ fn thirty_runs_are_consistent() {
     }
 }
 
-/// The same 30 runs with every error of the catalog part the simulator knows — misalignment
-/// (which the filter now estimates), nonlinearity, quantization and bandwidth (which it does
-/// not, beyond measuring the white noise at its rest) — inside the same bounds (issue 19).
-#[test]
-fn thirty_runs_with_every_sensor_error_are_consistent() {
+/// The same 30 runs with every error of catalog part `name` the simulator knows —
+/// misalignment (which the filter estimates), nonlinearity, quantization and bandwidth (which
+/// it does not, beyond measuring the white noise at its rest) — inside the same bounds; one
+/// test per part of issue 19's bar (the consumer ICM-42688-P and BMI088, the industrial
+/// ADIS16465), so that they run in parallel.
+fn thirty_runs_with_every_sensor_error(name: &str) {
     let mut x = experiment(OUTAGES.to_vec());
-    x.sensor = load_catalog(None).unwrap().resolve("icm42688p").unwrap();
+    x.sensor = load_catalog(None).unwrap().resolve(name).unwrap();
     x.navigator = NavigatorConfig::for_sensor(&x.sensor, x.scenario.vehicle);
     let (report, _) = monte_carlo(&x, 30, 1000, |_, _| {}).unwrap();
     let c = &report.consistency;
-    println!("NEES {:?} bounds {:?} inside {:?}; NIS {} bounds {:?}", c.nees, c.bounds, c.nees_inside, c.nis, c.nis_bounds);
-    for (name, v) in ["position", "velocity", "attitude"].iter().zip(c.nees) {
-        assert!((c.bounds[0]..=c.bounds[1]).contains(&v), "{name} ANEES {v} outside {:?}", c.bounds);
+    println!("{name}: NEES {:?} bounds {:?} inside {:?}; NIS {} bounds {:?}", c.nees, c.bounds, c.nees_inside, c.nis, c.nis_bounds);
+    for (block, v) in ["position", "velocity", "attitude"].iter().zip(c.nees) {
+        assert!((c.bounds[0]..=c.bounds[1]).contains(&v), "{name}: {block} ANEES {v} outside {:?}", c.bounds);
     }
     for o in &report.outages {
         println!("{o:?}");
-        assert!(o.final_horizontal_m_p95 < 3.0 * o.predicted_sigma_horizontal_m, "{o:?}");
+        assert!(o.final_horizontal_m_p95 < 3.0 * o.predicted_sigma_horizontal_m, "{name}: {o:?}");
     }
+}
+
+#[test]
+fn thirty_runs_with_every_sensor_error_are_consistent() {
+    thirty_runs_with_every_sensor_error("icm42688p");
+}
+
+#[test]
+fn thirty_runs_of_the_bmi088_with_every_sensor_error_are_consistent() {
+    thirty_runs_with_every_sensor_error("bmi088");
+}
+
+#[test]
+fn thirty_runs_of_the_adis16465_with_every_sensor_error_are_consistent() {
+    thirty_runs_with_every_sensor_error("adis16465");
 }
 
 /// A receiver 150 ms late: fused at the time of validity by rewinding, the errors stay within
