@@ -40,18 +40,27 @@ const OUTAGES: [(f64, f64); 3] = [(218.0, 10.0), (392.0, 30.0), (566.0, 60.0)];
 fn thirty_runs_are_consistent() {
     let x = experiment(OUTAGES.to_vec());
     let (report, _) = monte_carlo(&x, 30, 1000, |_, _| {}).unwrap();
-    let c = &report.consistency;
-    println!("NEES {:?} bounds {:?} inside {:?}; NIS {} bounds {:?}", c.nees, c.bounds, c.nees_inside, c.nis, c.nis_bounds);
-    for (name, v) in ["position", "velocity", "attitude"].iter().zip(c.nees) {
-        assert!((c.bounds[0]..=c.bounds[1]).contains(&v), "{name} ANEES {v} outside {:?}", c.bounds);
-    }
+    assert_consistent("icm42688p, modelled errors", &report);
     // The NIS interval for ~115 000 updates is ±0.5 %: a tolerance of 2 % covers the
     // correlation between successive innovations, which the chi-square interval ignores.
-    assert!((c.nis - 1.0).abs() < 0.02, "NIS {}", c.nis);
+    assert!((report.consistency.nis - 1.0).abs() < 0.02, "NIS {}", report.consistency.nis);
+    for o in &report.outages {
+        assert_eq!(o.windows, 30);
+    }
+}
+
+/// The time-averaged ANEES of position, velocity and attitude inside the report's bounds,
+/// and at the end of every outage length the p95 of the horizontal error below the predicted
+/// 3σ_h.
+fn assert_consistent(label: &str, report: &gins::eval::experiment::Report) {
+    let c = &report.consistency;
+    println!("{label}: NEES {:?} bounds {:?} inside {:?}; NIS {} bounds {:?}", c.nees, c.bounds, c.nees_inside, c.nis, c.nis_bounds);
+    for (block, v) in ["position", "velocity", "attitude"].iter().zip(c.nees) {
+        assert!((c.bounds[0]..=c.bounds[1]).contains(&v), "{label}: {block} ANEES {v} outside {:?}", c.bounds);
+    }
     for o in &report.outages {
         println!("{o:?}");
-        assert_eq!(o.windows, 30);
-        assert!(o.final_horizontal_m_p95 < 3.0 * o.predicted_sigma_horizontal_m, "{o:?}");
+        assert!(o.final_horizontal_m_p95 < 3.0 * o.predicted_sigma_horizontal_m, "{label}: {o:?}");
     }
 }
 
@@ -65,15 +74,7 @@ fn thirty_runs_with_every_sensor_error(name: &str) {
     x.sensor = load_catalog(None).unwrap().resolve(name).unwrap();
     x.navigator = NavigatorConfig::for_sensor(&x.sensor, x.scenario.vehicle);
     let (report, _) = monte_carlo(&x, 30, 1000, |_, _| {}).unwrap();
-    let c = &report.consistency;
-    println!("{name}: NEES {:?} bounds {:?} inside {:?}; NIS {} bounds {:?}", c.nees, c.bounds, c.nees_inside, c.nis, c.nis_bounds);
-    for (block, v) in ["position", "velocity", "attitude"].iter().zip(c.nees) {
-        assert!((c.bounds[0]..=c.bounds[1]).contains(&v), "{name}: {block} ANEES {v} outside {:?}", c.bounds);
-    }
-    for o in &report.outages {
-        println!("{o:?}");
-        assert!(o.final_horizontal_m_p95 < 3.0 * o.predicted_sigma_horizontal_m, "{name}: {o:?}");
-    }
+    assert_consistent(name, &report);
 }
 
 #[test]
