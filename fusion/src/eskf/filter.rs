@@ -220,6 +220,20 @@ impl ErrorStateFilter {
         &self.noise
     }
 
+    /// Set the white noise (ARW rad/√s, VRW m/s/√s per body axis) from the next covariance
+    /// step on. A rewind keeps it: it is what the navigator has learnt of the vehicle, not
+    /// part of the state it takes back.
+    pub fn set_white_noise(&mut self, gyro_white: Vec3, accel_white: Vec3) {
+        (self.noise.gyro_white, self.noise.accel_white) = (gyro_white, accel_white);
+    }
+
+    /// Propagate the covariance every `samples` IMU samples from now on (pending samples are
+    /// propagated first).
+    pub fn set_covariance_every(&mut self, samples: u32) {
+        self.flush_covariance();
+        self.covariance_every = samples.max(1);
+    }
+
     /// Copy another filter's state into this one without allocating (for rewinds).
     pub fn restore_from(&mut self, other: &ErrorStateFilter) {
         self.nominal = other.nominal;
