@@ -178,6 +178,9 @@ fn an_overconfident_filter_is_not_locked_out_after_an_outage() {
     (n.gyro_bias_psd, n.accel_bias_psd) = (n.gyro_bias_psd / (k * k), n.accel_bias_psd / (k * k));
     (n.gyro_scale_sigma, n.accel_scale_sigma) = (n.gyro_scale_sigma / k, n.accel_scale_sigma / k);
     n.misalignment_states = false;
+    // The outage forecasts would raise the white noise before the outage (the next test):
+    // off, so that the filter is still overconfident when GNSS returns.
+    x.navigator.white_noise_forecasts = false;
     let r = run_once(&x, 4100).unwrap();
     let outside = |e: &&gins::eval::experiment::Epoch| e.pos_err_n_m[0].hypot(e.pos_err_n_m[1]) > 3.0 * e.pos_sigma_n_m[0].hypot(e.pos_sigma_n_m[1]);
     let end = 422.0;
@@ -189,6 +192,33 @@ fn an_overconfident_filter_is_not_locked_out_after_an_outage() {
     assert!(at_end > 5.0, "the filter must have been overconfident for this test to mean anything: {at_end}");
     assert!(r.counters.resets_on_agreeing_fixes >= 1, "{:?}", r.counters);
     assert!(back_s.is_some_and(|s| s <= 2.0), "back inside 3σ after {back_s:?} s");
+}
+
+/// The outage forecasts find a white noise the filter under-models where nothing else
+/// measures it (`white_noise_from_rest` off): a sensor whose white noise is ten times its
+/// datasheet's (a vibration the rest did not show), the filter on the datasheet. Without the
+/// forecasts the 30 s outage ends far outside 3σ; with them the white noise is raised before
+/// it, and the outage ends inside 3σ_h. The same seed both times.
+#[test]
+fn the_outage_forecasts_raise_an_under_modelled_white_noise() {
+    let end_ratio = |forecasts: bool| {
+        let mut x = experiment(vec![(392.0, 30.0)]);
+        x.sensor.gyro.noise_density *= 10.0;
+        x.sensor.accel.noise_density *= 10.0;
+        x.navigator.white_noise_from_rest = false;
+        x.navigator.white_noise_forecasts = forecasts;
+        let r = run_once(&x, 4200).unwrap();
+        let end = 422.0;
+        let ratio = r.epochs.iter().filter(|e| e.t_s <= end && e.t_s > end - 1.0).map(|e| e.pos_err_n_m[0].hypot(e.pos_err_n_m[1]) / e.pos_sigma_n_m[0].hypot(e.pos_sigma_n_m[1])).fold(0.0, f64::max);
+        println!("forecasts {forecasts}: error/σ_h at the outage's end {ratio:.2}; counters {:?}", r.counters);
+        (ratio, r.counters)
+    };
+    let (without, off) = end_ratio(false);
+    let (with, on) = end_ratio(true);
+    assert!(without > 3.0, "the filter must be overconfident without the forecasts for this test to mean anything: {without}");
+    assert_eq!(off.forecasts, 0);
+    assert!(on.forecasts >= 20 && on.white_noise_rescaled >= 1, "{on:?}");
+    assert!(with <= 3.0, "error/σ_h {with} at the outage's end with the forecasts");
 }
 
 /// The innovations' log-likelihood, which `gins replay` reports to compare measurement-noise

@@ -39,6 +39,8 @@ pub struct Solver {
     non_finite_withheld: u64,
     /// Whether the white noise in use has been logged (once, when the filter starts).
     white_noise_logged: bool,
+    /// The outage forecasts' rescales logged so far (each is logged once).
+    rescales_logged: u64,
 }
 
 fn imu_reason(e: &InputError) -> &'static str {
@@ -68,6 +70,7 @@ impl Solver {
             height_datum: HeightDatum::Ellipsoid,
             non_finite_withheld: 0,
             white_noise_logged: false,
+            rescales_logged: 0,
         }
     }
 
@@ -119,6 +122,13 @@ impl Solver {
             Input::Gnss(f) => {
                 self.height_datum = f.height_datum;
                 self.nav.push_gnss(f);
+                let rescales = self.nav.counters().white_noise_rescaled;
+                if rescales != self.rescales_logged {
+                    self.rescales_logged = rescales;
+                    if let Some(w) = self.white_noise() {
+                        tracing::warn!(arw_deg_per_sqrt_h = ?w.arw_deg_per_sqrt_h, vrw_m_per_s_per_sqrt_h = ?w.vrw_m_per_s_per_sqrt_h, "the outage forecasts rescaled the white noise (body x, y, z): the filter's σ did not match its own predictions without GNSS");
+                    }
+                }
                 let records: Vec<_> = self.nav.drain_diagnostics().filter(|d| matches!(d.kind, MeasurementKind::GnssPosition | MeasurementKind::GnssVelocity)).collect();
                 for d in records {
                     match d.outcome {

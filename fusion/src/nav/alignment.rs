@@ -449,22 +449,24 @@ impl Navigator {
     /// The process noise of a filter started in motion: the configured one, its white terms
     /// raised to what the window's samples show ([`in_motion::WhiteNoiseInMotion`]) when
     /// `white_noise_from_rest` (the same switch: measured white noise, here on the move), each
-    /// bounded by the sensor's range as the rest's is.
+    /// bounded by the sensor's range as the rest's is, and scaled by the forecasts so far.
     fn in_motion_noise(&self, a: &InMotionAttitude) -> ProcessNoise {
-        match (self.config.white_noise_from_rest, a.white_noise) {
+        let measured = match (self.config.white_noise_from_rest, a.white_noise) {
             (true, Some((arw, vrw, dt))) => super::raise_white_noise(&self.config.noise, (arw, vrw), dt, &self.config.imu_limits),
             _ => self.config.noise,
-        }
+        };
+        self.forecast_scaled(&measured)
     }
 
     /// The process noise the filter starts with: the configured one, its white terms raised
-    /// to the levelling rest's when `white_noise_from_rest` ([`super::RestNoise`]).
+    /// to the levelling rest's when `white_noise_from_rest` ([`super::RestNoise`]), and scaled
+    /// by the forecasts so far ([`super::forecast`]).
     pub fn process_noise(&self) -> crate::eskf::process::ProcessNoise {
-        if self.config.white_noise_from_rest {
-            self.core.state.rest_noise.applied_to(&self.config.noise, &self.config.imu_limits)
-        } else {
-            self.config.noise
-        }
+        let measured = match self.config.white_noise_from_rest {
+            true => self.core.state.rest_noise.applied_to(&self.config.noise, &self.config.imu_limits),
+            false => self.config.noise,
+        };
+        self.forecast_scaled(&measured)
     }
 
     /// Start the filter: attitude from the levelled rest period and the given heading, the

@@ -9,6 +9,8 @@
 //! - [`in_motion`]: the attitude of a vehicle already moving, by velocity matching;
 //! - [`stillness`]: the detector that says the vehicle is at rest;
 //! - [`rewind`]: delayed fixes fused at their time of validity by buffer-and-replay;
+//! - [`forecast`]: the outage forecasts, which check σ over an outage's span while GNSS is
+//!   there and rescale the white noise;
 //! - [`settings`]: the navigator's settings as a user writes them, and the defaults;
 //! - [`aid`]: when each source is fused — GNSS, zero-velocity updates, the non-holonomic
 //!   constraint.
@@ -29,6 +31,7 @@ use std::collections::VecDeque;
 
 pub mod aid;
 pub mod alignment;
+pub mod forecast;
 pub mod in_motion;
 pub mod rewind;
 pub mod settings;
@@ -84,6 +87,9 @@ pub struct NavigatorConfig {
     /// Raise the white noise (ARW, VRW) of each body axis to what the levelling rest shows
     /// ([`RestNoise`]), never below `noise`'s.
     pub white_noise_from_rest: bool,
+    /// Rescale the white noise by the outage forecasts ([`forecast`]), never below what the
+    /// filter started with.
+    pub white_noise_forecasts: bool,
 }
 
 /// The white noise the levelling rest shows, per body axis: the standard deviation of each
@@ -416,6 +422,13 @@ pub struct NavCounters {
     /// small-angle regime ([`Navigator::realign_unsure_yaw`]).
     #[serde(default)]
     pub yaw_realignments: u64,
+    /// Outage forecasts scored ([`forecast`]): a shadow run without GNSS from a fused fix,
+    /// compared with a later one.
+    #[serde(default)]
+    pub forecasts: u64,
+    /// Times the forecasts rescaled the white noise ([`forecast`]).
+    #[serde(default)]
+    pub white_noise_rescaled: u64,
 }
 
 /// The navigator (module docs).
@@ -440,6 +453,11 @@ pub struct Navigator {
     /// Before the filter starts, on a moving vehicle: the velocity-matching window
     /// ([`in_motion`]; outside [`Core`]: nothing is rewound before the filter exists).
     motion: Option<in_motion::MotionWindow>,
+    /// The outage forecast check ([`forecast`]; outside [`Core`]: a rewind does not take back
+    /// what the forecasts found).
+    forecast: forecast::Forecast,
+    /// This navigator is a forecast's shadow: it keeps no history and runs no forecast.
+    is_shadow: bool,
 }
 
 /// How the GNSS fixes' time stamps compare with the IMU's.
@@ -501,6 +519,8 @@ impl Navigator {
             gates: [0, 1, 2, 3].map(|k| gate_threshold(config.gnss.gate_probability, k)),
             clock: ClockCheck::default(),
             motion: None,
+            forecast: forecast::Forecast::new(),
+            is_shadow: false,
         }
     }
 
@@ -551,7 +571,10 @@ impl Navigator {
     pub fn push_imu(&mut self, raw: &ImuSample) -> Result<(), InputError> {
         let r = self.imu(raw);
         match r {
-            Ok(()) => self.counters.imu_samples += 1,
+            Ok(()) => {
+                self.counters.imu_samples += 1;
+                self.forecast_imu(raw);
+            }
             Err(_) => self.counters.imu_rejected += 1,
         }
         r
@@ -565,7 +588,7 @@ impl Navigator {
                 return Err(InputError::TimeNotIncreasing { t_s: raw.t_s, previous_s });
             }
         }
-        let recorded = self.core.filter.is_some();
+        let recorded = self.core.filter.is_some() && !self.is_shadow;
         if recorded {
             self.record(Event::Imu(*raw));
         }

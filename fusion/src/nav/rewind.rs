@@ -136,6 +136,7 @@ impl Navigator {
     /// configured one, restarts it).
     pub(super) fn drop_filter(&mut self) {
         self.core.filter = None;
+        self.drop_forecast();
         for (snapshot, _) in self.history.drain(..) {
             if let Some(c) = snapshot {
                 self.spare.push(c);

@@ -60,6 +60,7 @@ impl NavigatorConfig {
             imu_limits: super::ImuLimits::of(sensor),
             imu_gap: ImuGapModel::DEFAULT,
             white_noise_from_rest: true,
+            white_noise_forecasts: true,
         }
     }
 }
@@ -114,6 +115,10 @@ pub struct NavigatorSettings {
     /// Raise the white noise (ARW, VRW) of each body axis to what the levelling rest shows
     /// (never below the datasheet's or `noise`'s); on unless set false.
     pub white_noise_from_rest: Option<bool>,
+    /// Rescale the white noise by the outage forecasts: a shadow run without GNSS for 10 s,
+    /// scored against the next fix (never below what the filter started with); on unless set
+    /// false.
+    pub white_noise_forecasts: Option<bool>,
     /// Estimate the gyro and accelerometer misalignment (the off-diagonal sensing errors) as
     /// states; on for a part whose datasheet gives one (`false`: a filter of biases and scale
     /// factors only, as the peer filter is).
@@ -181,6 +186,9 @@ impl NavigatorSettings {
         }
         if let Some(on) = self.white_noise_from_rest {
             c.white_noise_from_rest = on;
+        }
+        if let Some(on) = self.white_noise_forecasts {
+            c.white_noise_forecasts = on;
         }
         if let Some(on) = self.misalignment_states {
             c.noise.misalignment_states = on;

@@ -29,6 +29,7 @@ fn config(heading: HeadingSource) -> NavigatorConfig {
         imu_limits: ImuLimits::NONE,
         imu_gap: ImuGapModel::DEFAULT,
         white_noise_from_rest: false,
+        white_noise_forecasts: false,
     }
 }
 

@@ -79,6 +79,7 @@ impl Navigator {
             self.counters.diverging_refused += 1;
             self.reject(fix.t_s, RejectReason::WouldDiverge);
         }
+        let mut fused = false;
         for d in &self.diagnostics[before..] {
             if d.kind == MeasurementKind::GnssPosition {
                 match d.outcome {
@@ -86,7 +87,14 @@ impl Navigator {
                     Outcome::Rejected(_) => self.counters.gnss_rejected += 1,
                     Outcome::Reset => self.counters.resets += 1,
                 }
+                fused |= d.outcome == Outcome::Fused;
             }
+        }
+        if fused {
+            self.forecast_fix(fix);
+        } else if self.diagnostics[before..].iter().any(|d| d.kind == MeasurementKind::GnssPosition && d.outcome == Outcome::Reset) {
+            // A reset breaks the forecast's link with the state it started from.
+            self.drop_forecast();
         }
     }
 

@@ -1,0 +1,238 @@
+//! The outage forecast check: a test of the filter's σ on the very thing it is for, a
+//! prediction without GNSS, run all the time on the vehicle's own data.
+//!
+//! While the navigator is GNSS-aided, a shadow copy of it runs from a fused fix as if the
+//! satellites had gone: the same IMU samples, the same zero-velocity and non-holonomic
+//! updates, no GNSS. A later fused fix is compared with the shadow's prediction: the
+//! horizontal innovation against its predicted covariance S = H P Hᵀ + R, whose NIS is χ²(2)
+//! when the filter's σ is right (Bar-Shalom, Li & Kirubarajan 2001 §5.4: the consistency test
+//! of the innovations, here over a multi-step prediction). The fixes themselves test the
+//! filter only over their own interval, where the process noise barely shows
+//! (docs/datasets.md: with the datasheet's white noise the drive's fused fixes have a NIS of
+//! 3.5, near its 3, while its outages reach 18–25σ); the forecast tests it over the interval
+//! an outage spans.
+//!
+//! A forecast is scored at the first fix, after at least [`MIN_HORIZON_S`], where the
+//! prediction's own variance is [`PREDICTION_SHARE`] of S: before that the fix's σ hides
+//! the inertial error (an RTK fix is there within seconds, a metre-level fix may take a
+//! minute), and at [`MAX_HORIZON_S`] at the latest. A forecast over which the fixes stopped
+//! (an outage) is dropped, so it never learns from an outage it would be scored on.
+//!
+//! Up to [`TESTS`] forecasts make one decision, by the two-sided χ² test of their NIS sum at
+//! [`DECISION_PROBABILITY`]: beyond its upper bound the white noise (ARW, VRW on every axis)
+//! is scaled up by the ratio of the observed to the predicted variance, below its lower bound
+//! down by it, never below the figure the filter started with (the configured, datasheet or
+//! measured one), never above the sensor's range. The white noise stands for every error that
+//! grows as a random walk over an outage, so that is the term the forecasts set; scaling a
+//! variance that also holds the initial uncertainty by the full ratio under-corrects, so the
+//! scale approaches its value from one side over several decisions. Each rescale is counted.
+//!
+//! Lowering below the start is not allowed: on the recorded drive the forecasts found the
+//! rest-measured σ too large at 10 s, but the 60 s outages need it (the error does not grow as
+//! a white noise's would; docs/datasets.md, "The outage forecasts").
+
+use super::{Navigator, NavigatorConfig};
+use crate::eskf::measurement::GnssPosition;
+use crate::eskf::state::VEL;
+use crate::gnss_fix::GnssFix;
+use crate::imu::ImuSample;
+
+/// The shortest forecast (s): the shortest outage the drive and the simulator score.
+pub const MIN_HORIZON_S: f64 = 10.0;
+
+/// The longest forecast (s): the longest outage they score.
+pub const MAX_HORIZON_S: f64 = 60.0;
+
+/// The share of S the prediction's own variance must have for the forecast to be scored
+/// (trace of H P Hᵀ against the trace of S, horizontal): at 0.8 the fix's σ is half the
+/// prediction's.
+pub const PREDICTION_SHARE: f64 = 0.8;
+
+/// A gap between fused fixes longer than this drops the forecast (s): an outage.
+const FIX_GAP_S: f64 = 1.0;
+
+/// Forecasts per decision at the most: the χ²(10) test's 0.05 % bounds are 0.15 and 3.1
+/// times its mean.
+pub const TESTS: usize = 5;
+
+/// The decision's two-sided probability per test. Up to [`TESTS`] tests make one decision;
+/// simulated on χ²(2) draws (20 000 blocks), a sound filter rescales in 0.23 % of the blocks
+/// (3 % of 600 s flights of 10 s forecasts, 12 blocks each), an error 2σ_true/σ (its NIS four
+/// times the mean) in 67 % of them after 2.8 forecasts on average, 3σ_true/σ in 97 %.
+pub const DECISION_PROBABILITY: f64 = 0.999;
+
+/// The shadow's covariance step (samples), at the least.
+const SHADOW_COVARIANCE_EVERY: u32 = 20;
+
+/// How often a forecast past its shortest horizon is checked for its prediction share (s):
+/// each check propagates the shadow's covariance to the fix.
+const CHECK_EVERY_S: f64 = 1.0;
+
+/// The running forecast and the evidence so far.
+#[derive(Debug, Default)]
+pub(super) struct Forecast {
+    /// The shadow navigator, from the fused fix at `started_t_s`.
+    shadow: Option<Box<Navigator>>,
+    started_t_s: f64,
+    /// The last fused fix and the last share check (s).
+    last_fix_t_s: f64,
+    last_check_t_s: f64,
+    /// The horizontal NIS of the forecasts since the last decision.
+    nis: Vec<f64>,
+    /// The white noise's PSD scale (≥ 1).
+    pub(super) psd_scale: f64,
+    /// The last sample's interval (s), for the range bound.
+    last_dt_s: f64,
+}
+
+impl Forecast {
+    pub(super) fn new() -> Self {
+        Self { psd_scale: 1.0, ..Self::default() }
+    }
+}
+
+impl Navigator {
+    /// Feed the shadow one IMU sample; a shadow that lost its filter (an IMU gap it could not
+    /// bridge) is dropped.
+    pub(super) fn forecast_imu(&mut self, raw: &ImuSample) {
+        self.forecast.last_dt_s = raw.dt_s;
+        let Some(shadow) = self.forecast.shadow.as_mut() else { return };
+        let _ = shadow.push_imu(raw);
+        if shadow.core.filter.is_none() {
+            self.forecast.shadow = None;
+        }
+    }
+
+    /// After a fix the navigator fused: score the shadow's forecast once its prediction
+    /// dominates the fix's σ (module docs), decide on the forecasts so far, and start the
+    /// next forecast from here.
+    pub(super) fn forecast_fix(&mut self, fix: &GnssFix) {
+        if self.is_shadow || !self.config.white_noise_forecasts {
+            return;
+        }
+        let gap = fix.t_s - self.forecast.last_fix_t_s > FIX_GAP_S;
+        self.forecast.last_fix_t_s = fix.t_s;
+        if let Some(mut shadow) = self.forecast.shadow.take().filter(|_| !gap) {
+            let age = fix.t_s - self.forecast.started_t_s;
+            if age < MIN_HORIZON_S || (age < MAX_HORIZON_S && fix.t_s - self.forecast.last_check_t_s < CHECK_EVERY_S) {
+                self.forecast.shadow = Some(shadow);
+                return;
+            }
+            self.forecast.last_check_t_s = fix.t_s;
+            match shadow.horizontal_forecast(fix) {
+                Some((nis, share)) if share >= PREDICTION_SHARE || age >= MAX_HORIZON_S => {
+                    self.forecast.nis.push(nis);
+                    if !self.replaying {
+                        self.counters.forecasts += 1;
+                    }
+                    self.decide();
+                }
+                Some(_) if age < MAX_HORIZON_S => {
+                    self.forecast.shadow = Some(shadow);
+                    return;
+                }
+                _ => {}
+            }
+        }
+        self.start_forecast(fix.t_s);
+    }
+
+    /// `noise` with its white terms scaled by what the forecasts found: a filter started
+    /// again keeps it.
+    pub(super) fn forecast_scaled(&self, noise: &crate::eskf::process::ProcessNoise) -> crate::eskf::process::ProcessNoise {
+        let density = self.forecast.psd_scale.sqrt();
+        let (gyro, accel) = self.range_bounded(noise.gyro_white * density, noise.accel_white * density);
+        crate::eskf::process::ProcessNoise { gyro_white: gyro, accel_white: accel, ..*noise }
+    }
+
+    /// White-noise densities bounded by the sensor's range over the sample interval, as the
+    /// measured ones are ([`super::RestNoise`]): a standard deviation cannot exceed the range.
+    fn range_bounded(&self, gyro: crate::Vec3, accel: crate::Vec3) -> (crate::Vec3, crate::Vec3) {
+        let limits = self.config.imu_limits;
+        let root_dt = self.forecast.last_dt_s.sqrt();
+        if root_dt == 0.0 {
+            return (gyro, accel);
+        }
+        (gyro.map(|v| v.min(limits.rate_range_rad_per_s * root_dt)), accel.map(|v| v.min(limits.specific_force_range_m_per_s2 * root_dt)))
+    }
+
+    /// The decision on the forecasts since the last one (module docs): up as soon as their
+    /// NIS sum passes the upper bound for their number, down only on [`TESTS`] of them (a
+    /// single χ²(2) lies below its 1 % point as often as a sound filter's σ shows too large).
+    fn decide(&mut self) {
+        let k = self.forecast.nis.len();
+        if k == 0 {
+            return;
+        }
+        let dof = 2 * k;
+        let total: f64 = self.forecast.nis.iter().sum();
+        let tail = 0.5 * (1.0 - DECISION_PROBABILITY);
+        let (low, high) = (crate::stats::chi2_quantile(tail, dof), crate::stats::chi2_quantile(1.0 - tail, dof));
+        let decided = total > high || (k >= TESTS && total < low);
+        if k >= TESTS || decided {
+            self.forecast.nis.clear();
+        }
+        if !decided {
+            return;
+        }
+        let before = self.forecast.psd_scale;
+        let after = (before * total / dof as f64).max(1.0);
+        let density = (after / before).sqrt();
+        let Some(noise) = self.core.filter.as_ref().map(|f| *f.noise()) else { return };
+        let (gyro, accel) = self.range_bounded(noise.gyro_white * density, noise.accel_white * density);
+        let datasheet = &self.config.noise;
+        let filter = self.core.filter.as_mut().expect("checked above");
+        filter.set_white_noise(gyro.sup(&datasheet.gyro_white), accel.sup(&datasheet.accel_white));
+        self.forecast.psd_scale = after;
+        if after != before && !self.replaying {
+            self.counters.white_noise_rescaled += 1;
+        }
+    }
+
+    /// Forget the running forecast (the state it started from is gone).
+    pub(super) fn drop_forecast(&mut self) {
+        self.forecast.shadow = None;
+    }
+
+    /// A new shadow from the current state, while GNSS-aided.
+    fn start_forecast(&mut self, t_s: f64) {
+        if self.core.filter.is_none() || self.core.state.mode != super::Mode::Navigating {
+            return;
+        }
+        // The covariance at 5 Hz at most: the outage figures move by under 2 % between every
+        // sample and every 20th (docs/datasets.md, `covariance_every`).
+        let config = NavigatorConfig { covariance_every: self.config.covariance_every.max(SHADOW_COVARIANCE_EVERY), ..self.config };
+        let mut shadow = Navigator::new(config);
+        shadow.core = self.core.clone();
+        if let Some(f) = shadow.core.filter.as_mut() {
+            f.set_covariance_every(config.covariance_every);
+        }
+        shadow.is_shadow = true;
+        shadow.clock = self.clock;
+        self.forecast.shadow = Some(Box::new(shadow));
+        (self.forecast.started_t_s, self.forecast.last_check_t_s) = (t_s, t_s);
+    }
+
+    /// The horizontal NIS of `fix` against this navigator's prediction, as the position update
+    /// would see it ([`Self::fuse_gnss`]) without applying it, and the prediction's share of
+    /// S (traces).
+    fn horizontal_forecast(&mut self, fix: &GnssFix) -> Option<(f64, f64)> {
+        let scale = self.config.gnss.sigma_scale;
+        let lever_b_m = self.config.lever_arm_b_m;
+        let filter = self.core.filter.as_mut()?;
+        let dt = fix.t_s - filter.nominal().nav.t_s;
+        let mut pos = GnssPosition { position: fix.position, sigma_n_m: fix.sigma_pos_n_m * scale, lever_b_m }.linearize(filter.nominal());
+        pos.innovation -= filter.nominal().nav.v_eb_n * dt;
+        for i in 0..3 {
+            pos.h[(i, VEL.start + i)] += dt;
+        }
+        filter.flush_covariance();
+        let predicted = pos.h * filter.covariance() * pos.h.transpose();
+        let p_h = predicted.fixed_view::<2, 2>(0, 0).into_owned();
+        let s_h = p_h + pos.r.fixed_view::<2, 2>(0, 0);
+        let e = pos.innovation.fixed_rows::<2>(0).into_owned();
+        let nis = (e.transpose() * s_h.try_inverse()? * e)[(0, 0)];
+        let share = p_h.trace() / s_h.trace();
+        (nis.is_finite() && share.is_finite()).then_some((nis, share))
+    }
+}
