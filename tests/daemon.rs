@@ -912,6 +912,9 @@ async fn the_drive_through_the_daemon_untuned_is_honest_in_and_after_its_outages
     assert!(gated_share < 0.05, "{gated} gated of {}", nav.gnss_fused + gated);
     assert!(with_gnss > 1000 && rms <= 0.03, "RMS with GNSS {rms} m over {with_gnss} states");
     assert!(in_windows > 6 * 400, "states in the windows");
+    // The outage forecasts run in the daemon too: up to one per 10 s of the ~300 s aided
+    // outside the windows, none across a window (they are dropped there).
+    assert!(nav.forecasts >= 15, "{nav:?}");
     assert!(worst_in <= 3.0, "worst error/σ {worst_in} in the windows");
     assert!(back.iter().all(|b| *b <= 2.0), "back inside 3σ after {back:?} s");
 }

@@ -431,8 +431,8 @@ fn print_report(d: &Dataset, report: &ReplayReport, clean: &crate::eval::replay:
         format!(" ({})", each.join(", "))
     };
     println!(
-        "Pass without outages: {} GNSS fixes fused, {} rejected{reasons}, {} resets, {} zero-velocity updates; {} IMU rows refused, {} dropped as repeats, {} unread samples restored in {} zones ({} zones left as read)",
-        c.gnss_fused, c.gnss_rejected, c.resets, c.zupts, clean.imu_refused, clean.imu_repeated, clean.imu_restored.restored, clean.imu_restored.zones_restored, clean.imu_restored.zones_left
+        "Pass without outages: {} GNSS fixes fused, {} rejected{reasons}, {} resets, {} zero-velocity updates, {} outage forecasts ({} rescaled the white noise); {} IMU rows refused, {} dropped as repeats, {} unread samples restored in {} zones ({} zones left as read)",
+        c.gnss_fused, c.gnss_rejected, c.resets, c.zupts, c.forecasts, c.white_noise_rescaled, clean.imu_refused, clean.imu_repeated, clean.imu_restored.restored, clean.imu_restored.zones_restored, clean.imu_restored.zones_left
     );
     let innovations = clean.gnss_innovations;
     println!(
