@@ -915,6 +915,10 @@ async fn the_drive_through_the_daemon_untuned_is_honest_in_and_after_its_outages
     // The outage forecasts run in the daemon too: up to one per 10 s of the ~300 s aided
     // outside the windows, none across a window (they are dropped there).
     assert!(nav.forecasts >= 15, "{nav:?}");
+    // And the status shows their last verdict: not overconfident (below the decision's upper
+    // bound, χ²(10) at 0.9995 over 10 dof, 3.1).
+    let ratio = summary.final_status.forecast_variance_ratio.expect("a block of forecasts completed");
+    assert!(ratio < 3.1, "observed/predicted variance {ratio}");
     assert!(worst_in <= 3.0, "worst error/σ {worst_in} in the windows");
     assert!(back.iter().all(|b| *b <= 2.0), "back inside 3σ after {back:?} s");
 }

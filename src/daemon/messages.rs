@@ -249,6 +249,11 @@ pub struct Status {
     /// the levelling rest's where larger (`white_noise_from_rest`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub white_noise: Option<WhiteNoise>,
+    /// The outage forecasts' observed over predicted variance, over the last block of up to
+    /// five (1 when σ held over the span of an outage; above 1, the filter would have been
+    /// overconfident); absent before the first block.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub forecast_variance_ratio: Option<f64>,
 }
 
 /// White-noise densities per body axis (x, y, z), in datasheet units.

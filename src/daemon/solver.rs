@@ -199,6 +199,11 @@ impl Solver {
         self.nav.filter().map(|f| crate::daemon::messages::WhiteNoise::of(f.noise()))
     }
 
+    /// The outage forecasts' last observed/predicted variance ([`Navigator::forecast_variance_ratio`]).
+    pub fn forecast_variance_ratio(&self) -> Option<f64> {
+        self.nav.forecast_variance_ratio()
+    }
+
     /// The navigator's mode.
     pub fn mode(&self) -> Mode {
         self.nav.mode()

@@ -81,6 +81,9 @@ pub(super) struct Forecast {
     nis: Vec<f64>,
     /// The white noise's PSD scale (≥ 1).
     pub(super) psd_scale: f64,
+    /// The observed over the predicted variance of the last complete block of forecasts (or
+    /// of the forecasts that made the last decision).
+    last_ratio: Option<f64>,
     /// The last sample's interval (s), for the range bound.
     last_dt_s: f64,
 }
@@ -171,6 +174,7 @@ impl Navigator {
         let decided = total > high || (k >= TESTS && total < low);
         if k >= TESTS || decided {
             self.forecast.nis.clear();
+            self.forecast.last_ratio = Some(total / dof as f64);
         }
         if !decided {
             return;
@@ -187,6 +191,13 @@ impl Navigator {
         if after != before && !self.replaying {
             self.counters.white_noise_rescaled += 1;
         }
+    }
+
+    /// The observed over the predicted variance of the last block of forecasts (their mean
+    /// NIS over its 2 dof): 1 when σ held over the span of an outage, above when the filter
+    /// would have been overconfident. `None` before the first block.
+    pub fn forecast_variance_ratio(&self) -> Option<f64> {
+        self.forecast.last_ratio
     }
 
     /// Forget the running forecast (the state it started from is gone).
