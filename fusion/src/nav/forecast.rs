@@ -144,24 +144,13 @@ impl Navigator {
     /// again keeps it.
     pub(super) fn forecast_scaled(&self, noise: &crate::eskf::process::ProcessNoise) -> crate::eskf::process::ProcessNoise {
         let density = self.forecast.psd_scale.sqrt();
-        let (gyro, accel) = self.range_bounded(noise.gyro_white * density, noise.accel_white * density);
+        let (gyro, accel) = range_bounded(&self.config.imu_limits, self.forecast.last_dt_s, noise.gyro_white * density, noise.accel_white * density);
         crate::eskf::process::ProcessNoise { gyro_white: gyro, accel_white: accel, ..*noise }
     }
 
-    /// White-noise densities bounded by the sensor's range over the sample interval, as the
-    /// measured ones are ([`super::RestNoise`]): a standard deviation cannot exceed the range.
-    fn range_bounded(&self, gyro: crate::Vec3, accel: crate::Vec3) -> (crate::Vec3, crate::Vec3) {
-        let limits = self.config.imu_limits;
-        let root_dt = self.forecast.last_dt_s.sqrt();
-        if root_dt == 0.0 {
-            return (gyro, accel);
-        }
-        (gyro.map(|v| v.min(limits.rate_range_rad_per_s * root_dt)), accel.map(|v| v.min(limits.specific_force_range_m_per_s2 * root_dt)))
-    }
-
     /// The decision on the forecasts since the last one (module docs): up as soon as their
-    /// NIS sum passes the upper bound for their number, down only on [`TESTS`] of them (a
-    /// single χ²(2) lies below its 1 % point as often as a sound filter's σ shows too large).
+    /// NIS sum passes the upper bound for their number, down only on a whole block of
+    /// [`TESTS`] (a single small χ²(2) is common in a sound filter).
     fn decide(&mut self) {
         let k = self.forecast.nis.len();
         if k == 0 {
@@ -176,16 +165,13 @@ impl Navigator {
             self.forecast.nis.clear();
             self.forecast.last_ratio = Some(total / dof as f64);
         }
-        if !decided {
-            return;
-        }
+        let (limits, dt, datasheet) = (self.config.imu_limits, self.forecast.last_dt_s, self.config.noise);
+        let Some(filter) = self.core.filter.as_mut().filter(|_| decided) else { return };
         let before = self.forecast.psd_scale;
         let after = (before * total / dof as f64).max(1.0);
         let density = (after / before).sqrt();
-        let Some(noise) = self.core.filter.as_ref().map(|f| *f.noise()) else { return };
-        let (gyro, accel) = self.range_bounded(noise.gyro_white * density, noise.accel_white * density);
-        let datasheet = &self.config.noise;
-        let filter = self.core.filter.as_mut().expect("checked above");
+        let noise = *filter.noise();
+        let (gyro, accel) = range_bounded(&limits, dt, noise.gyro_white * density, noise.accel_white * density);
         filter.set_white_noise(gyro.sup(&datasheet.gyro_white), accel.sup(&datasheet.accel_white));
         self.forecast.psd_scale = after;
         if after != before && !self.replaying {
@@ -246,4 +232,14 @@ impl Navigator {
         let share = p_h.trace() / s_h.trace();
         (nis.is_finite() && share.is_finite()).then_some((nis, share))
     }
+}
+
+/// White-noise densities bounded by the sensor's range over the sample interval `dt_s`, as
+/// the measured ones are ([`super::RestNoise`]): a standard deviation cannot exceed the range.
+fn range_bounded(limits: &super::ImuLimits, dt_s: f64, gyro: crate::Vec3, accel: crate::Vec3) -> (crate::Vec3, crate::Vec3) {
+    if dt_s <= 0.0 {
+        return (gyro, accel);
+    }
+    let root_dt = dt_s.sqrt();
+    (gyro.map(|v| v.min(limits.rate_range_rad_per_s * root_dt)), accel.map(|v| v.min(limits.specific_force_range_m_per_s2 * root_dt)))
 }
