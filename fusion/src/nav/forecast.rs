@@ -32,8 +32,6 @@
 //! a white noise's would; docs/datasets.md, "The outage forecasts").
 
 use super::{Navigator, NavigatorConfig};
-use crate::eskf::measurement::GnssPosition;
-use crate::eskf::state::VEL;
 use crate::gnss_fix::GnssFix;
 use crate::imu::ImuSample;
 
@@ -144,7 +142,7 @@ impl Navigator {
     /// again keeps it.
     pub(super) fn forecast_scaled(&self, noise: &crate::eskf::process::ProcessNoise) -> crate::eskf::process::ProcessNoise {
         let density = self.forecast.psd_scale.sqrt();
-        let (gyro, accel) = range_bounded(&self.config.imu_limits, self.forecast.last_dt_s, noise.gyro_white * density, noise.accel_white * density);
+        let (gyro, accel) = super::range_bounded(&self.config.imu_limits, self.forecast.last_dt_s, noise.gyro_white * density, noise.accel_white * density);
         crate::eskf::process::ProcessNoise { gyro_white: gyro, accel_white: accel, ..*noise }
     }
 
@@ -171,7 +169,7 @@ impl Navigator {
         let after = (before * total / dof as f64).max(1.0);
         let density = (after / before).sqrt();
         let noise = *filter.noise();
-        let (gyro, accel) = range_bounded(&limits, dt, noise.gyro_white * density, noise.accel_white * density);
+        let (gyro, accel) = super::range_bounded(&limits, dt, noise.gyro_white * density, noise.accel_white * density);
         filter.set_white_noise(gyro.sup(&datasheet.gyro_white), accel.sup(&datasheet.accel_white));
         self.forecast.psd_scale = after;
         if after != before && !self.replaying {
@@ -214,15 +212,8 @@ impl Navigator {
     /// would see it ([`Self::fuse_gnss`]) without applying it, and the prediction's share of
     /// S (traces).
     fn horizontal_forecast(&mut self, fix: &GnssFix) -> Option<(f64, f64)> {
-        let scale = self.config.gnss.sigma_scale;
-        let lever_b_m = self.config.lever_arm_b_m;
         let filter = self.core.filter.as_mut()?;
-        let dt = fix.t_s - filter.nominal().nav.t_s;
-        let mut pos = GnssPosition { position: fix.position, sigma_n_m: fix.sigma_pos_n_m * scale, lever_b_m }.linearize(filter.nominal());
-        pos.innovation -= filter.nominal().nav.v_eb_n * dt;
-        for i in 0..3 {
-            pos.h[(i, VEL.start + i)] += dt;
-        }
+        let pos = super::aid::gnss::position_measurement(&self.config, filter.nominal(), fix);
         filter.flush_covariance();
         let predicted = pos.h * filter.covariance() * pos.h.transpose();
         let p_h = predicted.fixed_view::<2, 2>(0, 0).into_owned();
@@ -232,14 +223,4 @@ impl Navigator {
         let share = p_h.trace() / s_h.trace();
         (nis.is_finite() && share.is_finite()).then_some((nis, share))
     }
-}
-
-/// White-noise densities bounded by the sensor's range over the sample interval `dt_s`, as
-/// the measured ones are ([`super::RestNoise`]): a standard deviation cannot exceed the range.
-fn range_bounded(limits: &super::ImuLimits, dt_s: f64, gyro: crate::Vec3, accel: crate::Vec3) -> (crate::Vec3, crate::Vec3) {
-    if dt_s <= 0.0 {
-        return (gyro, accel);
-    }
-    let root_dt = dt_s.sqrt();
-    (gyro.map(|v| v.min(limits.rate_range_rad_per_s * root_dt)), accel.map(|v| v.min(limits.specific_force_range_m_per_s2 * root_dt)))
 }

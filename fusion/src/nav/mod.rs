@@ -146,8 +146,19 @@ impl RestNoise {
 /// configured ones, each bounded by the sensor's range (`limits`) as a density over the mean
 /// sample interval `mean_dt_s`: a standard deviation cannot exceed the range.
 pub(crate) fn raise_white_noise(noise: &ProcessNoise, (arw, vrw): (Vec3, Vec3), mean_dt_s: f64, limits: &ImuLimits) -> ProcessNoise {
-    let bound = |measured: Vec3, range: f64| measured.map(|m| m.min(range * mean_dt_s.sqrt()));
-    ProcessNoise { gyro_white: noise.gyro_white.sup(&bound(arw, limits.rate_range_rad_per_s)), accel_white: noise.accel_white.sup(&bound(vrw, limits.specific_force_range_m_per_s2)), ..*noise }
+    let (arw, vrw) = range_bounded(limits, mean_dt_s, arw, vrw);
+    ProcessNoise { gyro_white: noise.gyro_white.sup(&arw), accel_white: noise.accel_white.sup(&vrw), ..*noise }
+}
+
+/// White-noise densities (ARW, VRW per body axis) bounded by the sensor's range as densities
+/// over the sample interval `dt_s`: a standard deviation cannot exceed the range. Unbounded
+/// before any sample (`dt_s` 0).
+pub(crate) fn range_bounded(limits: &ImuLimits, dt_s: f64, arw: Vec3, vrw: Vec3) -> (Vec3, Vec3) {
+    if dt_s <= 0.0 {
+        return (arw, vrw);
+    }
+    let root_dt = dt_s.sqrt();
+    (arw.map(|v| v.min(limits.rate_range_rad_per_s * root_dt)), vrw.map(|v| v.min(limits.specific_force_range_m_per_s2 * root_dt)))
 }
 
 /// The vehicle's motion that is not observed while IMU samples are missing

@@ -79,7 +79,7 @@ impl Navigator {
             self.counters.diverging_refused += 1;
             self.reject(fix.t_s, RejectReason::WouldDiverge);
         }
-        let mut fused = false;
+        let (mut fused, mut reset) = (false, false);
         for d in &self.diagnostics[before..] {
             if d.kind == MeasurementKind::GnssPosition {
                 match d.outcome {
@@ -87,12 +87,12 @@ impl Navigator {
                     Outcome::Rejected(_) => self.counters.gnss_rejected += 1,
                     Outcome::Reset => self.counters.resets += 1,
                 }
-                fused |= d.outcome == Outcome::Fused;
+                (fused, reset) = (fused || d.outcome == Outcome::Fused, reset || d.outcome == Outcome::Reset);
             }
         }
         if fused {
             self.forecast_fix(fix);
-        } else if self.diagnostics[before..].iter().any(|d| d.kind == MeasurementKind::GnssPosition && d.outcome == Outcome::Reset) {
+        } else if reset {
             // A reset breaks the forecast's link with the state it started from.
             self.drop_forecast();
         }
@@ -141,13 +141,7 @@ impl Navigator {
         let filter = core.filter.as_mut().expect("checked by the caller");
         let scale = config.gnss.sigma_scale;
         let dt = fix.t_s - filter.nominal().nav.t_s;
-        let mut pos = GnssPosition { position: fix.position, sigma_n_m: fix.sigma_pos_n_m * scale, lever_b_m: config.lever_arm_b_m }
-            .linearize(filter.nominal());
-        // The state is at most one IMU interval before the fix: move the prediction by v·Δt.
-        pos.innovation -= filter.nominal().nav.v_eb_n * dt;
-        for i in 0..3 {
-            pos.h[(i, VEL.start + i)] += dt;
-        }
+        let pos = position_measurement(&config, filter.nominal(), fix);
         let gate = self.gates[3];
         let stats = filter.update(&pos, Some(gate));
         let mut record = to_diagnostic(fix.t_s, &pos, stats.as_ref(), gate);
@@ -221,6 +215,19 @@ impl Navigator {
             self.diagnostics.push(to_diagnostic(fix.t_s, &m, s.as_ref(), gate));
         }
     }
+}
+
+/// A fix's position as the filter fuses it: at the antenna, with the receiver's σ scaled, and
+/// the prediction moved by v·Δt to the fix's time (the state is at most one IMU interval, or
+/// a forecast's own time, away from it).
+pub(in crate::nav) fn position_measurement(config: &crate::nav::NavigatorConfig, nominal: &crate::eskf::state::Nominal, fix: &GnssFix) -> Linearized<3> {
+    let dt = fix.t_s - nominal.nav.t_s;
+    let mut pos = GnssPosition { position: fix.position, sigma_n_m: fix.sigma_pos_n_m * config.gnss.sigma_scale, lever_b_m: config.lever_arm_b_m }.linearize(nominal);
+    pos.innovation -= nominal.nav.v_eb_n * dt;
+    for i in 0..3 {
+        pos.h[(i, VEL.start + i)] += dt;
+    }
+    pos
 }
 
 fn to_diagnostic<const M: usize>(
