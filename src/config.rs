@@ -15,9 +15,10 @@ use std::path::{Path, PathBuf};
 pub const EMBEDDED_CATALOG: &str = include_str!("../config/sensors.toml");
 
 /// The shipped scenarios, by name.
-pub const EMBEDDED_SCENARIOS: [(&str, &str); 2] = [
+pub const EMBEDDED_SCENARIOS: [(&str, &str); 3] = [
     ("uav-survey", include_str!("../config/scenarios/uav-survey.toml")),
     ("ground-drive", include_str!("../config/scenarios/ground-drive.toml")),
+    ("multirotor-inspection", include_str!("../config/scenarios/multirotor-inspection.toml")),
 ];
 
 /// Where a configuration text came from, for messages.
@@ -153,6 +154,7 @@ pub fn load_scenario(path_or_name: &str) -> Result<Scenario, ConfigError> {
 fn embedded_scenario_path(name: &str) -> &'static str {
     match name {
         "uav-survey" => "config/scenarios/uav-survey.toml",
+        "multirotor-inspection" => "config/scenarios/multirotor-inspection.toml",
         _ => "config/scenarios/ground-drive.toml",
     }
 }

@@ -239,6 +239,34 @@ mod tests {
         assert!((climbed - 80.0).abs() < 1e-6, "climbed {climbed}");
     }
 
+    /// A multirotor: the specific force lies along the body's −z axis (the thrust) through
+    /// every manoeuvre, the yaw holds while the course turns, and the body rates are the
+    /// attitude's derivative.
+    #[test]
+    fn a_multirotor_flies_sideways_along_its_thrust() {
+        let s: Scenario = toml::from_str(include_str!("../../../config/scenarios/multirotor-inspection.toml")).unwrap();
+        let traj = s.trajectory().unwrap();
+        let (h, mut sideways) = (1e-4, 0);
+        for i in 1..580 {
+            let t = i as f64 * 0.5;
+            let k = traj.kinematics(t);
+            let f_b = k.euler.to_c_nb().transpose() * (k.a_eb_n - Vec3::new(0.0, 0.0, crate::units::G0));
+            assert!(f_b.xy().norm() < 1e-9 * f_b.norm(), "t = {t}: f_b {f_b:?}");
+            let q0 = traj.kinematics(t - h).euler.to_q_nb();
+            let q1 = traj.kinematics(t + h).euler.to_q_nb();
+            let numeric = log_rotation_vector(&(q0.inverse() * q1)) / (2.0 * h);
+            assert!((numeric - omega_nb_b(&k)).norm() < 1e-5, "t = {t}: {numeric:?} vs {:?}", omega_nb_b(&k));
+            let course = k.v_eb_n.y.atan2(k.v_eb_n.x);
+            if k.v_eb_n.xy().norm() > 1.0 && (course - k.euler.yaw_rad).sin().abs() > 0.9 {
+                sideways += 1;
+            }
+        }
+        // The nose north until the hover at 154–164 s turns it east.
+        assert!(traj.kinematics(100.0).euler.yaw_rad.abs() < 1e-12);
+        assert!((traj.kinematics(170.0).euler.yaw_rad - std::f64::consts::FRAC_PI_2).abs() < 1e-9);
+        assert!(sideways > 100, "{sideways} half-seconds flown sideways");
+    }
+
     #[test]
     fn bad_segments_are_refused_with_their_number() {
         let bad = SCENARIO.replace("duration_s = 10", "duration_s = -1");
@@ -256,6 +284,7 @@ mod tests {
         for text in [
             include_str!("../../../config/scenarios/uav-survey.toml"),
             include_str!("../../../config/scenarios/ground-drive.toml"),
+            include_str!("../../../config/scenarios/multirotor-inspection.toml"),
         ] {
             let s: Scenario = toml::from_str(text).unwrap();
             let traj = s.trajectory().unwrap();

@@ -7,10 +7,16 @@
 //! - `aircraft` (fixed-wing or a forward-flying UAV): yaw ψ = χ, pitch θ = flight-path angle
 //!   atan2(−v_D, V), roll γ = the coordinated-turn bank atan(V χ̇ / g₀)
 //!   (Stevens & Lewis, *Aircraft Control and Simulation*, eq. 3.6-8 with zero sideslip);
-//! - `ground`: ψ = χ, θ = road slope atan2(−v_D, V), γ = 0.
+//! - `ground`: ψ = χ, θ = road slope atan2(−v_D, V), γ = 0;
+//! - `multirotor`: the yaw is its own channel, set by the start's `yaw_deg` and turned only by
+//!   `hover` (a turn or a circle changes the course, not the yaw: the vehicle flies sideways
+//!   or backwards); roll and pitch tilt the thrust, the body's −z axis, along the specific
+//!   force a − g it must produce (the rotor's thrust is the only force besides gravity: drag
+//!   is not modelled). With z_L the body z axis in the yawed level frame, −f̂ turned by −ψ:
+//!   θ = atan2(z_L,x, z_L,z), γ = −asin(z_L,y) (the third column of Groves 2013 eq. 2.22).
+//!   Their rates, which need the jerk, are central differences of the same rule.
 //!
-//! A hovering multicopter is modelled as an `aircraft` at zero speed (level, yaw free); its
-//! thrust-tilt dynamics are not.
+//! A hovering `aircraft` is at zero speed too (level, yaw free), without the thrust tilt.
 
 use super::channel::Channel;
 use crate::attitude::Euler;
@@ -27,6 +33,8 @@ pub enum Vehicle {
     Aircraft,
     /// No bank, pitch along the road.
     Ground,
+    /// Yaw of its own, tilted along the thrust.
+    Multirotor,
 }
 
 /// Where and how the scenario starts.
@@ -172,8 +180,10 @@ pub struct Trajectory {
     pub vehicle: Vehicle,
     /// Horizontal speed V (m/s).
     pub speed: Channel,
-    /// Course χ = yaw (rad).
+    /// Course χ (rad): the yaw of an aircraft or ground vehicle.
     pub course: Channel,
+    /// The yaw of a multirotor (rad): the start's, turned by `hover` alone.
+    pub yaw: Channel,
     /// Down velocity v_D (m/s).
     pub v_down: Channel,
     /// Length (s).
@@ -220,6 +230,7 @@ impl Scenario {
         }
         let mut speed = Channel::new(s.speed_m_per_s);
         let mut course = Channel::new(s.yaw_deg * units::DEG);
+        let mut yaw = Channel::new(s.yaw_deg * units::DEG);
         let v_down = Channel::new(0.0);
         let mut v_down = v_down;
         let mut t = 0.0;
@@ -257,6 +268,7 @@ impl Scenario {
                         return Err(fail("hover", "yaw_change_deg must be finite".into()));
                     }
                     course.value_step(t, d, yaw_change_deg * units::DEG);
+                    yaw.value_step(t, d, yaw_change_deg * units::DEG);
                 }
                 Segment::Climb { height_change_m, .. } => {
                     if v_now < MIN_CLIMB_SPEED_M_PER_S || !height_change_m.is_finite() {
@@ -294,6 +306,7 @@ impl Scenario {
             vehicle: self.vehicle,
             speed,
             course,
+            yaw,
             v_down,
             duration_s: t,
         })
@@ -301,18 +314,47 @@ impl Scenario {
 }
 
 impl Trajectory {
+    /// v_eb_n and its rate (m/s, m/s², NED) at `t_s`, from the speed, course and climb
+    /// channels.
+    fn velocity(&self, t_s: f64) -> (Vec3, Vec3) {
+        let (v, chi, vd) = (self.speed.at(t_s), self.course.at(t_s), self.v_down.at(t_s));
+        let (s, c) = chi.value.sin_cos();
+        let v_eb_n = Vec3::new(v.value * c, v.value * s, vd.value);
+        let a_eb_n = Vec3::new(v.rate * c - v.value * s * chi.rate, v.rate * s + v.value * c * chi.rate, vd.rate);
+        (v_eb_n, a_eb_n)
+    }
+
+    /// A multirotor's attitude at `t_s`: its yaw channel, tilted so that the thrust (body −z)
+    /// lies along the specific force a − g (module docs; g₀ down).
+    fn thrust_attitude(&self, t_s: f64) -> Euler {
+        let yaw = self.yaw.at(t_s).value;
+        let f_n = self.velocity(t_s).1 - Vec3::new(0.0, 0.0, units::G0);
+        let z_n = -f_n / f_n.norm();
+        let (s, c) = yaw.sin_cos();
+        let z_l = Vec3::new(c * z_n.x + s * z_n.y, -s * z_n.x + c * z_n.y, z_n.z);
+        Euler { yaw_rad: yaw, pitch_rad: z_l.x.atan2(z_l.z), roll_rad: -z_l.y.clamp(-1.0, 1.0).asin() }
+    }
+
     /// Velocity, acceleration, attitude and attitude rates at time `t_s`.
     pub fn kinematics(&self, t_s: f64) -> Kinematics {
+        let (v_eb_n, a_eb_n) = self.velocity(t_s);
+        if self.vehicle == Vehicle::Multirotor {
+            // The rates by central differences over ±1 ms: the channels are smooth (their
+            // error is h² times the third derivative, below 1e-6 rad/s here).
+            const H_S: f64 = 1e-3;
+            let euler = self.thrust_attitude(t_s);
+            let (before, after) = (self.thrust_attitude(t_s - H_S), self.thrust_attitude(t_s + H_S));
+            let rate = |a: f64, b: f64| (b - a).sin().atan2((b - a).cos()) / (2.0 * H_S);
+            return Kinematics {
+                v_eb_n,
+                a_eb_n,
+                euler,
+                euler_rates: Vec3::new(rate(before.yaw_rad, after.yaw_rad), rate(before.pitch_rad, after.pitch_rad), rate(before.roll_rad, after.roll_rad)),
+            };
+        }
         let v = self.speed.at(t_s);
         let chi = self.course.at(t_s);
         let vd = self.v_down.at(t_s);
-        let (s, c) = chi.value.sin_cos();
-        let v_eb_n = Vec3::new(v.value * c, v.value * s, vd.value);
-        let a_eb_n = Vec3::new(
-            v.rate * c - v.value * s * chi.rate,
-            v.rate * s + v.value * c * chi.rate,
-            vd.rate,
-        );
         // Pitch along the path: θ = atan2(−v_D, V), θ̇ = (V̇·v_D − V·v̇_D)/(V² + v_D²).
         let speed2 = v.value * v.value + vd.value * vd.value;
         let (pitch, pitch_rate) = if speed2 > 1e-12 {
@@ -326,7 +368,7 @@ impl Trajectory {
                 let x = v.value * chi.rate / units::G0;
                 (x.atan(), (v.rate * chi.rate + v.value * chi.accel) / units::G0 / (1.0 + x * x))
             }
-            Vehicle::Ground => (0.0, 0.0),
+            Vehicle::Ground | Vehicle::Multirotor => (0.0, 0.0),
         };
         Kinematics {
             v_eb_n,
