@@ -7,6 +7,7 @@
 //!   state;
 //! - [`alignment`]: levelling, heading and the filter's start;
 //! - [`in_motion`]: the attitude of a vehicle already moving, by velocity matching;
+//! - [`yaw_gsf`]: the yaw from GNSS velocity in any manoeuvre, by a Gaussian sum of EKFs;
 //! - [`stillness`]: the detector that says the vehicle is at rest;
 //! - [`rewind`]: delayed fixes fused at their time of validity by buffer-and-replay;
 //! - [`forecast`]: the outage forecasts, which check σ over an outage's span while GNSS is
@@ -36,6 +37,7 @@ pub mod in_motion;
 pub mod rewind;
 pub mod settings;
 pub mod stillness;
+pub mod yaw_gsf;
 
 pub use aid::zupt::ZuptConfig;
 pub use alignment::{AlignmentConfig, HeadingSource};
