@@ -114,12 +114,34 @@ async fn query_message(session: &zenoh::Session, keys: &Keys) -> Option<StateMes
 
 /// Truth positions of the simulated scenario at its IMU rate, from the same generator.
 fn sim_truth(until_s: f64) -> Vec<(f64, Geodetic)> {
-    let scenario = gins::config::load_scenario("uav-survey").unwrap();
+    scenario_truth("uav-survey", until_s)
+}
+
+/// Truth positions of a shipped scenario at its IMU rate, up to `until_s`.
+fn scenario_truth(name: &str, until_s: f64) -> Vec<(f64, Geodetic)> {
+    let scenario = gins::config::load_scenario(name).unwrap();
     let trajectory = scenario.trajectory().unwrap();
     gins_fusion::sim::TruthGenerator::new(&trajectory, 1.0 / scenario.imu_rate_hz)
         .take_while(|e| e.state.t_s <= until_s + 1.0)
         .map(|e| (e.state.t_s, e.state.position))
         .collect()
+}
+
+/// The states' position errors against the truth sampled at their times, normalized by their
+/// σ per axis: the largest and the mean square.
+fn normalized_position_errors(states: &[&State], truth: &[(f64, Geodetic)]) -> (f64, f64) {
+    let (mut worst, mut sum_sq): (f64, f64) = (0.0, 0.0);
+    for s in states {
+        let (t, p) = truth[truth.partition_point(|(t, _)| *t < s.t_s - 1e-6)];
+        assert!((t - s.t_s).abs() < 1e-6, "state at {} has no truth sample", s.t_s);
+        let e = curvilinear_difference_n(&Geodetic::from_deg(s.lat_deg, s.lon_deg, s.h_m), &p);
+        for k in 0..3 {
+            let z = e[k] / s.sigma_pos_n_m[k];
+            worst = worst.max(z.abs());
+            sum_sq += z * z;
+        }
+    }
+    (worst, sum_sq / (3 * states.len()) as f64)
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
@@ -158,20 +180,7 @@ async fn sim_states_match_the_truth_within_sigma_and_the_token_comes_and_goes() 
     let navigating: Vec<&State> = states.iter().filter(|s| s.mode == Mode::Navigating).collect();
     assert!(navigating.len() > 500, "{} navigating states of {}", navigating.len(), states.len());
     assert!(states.windows(2).all(|w| w[1].seq > w[0].seq && w[1].t_s > w[0].t_s), "ordered");
-    let mut worst: f64 = 0.0;
-    let mut sum_sq = 0.0;
-    for s in &navigating {
-        let i = truth.partition_point(|(t, _)| *t < s.t_s - 1e-6);
-        let (t, p) = truth[i];
-        assert!((t - s.t_s).abs() < 1e-6, "state at {} has no truth sample", s.t_s);
-        let e = curvilinear_difference_n(&Geodetic::from_deg(s.lat_deg, s.lon_deg, s.h_m), &p);
-        for k in 0..3 {
-            let z = e[k] / s.sigma_pos_n_m[k];
-            worst = worst.max(z.abs());
-            sum_sq += z * z;
-        }
-    }
-    let mean_sq = sum_sq / (3 * navigating.len()) as f64;
+    let (worst, mean_sq) = normalized_position_errors(&navigating, &truth);
     // A consistent filter's normalized errors are N(0,1): the mean square near 1 (these are
     // correlated samples of one run, so a generous factor), none beyond 5σ.
     assert!(worst < 5.0, "worst normalized position error {worst:.2}");
@@ -199,6 +208,33 @@ async fn the_embedded_default_navigates_within_twenty_seconds() {
         let e = curvilinear_difference_n(&Geodetic::from_deg(s.lat_deg, s.lon_deg, s.h_m), &p);
         assert!(e.xy().norm() < 3.0 * s.sigma_pos_n_m[0].hypot(s.sigma_pos_n_m[1]), "at {}: {e:?}", s.t_s);
     }
+}
+
+/// A daemon joined to a multirotor in flight (the sim source's `start_s`, 200 s: in the
+/// figure eight flown with the nose held east; every catalog error of the ICM-42688-P), its
+/// navigator told only `vehicle = "multirotor"`: the heading defaults to the manoeuvres, the
+/// Gaussian sum of yaw EKFs gives the velocity-matching window its yaw, and the daemon
+/// navigates within 12 s (the bar of `tests/filter.rs`,
+/// `a_multirotor_joined_in_flight_takes_its_yaw_from_its_manoeuvres`). Its published positions
+/// against the truth by the bound of `sim_states_match_the_truth_within_sigma…` (one run's
+/// correlated samples): none beyond 5σ per axis, mean square below 2.5. This seed's worst
+/// horizontal error is 3.2σ_h, in the 15 s after the start (docs/datasets.md, the multirotor).
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn a_daemon_joined_to_a_multirotor_in_flight_finds_its_yaw() {
+    let port = free_tcp_port();
+    let body = "[navigator]\nsensor = \"icm42688p\"\nvehicle = \"multirotor\"\n[[source]]\nkind = \"sim\"\nscenario = \"multirotor-inspection\"\nsensor = \"icm42688p\"\nseed = 5\nstart_s = 200.0\noutages = \"none\"\nspeed = 25.0\n";
+    let cfg = config("multirotor", &listening(port), body);
+    let (summary, states) = run_collecting_states(cfg, port).await;
+    let nav = &summary.navigator;
+    assert_eq!((nav.in_motion_alignments, nav.yaws_from_manoeuvres), (1, 1), "{nav:?}");
+    let first = states.iter().find(|s| s.mode == Mode::Navigating).expect("navigating");
+    assert!(first.t_s < 212.0, "navigating at {} s, joined at 200 s", first.t_s);
+    let truth = scenario_truth("multirotor-inspection", 290.0);
+    let navigating: Vec<&State> = states.iter().filter(|s| s.mode == Mode::Navigating).collect();
+    let (worst, mean_sq) = normalized_position_errors(&navigating, &truth);
+    println!("navigating at {:.1} s; worst normalized position error {worst:.2}, mean square {mean_sq:.2}; {nav:?}", first.t_s);
+    assert!(navigating.len() > 500, "{} navigating states", navigating.len());
+    assert!(worst < 5.0 && mean_sq < 2.5, "worst normalized position error {worst:.2}, mean square {mean_sq:.2}");
 }
 
 /// A level, stationary IMU at `p` (yaw 0): Earth rate and the reaction to gravity.

@@ -241,6 +241,41 @@ fn the_innovation_likelihood_peaks_at_the_true_gnss_sigma() {
     }
 }
 
+/// Join `x`'s scenario at `start_s` with the navigator `config` (seed `seed` of the IMU and
+/// the receiver), and run to its first solution: the time then, the solution's attitude error
+/// normalized by its σ per axis (φ, the small rotation taking the estimate to the truth, in n:
+/// the error state's), and the navigator's counters; `None` if it never starts.
+fn join_in_flight(x: &Experiment, config: NavigatorConfig, start_s: f64, seed: u64) -> Option<(f64, gins_fusion::Vec3, gins_fusion::nav::NavCounters)> {
+    use gins_fusion::attitude::log_rotation_vector;
+    use gins_fusion::imu::model::ImuErrorModel;
+    use gins_fusion::nav::{Mode, Navigator};
+    use gins_fusion::sim::TruthGenerator;
+    use gins_gnss::sim::SimReceiver;
+    let trajectory = x.scenario.trajectory().unwrap();
+    let [imu_seed, receiver_seed] = gins_fusion::sim::run_seeds(seed);
+    let mut unit = ImuErrorModel::new(&x.sensor, imu_seed);
+    let mut receiver = SimReceiver::new(x.receiver.clone(), receiver_seed, 0.0, trajectory.duration_s).unwrap();
+    let mut nav = Navigator::new(config);
+    for epoch in TruthGenerator::new(&trajectory, 1.0 / x.scenario.imu_rate_hz) {
+        let t = epoch.state.t_s;
+        let sample = unit.apply(&epoch.imu).unwrap();
+        let fix = receiver.observe(&epoch.state);
+        if t < start_s {
+            continue;
+        }
+        nav.push_imu(&sample).unwrap();
+        if let Some(f) = fix {
+            nav.push_gnss(&f.fix);
+        }
+        if let Some(s) = nav.solution() {
+            assert_eq!(s.mode, Mode::Navigating);
+            let phi = log_rotation_vector(&(epoch.state.q_nb * s.nominal.nav.q_nb.inverse()));
+            return Some((t, phi.component_div(&s.sigma_att_rad), nav.counters()));
+        }
+    }
+    None
+}
+
 /// In-motion alignment (velocity matching, `gins_fusion::nav::in_motion`) against truth: the
 /// survey UAV joined in flight, 30 seeds, at two points — straight and level at 18 m/s, and
 /// in a 9 °/s turn; the consumer ICM-42688-P, whose 0.5 °/s turn-on gyro bias no rest has
@@ -252,51 +287,55 @@ fn the_innovation_likelihood_peaks_at_the_true_gnss_sigma() {
 /// allowance here (a real vehicle's is configured).
 #[test]
 fn in_motion_alignment_is_consistent_with_its_sigma() {
-    use gins_fusion::attitude::log_rotation_vector;
-    use gins_fusion::imu::model::ImuErrorModel;
-    use gins_fusion::nav::{HeadingSource, Mode, Navigator};
-    use gins_fusion::sim::TruthGenerator;
-    use gins_gnss::sim::SimReceiver;
+    use gins_fusion::nav::HeadingSource;
     let x = experiment(vec![]);
-    let trajectory = x.scenario.trajectory().unwrap();
     let mut config = x.navigator;
     config.alignment.heading = HeadingSource::GnssCourse { min_speed_m_per_s: 5.0, sideslip_sigma_deg: 0.0 };
     for (label, start_s) in [("straight", 180.0), ("turn", 220.0)] {
         let mut sum_sq = gins_fusion::Vec3::zeros();
         for seed in 0..30u64 {
-            let [imu_seed, receiver_seed] = gins_fusion::sim::run_seeds(seed);
-            let mut unit = ImuErrorModel::new(&x.sensor, imu_seed);
-            let mut receiver = SimReceiver::new(x.receiver.clone(), receiver_seed, 0.0, trajectory.duration_s).unwrap();
-            let mut nav = Navigator::new(config);
-            let mut aligned = None;
-            for epoch in TruthGenerator::new(&trajectory, 1.0 / x.scenario.imu_rate_hz) {
-                let t = epoch.state.t_s;
-                let sample = unit.apply(&epoch.imu).unwrap();
-                let fix = receiver.observe(&epoch.state);
-                if t < start_s {
-                    continue;
-                }
-                nav.push_imu(&sample).unwrap();
-                if let Some(f) = fix {
-                    nav.push_gnss(&f.fix);
-                }
-                if let Some(s) = nav.solution() {
-                    aligned = Some((t, s, epoch.state.q_nb));
-                    break;
-                }
-            }
-            let (t, s, q_true) = aligned.expect("aligned");
-            assert_eq!(s.mode, Mode::Navigating);
+            let (t, z, counters) = join_in_flight(&x, config, start_s, seed).expect("aligned");
             assert!(t - start_s < 2.0, "{label} {seed}: navigating {:.2} s after the start", t - start_s);
-            assert_eq!(nav.counters().in_motion_alignments, 1);
-            // φ: the small rotation taking the estimate to the truth, in n (the error state's).
-            let phi = log_rotation_vector(&(q_true * s.nominal.nav.q_nb.inverse()));
-            sum_sq += phi.component_div(&s.sigma_att_rad).map(|z| z * z);
+            assert_eq!(counters.in_motion_alignments, 1);
+            sum_sq += z.component_mul(&z);
         }
         let mean_sq = sum_sq / 30.0;
         println!("{label}: mean squared normalized attitude error N/E/D {mean_sq:?}");
         for k in 0..3 {
             assert!((0.57..=1.57).contains(&mean_sq[k]), "{label}: axis {k} {mean_sq:?}");
+        }
+    }
+}
+
+/// A multirotor joined in flight, its nose never along its course for long
+/// (`multirotor-inspection`, heading from the manoeuvres: the catalog default for a
+/// multirotor), over 30 seeds: in the turn that takes it sideways (100 s) and in the figure
+/// eight flown with the nose held (200 s). The Gaussian sum of yaw EKFs gives the yaw, the
+/// velocity-matching window the attitude (`yaws_from_manoeuvres` counts it), within 12 s of
+/// the join (the yaw of a 6 m/s figure eight, 1.1 m/s² of centripetal acceleration, needs
+/// about 10 s against the turn-on gyro bias of 0.5 °/s); and at that moment the mean squared
+/// normalized attitude error per axis lies inside the two-sided 99 % interval of χ²(30)/30,
+/// 0.50 … 1.70.
+#[test]
+fn a_multirotor_joined_in_flight_takes_its_yaw_from_its_manoeuvres() {
+    use gins_fusion::nav::HeadingSource;
+    let mut x = experiment(vec![]);
+    x.scenario = load_scenario("multirotor-inspection").unwrap();
+    x.navigator = NavigatorConfig::for_sensor(&x.sensor, x.scenario.vehicle);
+    assert_eq!(x.navigator.alignment.heading, HeadingSource::Manoeuvres);
+    for (label, start_s) in [("turning sideways", 100.0), ("figure eight", 200.0)] {
+        let (mut sum_sq, mut worst_s) = (gins_fusion::Vec3::zeros(), 0.0f64);
+        for seed in 0..30u64 {
+            let (t, z, counters) = join_in_flight(&x, x.navigator, start_s, seed).expect("aligned");
+            worst_s = worst_s.max(t - start_s);
+            assert_eq!(counters.yaws_from_manoeuvres, 1, "{label} {seed}");
+            sum_sq += z.component_mul(&z);
+        }
+        let mean_sq = sum_sq / 30.0;
+        println!("{label}: navigating within {worst_s:.1} s; mean squared normalized attitude error N/E/D {mean_sq:?}");
+        assert!(worst_s < 12.0, "{label}: navigating {worst_s:.1} s after the join");
+        for k in 0..3 {
+            assert!((0.50..=1.70).contains(&mean_sq[k]), "{label}: axis {k} {mean_sq:?}");
         }
     }
 }

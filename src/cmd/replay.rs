@@ -280,9 +280,15 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         peak_rss_kb: peak_rss_kb(),
         alignment: AlignmentReport {
             start_s: args.start_s,
-            mode_used: match clean.counters.in_motion_alignments {
-                0 => format!("static levelling at rest, heading {}", heading_name(&nav.alignment.heading)),
-                _ => format!("in motion: velocity matching, yaw prior {}", heading_name(&nav.alignment.heading)),
+            mode_used: {
+                let heading = match clean.counters.yaws_from_manoeuvres {
+                    0 => heading_name(&nav.alignment.heading),
+                    _ => "from the manoeuvres (Gaussian sum of yaw EKFs)",
+                };
+                match clean.counters.in_motion_alignments {
+                    0 => format!("static levelling at rest, heading {heading}"),
+                    _ => format!("in motion: velocity matching, yaw prior {heading}"),
+                }
             },
             navigating_after_s: clean.navigating_from.map(|(t, _)| t - args.start_s.unwrap_or(clean.span.first_s)),
             attitude_sigma_deg: clean.navigating_from.map(|(_, s)| s),
@@ -304,6 +310,7 @@ fn heading_name(h: &gins_fusion::nav::HeadingSource) -> &'static str {
         gins_fusion::nav::HeadingSource::Fixed { .. } => "fixed",
         gins_fusion::nav::HeadingSource::Gyrocompass => "by gyrocompassing",
         gins_fusion::nav::HeadingSource::GnssCourse { .. } => "from the GNSS course",
+        gins_fusion::nav::HeadingSource::Manoeuvres => "from the manoeuvres",
     }
 }
 

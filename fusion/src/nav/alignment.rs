@@ -49,6 +49,10 @@ pub enum HeadingSource {
     },
     /// From the Earth rate seen by levelled gyros (needs gyros far better than 15 °/h).
     Gyrocompass,
+    /// None: the yaw comes from the GNSS velocity once the vehicle manoeuvres
+    /// ([`super::yaw_gsf`], then velocity matching), whatever way the vehicle points: for a
+    /// vehicle whose heading is not its course (a multirotor).
+    Manoeuvres,
 }
 
 /// Alignment settings.
@@ -187,6 +191,9 @@ impl Navigator {
         if let Some(w) = self.motion.as_mut() {
             w.push(raw);
         }
+        if let Some(g) = self.yaw_gsf.as_mut() {
+            g.push(raw);
+        }
         let core = &mut self.core;
         core.state.mode = Mode::Aligning;
         if !core.state.leveled {
@@ -217,7 +224,7 @@ impl Navigator {
             let known_heading = match self.config.alignment.heading {
                 HeadingSource::Fixed { yaw_deg, sigma_deg } => Some((yaw_deg.to_radians(), sigma_deg.to_radians())),
                 HeadingSource::Gyrocompass => Some(self.gyrocompass()),
-                HeadingSource::GnssCourse { .. } => None,
+                HeadingSource::GnssCourse { .. } | HeadingSource::Manoeuvres => None,
             };
             // A heading not known (gyrocompassing with a gyro whose bias hides the Earth rate)
             // does not start the filter.
@@ -274,16 +281,24 @@ impl Navigator {
         self.core.state.position_sigma_m = fix.sigma_pos_n_m * self.config.gnss.sigma_scale;
         self.core.state.last_gnss_t_s = Some(fix.t_s);
         let course = self.course(fix);
+        self.feed_yaw_gsf(fix);
         if !self.core.state.leveled && self.core.state.resume.is_none() && self.align_in_motion(fix, course) {
             return;
         }
-        // After a gap: the course when there is one, else the last heading with its grown σ.
+        // After a gap: the course when there is one, else the last heading with its grown σ;
+        // without either, the manoeuvres' yaw.
+        let from_manoeuvres = self.yaw_from_manoeuvres(in_motion::MAX_SIGMA_RAD);
         let heading = course.or(self.core.state.resume.map(|r| (r.yaw_rad, r.sigma_yaw_rad))).filter(|&(_, sigma)| sigma <= MAX_HEADING_SIGMA_RAD);
+        let (heading, counted) = match heading {
+            Some(h) => (Some(h), false),
+            None => (from_manoeuvres, from_manoeuvres.is_some()),
+        };
         if let (true, Some(v), Some((course, sigma_course))) = (self.core.state.leveled, fix.velocity, heading) {
             let scale = self.config.gnss.sigma_scale;
             let t = self.core.state.last_imu_t_s.unwrap_or(fix.t_s);
             let position = displaced(&fix.position, &(v.v_eb_n_m_per_s * (t - fix.t_s)));
             self.start(position, fix.sigma_pos_n_m * scale, v.v_eb_n_m_per_s, v.sigma_n_m_per_s * scale, course, sigma_course, t);
+            self.counters.yaws_from_manoeuvres += u64::from(counted);
             self.core.state.last_gnss_fused_s = Some(fix.t_s);
             self.core.state.mode = Mode::Navigating;
             let mut d = Diagnostic::rejected_early(fix.t_s, MeasurementKind::GnssPosition, RejectReason::NotAligned);
@@ -320,6 +335,7 @@ impl Navigator {
         }
         self.start_in_motion(fix, &a.q_nb, v, p, noise);
         self.counters.in_motion_alignments += 1;
+        self.counters.yaws_from_manoeuvres += u64::from(a.prior_from_manoeuvres);
         self.core.state.last_gnss_fused_s = Some(fix.t_s);
         self.core.state.mode = Mode::Navigating;
         let mut d = Diagnostic::rejected_early(fix.t_s, MeasurementKind::GnssPosition, RejectReason::NotAligned);
@@ -355,6 +371,37 @@ impl Navigator {
         self.counters.yaw_realignments += 1;
     }
 
+    /// A fix for the bank of yaw EKFs ([`super::yaw_gsf`]), opened at the first fix with a
+    /// velocity when the heading source has no yaw to give on a moving vehicle (`manoeuvres`,
+    /// and a gyrocompass, which needs a rest). The GNSS course is awaited where it is the
+    /// source: its σ (≈ 1°) is far below the bank's when it starts (0.2 rad), and a filter
+    /// started at 0.2 rad spreads its first yaw corrections into the tilt (`gins sim` from
+    /// rest, ICM-42688-P: attitude NEES 4.36 against 1.41 when the bank pre-empted the course).
+    /// Its gyro bias σ is the in-motion alignment's: the sensor's turn-on σ.
+    fn feed_yaw_gsf(&mut self, fix: &GnssFix) {
+        let Some(v) = fix.velocity else { return };
+        if !matches!(self.config.alignment.heading, HeadingSource::Manoeuvres | HeadingSource::Gyrocompass) {
+            return;
+        }
+        let noise = self.config.noise;
+        let sigma_bg = self.config.imu_limits.gyro_turn_on_bias_sigma().unwrap_or(0.0).max(noise.gyro_bias_initial_sigma);
+        let lever_arm = self.config.lever_arm_b_m;
+        let gsf = self.yaw_gsf.get_or_insert_with(|| Box::new(super::yaw_gsf::YawGsf::new(&noise, sigma_bg, lever_arm)));
+        let scale = self.config.gnss.sigma_scale;
+        let mut sigma_v = v.sigma_n_m_per_s * scale;
+        if !v.has_down {
+            sigma_v.z = f64::INFINITY;
+        }
+        let earth = LocalEarth::at(fix.position.lat_rad, fix.position.h_m);
+        gsf.fix(fix.t_s, v.v_eb_n_m_per_s, sigma_v, (fix.position.h_m, fix.sigma_pos_n_m.z * scale), &earth, fix.position);
+    }
+
+    /// The bank's yaw and σ (rad), when its σ is within `max_sigma` (rad).
+    fn yaw_from_manoeuvres(&self, max_sigma: f64) -> Option<(f64, f64)> {
+        let y = self.yaw_gsf.as_ref()?.yaw()?;
+        (y.sigma_rad <= max_sigma).then_some((y.yaw_rad, y.sigma_rad))
+    }
+
     /// The GNSS course of a fix and its σ as a heading, when the heading source is the course
     /// and the vehicle fast enough.
     pub(super) fn course(&self, fix: &GnssFix) -> Option<(f64, f64)> {
@@ -388,8 +435,11 @@ impl Navigator {
             HeadingSource::GnssCourse { .. } => course,
             _ => None,
         };
-        let open = MotionWindow::new(fix.t_s, v.v_eb_n_m_per_s, sigma_v, h, prior, self.config.lever_arm_b_m);
-        let Some(mut w) = self.motion.replace(open) else { return None };
+        // Without one, the manoeuvres' yaw, once the bank knows it well enough for the window.
+        let from_manoeuvres = prior.is_none().then(|| self.yaw_from_manoeuvres(in_motion::MAX_SIGMA_RAD)).flatten();
+        let mut open = MotionWindow::new(fix.t_s, v.v_eb_n_m_per_s, sigma_v, h, prior.or(from_manoeuvres), self.config.lever_arm_b_m);
+        open.prior_from_manoeuvres = from_manoeuvres.is_some();
+        let mut w = self.motion.replace(open)?;
         w.add_fix(fix.t_s, v.v_eb_n_m_per_s, sigma_v, h);
         if !w.complete() {
             self.motion = Some(w);
@@ -418,6 +468,7 @@ impl Navigator {
         self.core.filter = Some(ErrorStateFilter::with_covariance(Nominal::new(nav), p, noise, self.config.covariance_every));
         self.core.state.mode = Mode::Coasting;
         self.motion = None;
+        self.yaw_gsf = None;
     }
 
     /// Heading and its σ by gyrocompassing the rest period (Groves 2013 eq. 5.103).
@@ -526,6 +577,7 @@ impl Navigator {
         }
         core.filter = Some(ErrorStateFilter::with_covariance(nominal, p, noise, self.config.covariance_every));
         core.state.mode = Mode::Coasting;
+        self.yaw_gsf = None;
     }
 
 }

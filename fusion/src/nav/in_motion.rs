@@ -123,6 +123,8 @@ pub(super) struct MotionWindow {
     n: usize,
     /// The white noise of the window's samples ([`WhiteNoiseInMotion`]).
     noise: WhiteNoiseInMotion,
+    /// Whether the yaw prior is the manoeuvres' ([`super::yaw_gsf`]), not the heading source's.
+    pub(super) prior_from_manoeuvres: bool,
 }
 
 /// The white noise a moving IMU shows, per body axis, from the second differences of its
@@ -195,6 +197,8 @@ pub(super) struct InMotionAttitude {
     /// The mean down velocity over the window from its first and last heights, and its σ
     /// (m/s): −Δh/T, √(σ₀² + σ₁²)/T.
     pub mean_down_velocity: (f64, f64),
+    /// Whether the yaw prior was the manoeuvres' ([`MotionWindow::prior_from_manoeuvres`]).
+    pub prior_from_manoeuvres: bool,
 }
 
 /// A yaw prior (rad) and its σ.
@@ -223,6 +227,7 @@ impl MotionWindow {
             epochs: [None; MAX_EPOCHS],
             n: 0,
             noise: WhiteNoiseInMotion::default(),
+            prior_from_manoeuvres: false,
         }
     }
 
@@ -349,6 +354,7 @@ impl MotionWindow {
                 let dt = (t1 - self.t0_s).max(1e-3);
                 (-(h1 - self.h0.0) / dt, self.h0.1.hypot(s1) / dt)
             },
+            prior_from_manoeuvres: self.prior_from_manoeuvres,
         })
     }
 }

@@ -435,6 +435,10 @@ pub struct NavCounters {
     /// small-angle regime ([`Navigator::realign_unsure_yaw`]).
     #[serde(default)]
     pub yaw_realignments: u64,
+    /// Filter starts whose yaw came from the Gaussian sum of yaw EKFs ([`yaw_gsf`]): the
+    /// heading source had none, and the manoeuvres gave it.
+    #[serde(default)]
+    pub yaws_from_manoeuvres: u64,
     /// Outage forecasts scored ([`forecast`]): a shadow run without GNSS from a fused fix,
     /// compared with a later one.
     #[serde(default)]
@@ -466,6 +470,9 @@ pub struct Navigator {
     /// Before the filter starts, on a moving vehicle: the velocity-matching window
     /// ([`in_motion`]; outside [`Core`]: nothing is rewound before the filter exists).
     motion: Option<in_motion::MotionWindow>,
+    /// Before the filter starts, with no yaw from the heading source: the bank of yaw EKFs
+    /// ([`yaw_gsf`]; outside [`Core`] as `motion` is).
+    yaw_gsf: Option<Box<yaw_gsf::YawGsf>>,
     /// The outage forecast check ([`forecast`]; outside [`Core`]: a rewind does not take back
     /// what the forecasts found).
     forecast: forecast::Forecast,
@@ -532,6 +539,7 @@ impl Navigator {
             gates: [0, 1, 2, 3].map(|k| gate_threshold(config.gnss.gate_probability, k)),
             clock: ClockCheck::default(),
             motion: None,
+            yaw_gsf: None,
             forecast: forecast::Forecast::new(),
             is_shadow: false,
         }

@@ -40,7 +40,11 @@ impl NavigatorConfig {
             lever_arm_b_m: Vec3::zeros(),
             alignment: AlignmentConfig {
                 static_s: 30.0,
-                heading: HeadingSource::GnssCourse { min_speed_m_per_s: 5.0, sideslip_sigma_deg: 1.0 },
+                // A multirotor points anywhere while it flies: its course is no heading.
+                heading: match vehicle {
+                    Vehicle::Multirotor => HeadingSource::Manoeuvres,
+                    _ => HeadingSource::GnssCourse { min_speed_m_per_s: 5.0, sideslip_sigma_deg: 1.0 },
+                },
                 position: None,
             },
             gnss: GnssControlConfig::default(),
