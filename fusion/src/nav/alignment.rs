@@ -286,8 +286,12 @@ impl Navigator {
             return;
         }
         // After a gap: the course when there is one, else the last heading with its grown σ;
-        // without either, the manoeuvres' yaw.
-        let from_manoeuvres = self.yaw_from_manoeuvres(in_motion::MAX_SIGMA_RAD);
+        // without either, the manoeuvres' yaw, once the linear filter can hold it: a levelled
+        // start takes the yaw as independent of the tilt and the sensor errors (no window
+        // gives their cross-covariances), and from the bank's 0.2 rad its first corrections
+        // spread into the tilt (`gins sim --scenario multirotor-inspection --errors modelled
+        // --outages none`, 10 runs: attitude NEES 2.32 from 0.2 rad, 1.59 from 2°).
+        let from_manoeuvres = self.yaw_from_manoeuvres(in_motion::REALIGN_ABOVE_RAD);
         let heading = course.or(self.core.state.resume.map(|r| (r.yaw_rad, r.sigma_yaw_rad))).filter(|&(_, sigma)| sigma <= MAX_HEADING_SIGMA_RAD);
         let (heading, counted) = match heading {
             Some(h) => (Some(h), false),
@@ -358,8 +362,10 @@ impl Navigator {
         let sigma_yaw = f.sigma(ATT.start + 2);
         if sigma_yaw <= in_motion::REALIGN_ABOVE_RAD {
             self.motion = None;
+            self.yaw_gsf = None;
             return;
         }
+        self.feed_yaw_gsf(fix);
         let Some(a) = self.motion_window_fix(fix, self.course(fix)) else { return };
         let Some((p_att, cross)) = self.core.filter.as_ref().and_then(|f| self.window_against(&a, f.covariance(), sigma_yaw / 2.0)) else { return };
         let mut row = cross.row(2).transpose();
@@ -386,6 +392,9 @@ impl Navigator {
         let noise = self.config.noise;
         let sigma_bg = self.config.imu_limits.gyro_turn_on_bias_sigma().unwrap_or(0.0).max(noise.gyro_bias_initial_sigma);
         let lever_arm = self.config.lever_arm_b_m;
+        if self.yaw_gsf.is_none() && self.core.filter.is_some() {
+            return;
+        }
         let gsf = self.yaw_gsf.get_or_insert_with(|| Box::new(super::yaw_gsf::YawGsf::new(&noise, sigma_bg, lever_arm)));
         let scale = self.config.gnss.sigma_scale;
         let mut sigma_v = v.sigma_n_m_per_s * scale;
@@ -435,8 +444,10 @@ impl Navigator {
             HeadingSource::GnssCourse { .. } => course,
             _ => None,
         };
-        // Without one, the manoeuvres' yaw, once the bank knows it well enough for the window.
-        let from_manoeuvres = prior.is_none().then(|| self.yaw_from_manoeuvres(in_motion::MAX_SIGMA_RAD)).flatten();
+        // Without one, the manoeuvres' yaw, once the bank knows it well enough for the window:
+        // to start the filter, or to halve the σ of a yaw it has.
+        let max_sigma = self.core.filter.as_ref().map_or(in_motion::MAX_SIGMA_RAD, |f| 0.5 * f.sigma(ATT.start + 2));
+        let from_manoeuvres = prior.is_none().then(|| self.yaw_from_manoeuvres(max_sigma)).flatten();
         let mut open = MotionWindow::new(fix.t_s, v.v_eb_n_m_per_s, sigma_v, h, prior.or(from_manoeuvres), self.config.lever_arm_b_m);
         open.prior_from_manoeuvres = from_manoeuvres.is_some();
         let mut w = self.motion.replace(open)?;
@@ -468,7 +479,6 @@ impl Navigator {
         self.core.filter = Some(ErrorStateFilter::with_covariance(Nominal::new(nav), p, noise, self.config.covariance_every));
         self.core.state.mode = Mode::Coasting;
         self.motion = None;
-        self.yaw_gsf = None;
     }
 
     /// Heading and its σ by gyrocompassing the rest period (Groves 2013 eq. 5.103).
@@ -577,7 +587,6 @@ impl Navigator {
         }
         core.filter = Some(ErrorStateFilter::with_covariance(nominal, p, noise, self.config.covariance_every));
         core.state.mode = Mode::Coasting;
-        self.yaw_gsf = None;
     }
 
 }

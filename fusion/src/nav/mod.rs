@@ -657,6 +657,9 @@ impl Navigator {
         if let Some(w) = self.motion.as_mut() {
             w.push(&filter.nominal().correct(raw));
         }
+        if let (Some(g), false) = (self.yaw_gsf.as_mut(), self.replaying) {
+            g.push(raw);
+        }
         filter.propagate(raw)?;
         if clipped.any() {
             // The true value lies beyond the range the axis reports, by an unknown amount:
