@@ -20,6 +20,10 @@
 //! tilt and sensor biases, found from the same velocities by the same EKF; so a model is
 //! scored on everything its yaw implies, and no tilt correction can hide a wrong yaw.
 //!
+//! The fixes are scored as they arrive, against the models' newest state: a receiver's
+//! latency (a tenth of a second) biases every model's innovation alike, by the acceleration
+//! times the latency, and the bank does not rewind as the filter does.
+//!
 //! A model starts at the second fix with a velocity: the mean specific force over the
 //! interval since the first, resolved in the body frame now, is turned onto the mean
 //! acceleration the two fixes give less gravity, at the model's yaw; the tilt's σ is that
@@ -98,6 +102,8 @@ pub struct YawGsf {
     rate_b: Vec3,
     /// Fixes scored since the models started.
     fixes: u32,
+    /// The newest sample's time (s).
+    last_imu_t_s: Option<f64>,
 }
 
 /// The bank's yaw: mean (rad), σ (rad), and the fixes it is made of.
@@ -113,9 +119,13 @@ fn wrap(psi: f64) -> f64 {
     psi.sin().atan2(psi.cos())
 }
 
-/// The smallest rotation that turns the direction of `from` onto that of `to`.
+/// The smallest rotation that turns the direction of `from` onto that of `to` (opposite
+/// directions: a half turn about an axis normal to `from`).
 fn rotation_between(from: &Vec3, to: &Vec3) -> Quat {
-    Quat::rotation_between(from, to).unwrap_or_else(|| Quat::from_axis_angle(&Vec3::x_axis(), std::f64::consts::PI))
+    Quat::rotation_between(from, to).unwrap_or_else(|| {
+        let normal = from.cross(&Vec3::x()).try_normalize(1e-6).unwrap_or_else(|| from.cross(&Vec3::y()).normalize());
+        Quat::from_axis_angle(&nalgebra::Unit::new_unchecked(normal), std::f64::consts::PI)
+    })
 }
 
 impl YawGsf {
@@ -138,6 +148,7 @@ impl YawGsf {
             log_weights: [0.0; MODELS],
             rate_b: Vec3::zeros(),
             fixes: 0,
+            last_imu_t_s: None,
         }
     }
 
@@ -147,9 +158,11 @@ impl YawGsf {
     pub fn push(&mut self, raw: &ImuSample) {
         self.rate_b = raw.dtheta_b_rad / raw.dt_s;
         // Samples missing: the models cannot know what the vehicle did; they start again.
-        if self.t_s().is_some_and(|t| raw.t_s - raw.dt_s - t > 0.5 * raw.dt_s) {
-            *self = Self { pending: Pending::default(), models: Vec::new(), fixes: 0, ..self.clone() };
+        if self.last_imu_t_s.is_some_and(|t| raw.t_s - raw.dt_s - t > 0.5 * raw.dt_s) {
+            (self.pending, self.fixes) = (Pending::default(), 0);
+            self.models.clear();
         }
+        self.last_imu_t_s = Some(raw.t_s);
         if self.models.is_empty() {
             let p = &mut self.pending;
             p.dv_b = exp_rotation_vector(&raw.dtheta_b_rad).inverse_transform_vector(&p.dv_b) + raw.dv_b_m_per_s;
@@ -248,7 +261,8 @@ impl YawGsf {
                 // C_nb f_b ∥ f_n: in the frame turned by the model's yaw, the least rotation.
                 let q_nb = turn * rotation_between(&f_b, &turn.inverse_transform_vector(&f_n));
                 let lever_n = q_nb.transform_vector(&self.rate_b.cross(&self.lever_arm_b_m));
-                let state = NavState { t_s: t_s.max(0.0), position, v_eb_n: v1 - lever_n, q_nb };
+                // At the newest sample (a fix arrives after its time of validity).
+                let state = NavState { t_s: self.last_imu_t_s.unwrap_or(t_s), position, v_eb_n: v1 - lever_n, q_nb };
                 Model { strapdown: Strapdown::new(state, StrapdownConfig::default()), gyro_bias_rad_per_s: Vec3::zeros(), accel_bias_m_per_s2: Vec3::zeros(), p: Square::from_diagonal(&p0) }
             })
             .collect();
@@ -266,11 +280,6 @@ impl YawGsf {
         let mean = s.atan2(c);
         let variance: f64 = self.models.iter().zip(yaws).zip(weights).map(|((m, y), w)| w * (m.p[(PHI + 2, PHI + 2)] + wrap(y - mean).powi(2))).sum();
         Some(GsfYaw { yaw_rad: mean, sigma_rad: variance.sqrt(), fixes: self.fixes })
-    }
-
-    /// The time the models have reached (s), if started.
-    pub fn t_s(&self) -> Option<f64> {
-        self.models.first().map(|m| m.strapdown.state().t_s)
     }
 }
 
