@@ -339,3 +339,29 @@ fn a_multirotor_joined_in_flight_takes_its_yaw_from_its_manoeuvres() {
         }
     }
 }
+
+/// The same multirotor from rest (30 s on the ground, then north at 1 m/s²), 30 seeds: it
+/// levels, waits with no heading while still (the state says aligning: no solution), and
+/// starts from the Gaussian sum once its yaw σ is within 2° — within 12 s of the take-off, the
+/// bar of the start in flight (measured: 3.0–7.6 s);
+/// its attitude error then against its σ per axis inside the two-sided 99 % interval of
+/// χ²(30)/30, 0.50 … 1.70.
+#[test]
+fn a_multirotor_from_rest_starts_from_its_manoeuvres_yaw() {
+    let mut x = experiment(vec![]);
+    x.scenario = load_scenario("multirotor-inspection").unwrap();
+    x.navigator = NavigatorConfig::for_sensor(&x.sensor, x.scenario.vehicle);
+    let (mut sum_sq, mut first_s, mut last_s) = (gins_fusion::Vec3::zeros(), f64::INFINITY, 0.0f64);
+    for seed in 0..30u64 {
+        let (t, z, counters) = join_in_flight(&x, x.navigator, 0.0, seed).expect("started");
+        (first_s, last_s) = (first_s.min(t), last_s.max(t));
+        assert_eq!((counters.in_motion_alignments, counters.yaws_from_manoeuvres), (0, 1), "{seed}: {counters:?}");
+        sum_sq += z.component_mul(&z);
+    }
+    let mean_sq = sum_sq / 30.0;
+    println!("from rest: started {first_s:.1}–{last_s:.1} s; mean squared normalized attitude error N/E/D {mean_sq:?}");
+    assert!(first_s > 30.0 && last_s < 42.0, "started {first_s:.1}–{last_s:.1} s, the take-off at 30 s");
+    for k in 0..3 {
+        assert!((0.50..=1.70).contains(&mean_sq[k]), "axis {k} {mean_sq:?}");
+    }
+}
