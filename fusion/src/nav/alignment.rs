@@ -378,8 +378,10 @@ impl Navigator {
     }
 
     /// A fix for the bank of yaw EKFs ([`super::yaw_gsf`]), opened at the first fix with a
-    /// velocity when the heading source has no yaw to give on a moving vehicle (`manoeuvres`,
-    /// and a gyrocompass, which needs a rest). The GNSS course is awaited where it is the
+    /// velocity before the filter starts when the heading source has no yaw to give on a
+    /// moving vehicle (`manoeuvres`, and a gyrocompass, which needs a rest), and kept after the
+    /// start while the filter's yaw σ is above 2° ([`Self::realign_unsure_yaw`] drops it then;
+    /// a filter started otherwise opens none). The GNSS course is awaited where it is the
     /// source: its σ (≈ 1°) is far below the bank's when it starts (0.2 rad), and a filter
     /// started at 0.2 rad spreads its first yaw corrections into the tilt (`gins sim` from
     /// rest, ICM-42688-P: attitude NEES 4.36 against 1.41 when the bank pre-empted the course).
@@ -389,12 +391,12 @@ impl Navigator {
         if !matches!(self.config.alignment.heading, HeadingSource::Manoeuvres | HeadingSource::Gyrocompass) {
             return;
         }
-        let noise = self.config.noise;
-        let sigma_bg = self.config.imu_limits.gyro_turn_on_bias_sigma().unwrap_or(0.0).max(noise.gyro_bias_initial_sigma);
-        let lever_arm = self.config.lever_arm_b_m;
         if self.yaw_gsf.is_none() && self.core.filter.is_some() {
             return;
         }
+        let noise = self.config.noise;
+        let sigma_bg = self.config.imu_limits.gyro_turn_on_bias_sigma().unwrap_or(0.0).max(noise.gyro_bias_initial_sigma);
+        let lever_arm = self.config.lever_arm_b_m;
         let gsf = self.yaw_gsf.get_or_insert_with(|| Box::new(super::yaw_gsf::YawGsf::new(&noise, sigma_bg, lever_arm)));
         let scale = self.config.gnss.sigma_scale;
         let mut sigma_v = v.sigma_n_m_per_s * scale;

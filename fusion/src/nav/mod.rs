@@ -470,8 +470,8 @@ pub struct Navigator {
     /// Before the filter starts, on a moving vehicle: the velocity-matching window
     /// ([`in_motion`]; outside [`Core`]: nothing is rewound before the filter exists).
     motion: Option<in_motion::MotionWindow>,
-    /// Before the filter starts, with no yaw from the heading source: the bank of yaw EKFs
-    /// ([`yaw_gsf`]; outside [`Core`] as `motion` is).
+    /// With no yaw from the heading source, before the filter starts and while its yaw σ is
+    /// above 2°: the bank of yaw EKFs ([`yaw_gsf`]; outside [`Core`] as `motion` is).
     yaw_gsf: Option<Box<yaw_gsf::YawGsf>>,
     /// The outage forecast check ([`forecast`]; outside [`Core`]: a rewind does not take back
     /// what the forecasts found).
