@@ -218,7 +218,8 @@ async fn the_embedded_default_navigates_within_twenty_seconds() {
 /// `a_multirotor_joined_in_flight_takes_its_yaw_from_its_manoeuvres`). Its published positions
 /// against the truth by the bound of `sim_states_match_the_truth_within_sigma…` (one run's
 /// correlated samples): none beyond 5σ per axis, mean square below 2.5. This seed's worst
-/// horizontal error is 3.2σ_h, in the 15 s after the start (docs/datasets.md, the multirotor).
+/// horizontal error is 3.2σ_h, in the 15 s after the start, where the receiver's own fixes
+/// err by +0.86 m north on average, 3.8σ of their mean (docs/datasets.md, the multirotor).
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn a_daemon_joined_to_a_multirotor_in_flight_finds_its_yaw() {
     let port = free_tcp_port();
