@@ -319,9 +319,7 @@ impl Navigator {
     fn align_in_motion(&mut self, fix: &GnssFix, course: Option<(f64, f64)>) -> bool {
         let noise = self.config.noise;
         let sigma_v = fix.velocity.map_or_else(Vec3::zeros, |v| v.sigma_n_m_per_s) * self.config.gnss.sigma_scale;
-        // The gyro bias is not known in motion: the sensor's turn-on σ (the configured initial σ
-        // may be what a rest leaves of it).
-        let sigma_bg = self.config.imu_limits.gyro_turn_on_bias_sigma().unwrap_or(0.0).max(noise.gyro_bias_initial_sigma);
+        let sigma_bg = self.gyro_bias_sigma_in_motion();
         let p0 = initial_covariance(&noise, &(fix.sigma_pos_n_m * self.config.gnss.sigma_scale), &sigma_v, &Vec3::zeros(), &Vec3::repeat(sigma_bg));
         let Some(a) = self.motion_window_fix(fix, course) else { return false };
         let Some((p_att, mut cross)) = self.window_against(&a, &p0, in_motion::MAX_SIGMA_RAD) else { return false };
@@ -394,17 +392,32 @@ impl Navigator {
         if self.yaw_gsf.is_none() && self.core.filter.is_some() {
             return;
         }
-        let noise = self.config.noise;
-        let sigma_bg = self.config.imu_limits.gyro_turn_on_bias_sigma().unwrap_or(0.0).max(noise.gyro_bias_initial_sigma);
-        let lever_arm = self.config.lever_arm_b_m;
+        let (noise, sigma_bg, lever_arm) = (self.config.noise, self.gyro_bias_sigma_in_motion(), self.config.lever_arm_b_m);
+        let (sigma_v, h) = (self.matched_velocity_sigma(&v), self.fix_height(fix));
         let gsf = self.yaw_gsf.get_or_insert_with(|| Box::new(super::yaw_gsf::YawGsf::new(&noise, sigma_bg, lever_arm)));
-        let scale = self.config.gnss.sigma_scale;
-        let mut sigma_v = v.sigma_n_m_per_s * scale;
+        let earth = LocalEarth::at(fix.position.lat_rad, fix.position.h_m);
+        gsf.fix(fix.t_s, v.v_eb_n_m_per_s, sigma_v, h, &earth, fix.position);
+    }
+
+    /// The gyro bias σ of a start in motion (rad/s): not known there, so the sensor's turn-on
+    /// σ (the configured initial σ may be what a rest leaves of it).
+    fn gyro_bias_sigma_in_motion(&self) -> f64 {
+        self.config.imu_limits.gyro_turn_on_bias_sigma().unwrap_or(0.0).max(self.config.noise.gyro_bias_initial_sigma)
+    }
+
+    /// A fix's velocity σ as the in-motion estimators match it (m/s, scaled as the filter
+    /// fuses it): infinite for a down component the source does not measure.
+    fn matched_velocity_sigma(&self, v: &crate::gnss_fix::Velocity) -> Vec3 {
+        let mut sigma_v = v.sigma_n_m_per_s * self.config.gnss.sigma_scale;
         if !v.has_down {
             sigma_v.z = f64::INFINITY;
         }
-        let earth = LocalEarth::at(fix.position.lat_rad, fix.position.h_m);
-        gsf.fix(fix.t_s, v.v_eb_n_m_per_s, sigma_v, (fix.position.h_m, fix.sigma_pos_n_m.z * scale), &earth, fix.position);
+        sigma_v
+    }
+
+    /// A fix's height and its σ (m, scaled as the filter fuses it).
+    fn fix_height(&self, fix: &GnssFix) -> (f64, f64) {
+        (fix.position.h_m, fix.sigma_pos_n_m.z * self.config.gnss.sigma_scale)
     }
 
     /// The bank's yaw and σ (rad), when its σ is within `max_sigma` (rad).
@@ -435,12 +448,7 @@ impl Navigator {
             self.motion = None;
             return None;
         };
-        let scale = self.config.gnss.sigma_scale;
-        let mut sigma_v = v.sigma_n_m_per_s * scale;
-        if !v.has_down {
-            sigma_v.z = f64::INFINITY;
-        }
-        let h = (fix.position.h_m, fix.sigma_pos_n_m.z * scale);
+        let (sigma_v, h) = (self.matched_velocity_sigma(&v), self.fix_height(fix));
         let prior = match self.config.alignment.heading {
             HeadingSource::Fixed { yaw_deg, sigma_deg } if self.core.filter.is_none() => Some((yaw_deg.to_radians(), sigma_deg.to_radians())),
             HeadingSource::GnssCourse { .. } => course,

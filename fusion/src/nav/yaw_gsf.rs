@@ -275,7 +275,8 @@ impl YawGsf {
             return None;
         }
         let weights = self.log_weights.map(f64::exp);
-        let yaws: Vec<f64> = self.models.iter().map(|m| Euler::from_q_nb(&m.strapdown.state().q_nb).yaw_rad).collect();
+        // A fixed array, not a Vec: asked at every fix while the bank runs.
+        let yaws: [f64; MODELS] = std::array::from_fn(|k| Euler::from_q_nb(&self.models[k].strapdown.state().q_nb).yaw_rad);
         let (s, c) = yaws.iter().zip(weights).fold((0.0, 0.0), |(s, c), (y, w)| (s + w * y.sin(), c + w * y.cos()));
         let mean = s.atan2(c);
         let variance: f64 = self.models.iter().zip(yaws).zip(weights).map(|((m, y), w)| w * (m.p[(PHI + 2, PHI + 2)] + wrap(y - mean).powi(2))).sum();
