@@ -25,6 +25,7 @@ fn experiment(outages: Vec<(f64, f64)>) -> Experiment {
         sample_every_s: 1.0,
         fuse_at_arrival: false,
         start_s: 0.0,
+        ideal_linearization: false,
     }
 }
 
@@ -90,6 +91,22 @@ fn thirty_runs_of_the_bmi088_with_every_sensor_error_are_consistent() {
 #[test]
 fn thirty_runs_of_the_adis16465_with_every_sensor_error_are_consistent() {
     thirty_runs_with_every_sensor_error("adis16465");
+}
+
+/// The consumer ICM-42688-P joined in straight flight (200 s) with the filter's F linearized
+/// at the true specific force (`Experiment::ideal_linearization`): 10 runs' ANEES of position,
+/// velocity and attitude inside the two-sided 95 % interval for 10 runs, and every outage's
+/// p95 inside 3σ_h. The model — F's structure, Q, the in-motion alignment's covariance — is
+/// then consistent, so what the same start shows with the estimated specific force (attitude
+/// ANEES 3.45 over these seeds) is the first-order linearization's error, not the model's
+/// (docs/datasets.md, "Joined in flight").
+#[test]
+fn joined_in_flight_linearized_at_the_truth_the_model_is_consistent() {
+    let mut x = experiment(OUTAGES.to_vec());
+    x.start_s = 200.0;
+    x.ideal_linearization = true;
+    let (report, _) = monte_carlo(&x, 10, 1000, |_, _| {}).unwrap();
+    assert_consistent("icm42688p joined at 200 s, F at the true specific force", &report);
 }
 
 /// A receiver 150 ms late: fused at the time of validity by rewinding, the errors stay within

@@ -65,6 +65,11 @@ pub struct Args {
     /// Print the report as one JSON object.
     #[arg(long)]
     pub json: bool,
+    /// A consistency experiment, not navigation: the filter's F couples the attitude error into
+    /// the velocity with the simulator's true specific force instead of the estimated one (an
+    /// "ideal EKF"), to tell the first-order linearization's error from the model's.
+    #[arg(long)]
+    pub ideal_linearization: bool,
 }
 
 /// The receiver noise of `gins sim --receiver`.
@@ -130,6 +135,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         sample_every_s: 1.0,
         fuse_at_arrival: false,
         start_s: args.start_s,
+        ideal_linearization: args.ideal_linearization,
     };
     let started = std::time::Instant::now();
     let show_progress = !args.json && args.runs > 1;

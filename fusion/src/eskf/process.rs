@@ -162,6 +162,10 @@ pub struct LinearizationPoint {
     pub c_nb: Mat3,
     /// Corrected specific force, body (m/s²).
     pub f_ib_b: Vec3,
+    /// The specific force that couples the attitude error into the velocity, −[(c_nb f)×] φ
+    /// (body, m/s²): `f_ib_b`, or the true one in an ideal-EKF experiment
+    /// ([`super::ErrorStateFilter::set_ideal_specific_force`]).
+    pub f_coupling_b: Vec3,
     /// Corrected angular rate, body (rad/s).
     pub omega_ib_b: Vec3,
     /// The gyro correction's inverse sensing matrix S_g⁻¹ ([`super::state::Nominal::gyro_sensing_inverse`]).
@@ -205,7 +209,7 @@ pub fn system_matrix(lp: &LinearizationPoint, noise: &ProcessNoise, f: &mut Squa
     let mut gravity = Mat3::zeros();
     gravity[(2, 2)] = 2.0 * g / ((e.radii.meridian_m * e.radii.transverse_m).sqrt() + lp.h_m);
 
-    let f_n = lp.c_nb * lp.f_ib_b;
+    let f_n = lp.c_nb * lp.f_coupling_b;
     let sv = skew(&v);
     set_block(f, POS, POS, &f_rr);
     set_block(f, POS, VEL, &Mat3::identity());
