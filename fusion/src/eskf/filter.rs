@@ -236,9 +236,10 @@ impl ErrorStateFilter {
     /// uses the last one set, and forgets it). With it the velocity error obeys
     /// δv̇ = ĉ δf + [φ×] ĉ f_true + O(φ²) exactly in δf, where the estimate's f̂ = f_true − δf
     /// leaves out the bilinear term [φ×] ĉ δf (docs/datasets.md, "Joined in flight": the
-    /// consumer parts' in-flight overconfidence is that term). Huang, Mourikis & Roumeliotis
-    /// (2010) use the same device, Jacobians at the truth, to tell linearization error from
-    /// model error.
+    /// consumer parts' in-flight overconfidence goes with it). It is a partial "ideal EKF"
+    /// (Huang, Mourikis & Roumeliotis 2010 evaluate every Jacobian at the truth to tell
+    /// linearization error from model error): the attitude stays the estimate's, since with
+    /// c_true there as well the coupling is again first order in δf.
     pub fn set_ideal_specific_force(&mut self, f_true_b: Vec3) {
         self.recent.ideal_f_ib_b = Some(f_true_b);
     }
