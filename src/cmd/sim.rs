@@ -66,8 +66,9 @@ pub struct Args {
     #[arg(long)]
     pub json: bool,
     /// A consistency experiment, not navigation: the filter's F couples the attitude error into
-    /// the velocity with the simulator's true specific force instead of the estimated one (an
-    /// "ideal EKF"), to tell the first-order linearization's error from the model's.
+    /// the velocity with the simulator's true specific force instead of the estimated one (a
+    /// partial "ideal EKF"), to tell the first-order linearization's error from the model's.
+    /// Without `--latency`.
     #[arg(long)]
     pub ideal_linearization: bool,
 }
@@ -114,6 +115,8 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         None => default_outages(scenario.duration_s()),
     };
     receiver.validate()?;
+    // A rewind replays samples for which the truth was set once only.
+    anyhow::ensure!(!(args.ideal_linearization && args.latency > 0.0), "--ideal-linearization: only without --latency (a late fix's rewind would replay samples without their truth)");
     anyhow::ensure!(args.start_s.is_finite() && (0.0..scenario.duration_s()).contains(&args.start_s), "--start-s {}: must be in 0..{} s (the scenario)", args.start_s, scenario.duration_s());
     let mut settings = match &args.navigator {
         Some(path) => crate::config::load_navigator_settings(path)?,
