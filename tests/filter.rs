@@ -293,6 +293,23 @@ fn join_in_flight(x: &Experiment, config: NavigatorConfig, start_s: f64, seed: u
     None
 }
 
+/// [`join_in_flight`] over seeds 0–29, each start handed to `check` (seed, time, counters),
+/// and the mean square of the normalized attitude error asserted inside `bounds` per axis (the
+/// two-sided interval of χ²(30)/30 the caller names).
+fn thirty_joins(label: &str, x: &Experiment, config: NavigatorConfig, start_s: f64, bounds: (f64, f64), mut check: impl FnMut(u64, f64, &gins_fusion::nav::NavCounters)) {
+    let mut sum_sq = gins_fusion::Vec3::zeros();
+    for seed in 0..30u64 {
+        let (t, z, counters) = join_in_flight(x, config, start_s, seed).unwrap_or_else(|| panic!("{label} {seed}: never started"));
+        check(seed, t, &counters);
+        sum_sq += z.component_mul(&z);
+    }
+    let mean_sq = sum_sq / 30.0;
+    println!("{label}: mean squared normalized attitude error N/E/D {mean_sq:?}");
+    for k in 0..3 {
+        assert!((bounds.0..=bounds.1).contains(&mean_sq[k]), "{label}: axis {k} {mean_sq:?}");
+    }
+}
+
 /// In-motion alignment (velocity matching, `gins_fusion::nav::in_motion`) against truth: the
 /// survey UAV joined in flight, 30 seeds, at two points — straight and level at 18 m/s, and
 /// in a 9 °/s turn; the consumer ICM-42688-P, whose 0.5 °/s turn-on gyro bias no rest has
@@ -309,18 +326,10 @@ fn in_motion_alignment_is_consistent_with_its_sigma() {
     let mut config = x.navigator;
     config.alignment.heading = HeadingSource::GnssCourse { min_speed_m_per_s: 5.0, sideslip_sigma_deg: 0.0 };
     for (label, start_s) in [("straight", 180.0), ("turn", 220.0)] {
-        let mut sum_sq = gins_fusion::Vec3::zeros();
-        for seed in 0..30u64 {
-            let (t, z, counters) = join_in_flight(&x, config, start_s, seed).expect("aligned");
+        thirty_joins(label, &x, config, start_s, (0.57, 1.57), |seed, t, counters| {
             assert!(t - start_s < 2.0, "{label} {seed}: navigating {:.2} s after the start", t - start_s);
             assert_eq!(counters.in_motion_alignments, 1);
-            sum_sq += z.component_mul(&z);
-        }
-        let mean_sq = sum_sq / 30.0;
-        println!("{label}: mean squared normalized attitude error N/E/D {mean_sq:?}");
-        for k in 0..3 {
-            assert!((0.57..=1.57).contains(&mean_sq[k]), "{label}: axis {k} {mean_sq:?}");
-        }
+        });
     }
 }
 
@@ -341,19 +350,13 @@ fn a_multirotor_joined_in_flight_takes_its_yaw_from_its_manoeuvres() {
     x.navigator = NavigatorConfig::for_sensor(&x.sensor, x.scenario.vehicle);
     assert_eq!(x.navigator.alignment.heading, HeadingSource::Manoeuvres);
     for (label, start_s) in [("turning sideways", 100.0), ("figure eight", 200.0)] {
-        let (mut sum_sq, mut worst_s) = (gins_fusion::Vec3::zeros(), 0.0f64);
-        for seed in 0..30u64 {
-            let (t, z, counters) = join_in_flight(&x, x.navigator, start_s, seed).expect("aligned");
+        let mut worst_s = 0.0f64;
+        thirty_joins(label, &x, x.navigator, start_s, (0.50, 1.70), |seed, t, counters| {
             worst_s = worst_s.max(t - start_s);
             assert_eq!(counters.yaws_from_manoeuvres, 1, "{label} {seed}");
-            sum_sq += z.component_mul(&z);
-        }
-        let mean_sq = sum_sq / 30.0;
-        println!("{label}: navigating within {worst_s:.1} s; mean squared normalized attitude error N/E/D {mean_sq:?}");
+        });
+        println!("{label}: navigating within {worst_s:.1} s");
         assert!(worst_s < 12.0, "{label}: navigating {worst_s:.1} s after the join");
-        for k in 0..3 {
-            assert!((0.50..=1.70).contains(&mean_sq[k]), "{label}: axis {k} {mean_sq:?}");
-        }
     }
 }
 
@@ -368,17 +371,11 @@ fn a_multirotor_from_rest_starts_from_its_manoeuvres_yaw() {
     let mut x = experiment(vec![]);
     x.scenario = load_scenario("multirotor-inspection").unwrap();
     x.navigator = NavigatorConfig::for_sensor(&x.sensor, x.scenario.vehicle);
-    let (mut sum_sq, mut first_s, mut last_s) = (gins_fusion::Vec3::zeros(), f64::INFINITY, 0.0f64);
-    for seed in 0..30u64 {
-        let (t, z, counters) = join_in_flight(&x, x.navigator, 0.0, seed).expect("started");
+    let (mut first_s, mut last_s) = (f64::INFINITY, 0.0f64);
+    thirty_joins("from rest", &x, x.navigator, 0.0, (0.50, 1.70), |seed, t, counters| {
         (first_s, last_s) = (first_s.min(t), last_s.max(t));
         assert_eq!((counters.in_motion_alignments, counters.yaws_from_manoeuvres), (0, 1), "{seed}: {counters:?}");
-        sum_sq += z.component_mul(&z);
-    }
-    let mean_sq = sum_sq / 30.0;
-    println!("from rest: started {first_s:.1}–{last_s:.1} s; mean squared normalized attitude error N/E/D {mean_sq:?}");
+    });
+    println!("from rest: started {first_s:.1}–{last_s:.1} s");
     assert!(first_s > 30.0 && last_s < 42.0, "started {first_s:.1}–{last_s:.1} s, the take-off at 30 s");
-    for k in 0..3 {
-        assert!((0.50..=1.70).contains(&mean_sq[k]), "axis {k} {mean_sq:?}");
-    }
 }
