@@ -93,20 +93,21 @@ fn thirty_runs_of_the_adis16465_with_every_sensor_error_are_consistent() {
     thirty_runs_with_every_sensor_error("adis16465");
 }
 
-/// The consumer ICM-42688-P joined in straight flight (200 s) with the filter's F linearized
-/// at the true specific force (`Experiment::ideal_linearization`): 10 runs' ANEES of position,
-/// velocity and attitude inside the two-sided 95 % interval for 10 runs, and every outage's
-/// p95 inside 3σ_h. The model — F's structure, Q, the in-motion alignment's covariance — is
-/// then consistent, so what the same start shows with the estimated specific force (attitude
-/// ANEES 3.45 over these seeds) is the first-order linearization's error, not the model's
-/// (docs/datasets.md, "Joined in flight").
+/// The consumer ICM-42688-P joined in flight, straight and level (200 s) and in a 9 °/s turn
+/// (220 s): 10 runs' ANEES of position, velocity and the body's attitude inside the two-sided
+/// 95 % interval for 10 runs, and every outage's p95 inside 3σ_h. Issue 20's bar. It rests on
+/// the gyro misalignment estimated as its symmetric part, with the triad's rotation against
+/// the body a consider parameter (`gins_fusion::eskf::filter` docs): with all six gyro
+/// cross-axis terms estimated the attitude ANEES here was 2.17 and 3.57, overconfident along
+/// the exactly unobservable common rotation (docs/datasets.md, "Joined in flight").
 #[test]
-fn joined_in_flight_linearized_at_the_truth_the_model_is_consistent() {
-    let mut x = experiment(OUTAGES.to_vec());
-    x.start_s = 200.0;
-    x.ideal_linearization = true;
-    let (report, _) = monte_carlo(&x, 10, 1000, |_, _| {}).unwrap();
-    assert_consistent("icm42688p joined at 200 s, F at the true specific force", &report);
+fn joined_in_flight_the_consumer_imu_is_consistent() {
+    for start_s in [200.0, 220.0] {
+        let mut x = experiment(OUTAGES.to_vec());
+        x.start_s = start_s;
+        let (report, _) = monte_carlo(&x, 10, 1000, |_, _| {}).unwrap();
+        assert_consistent(&format!("icm42688p joined at {start_s} s"), &report);
+    }
 }
 
 /// A receiver 150 ms late: fused at the time of validity by rewinding, the errors stay within

@@ -111,9 +111,11 @@ pub struct RunResult {
     pub imu_samples: u64,
 }
 
+/// eᵀ P⁻¹ e of a three-state block; the attitude's P is the body's
+/// ([`gins_fusion::eskf::ErrorStateFilter::attitude_covariance_n`]).
 fn nees3(e: &Vec3, nav: &gins_fusion::eskf::ErrorStateFilter, start: usize) -> f64 {
     let p = nav.covariance();
-    let m = gins_fusion::Mat3::from_fn(|i, j| p[(start + i, start + j)]);
+    let m = if start == ATT.start { nav.attitude_covariance_n() } else { gins_fusion::Mat3::from_fn(|i, j| p[(start + i, start + j)]) };
     m.try_inverse().map_or(f64::NAN, |inv| (e.transpose() * inv * e)[(0, 0)])
 }
 

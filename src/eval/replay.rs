@@ -20,7 +20,7 @@ use crate::input::recording::Event;
 use crate::report::solution::SolutionWriter;
 use anyhow::Context;
 use gins_fusion::eskf::control::Outcome;
-use gins_fusion::eskf::state::{ATT, POS};
+use gins_fusion::eskf::state::POS;
 use gins_fusion::eskf::MeasurementKind;
 use gins_fusion::nav::{Mode, Navigator, NavigatorConfig};
 use gins_fusion::Vec3;
@@ -179,7 +179,7 @@ pub fn pass(
         }
         let Some(filter) = navigator.filter() else { continue };
         if navigating_from.is_none() && navigator.mode() == Mode::Navigating {
-            let sigma_att = (ATT.start..ATT.end).map(|i| filter.sigma(i)).fold(0.0, f64::max);
+            let sigma_att = filter.sigma_attitude_n().max();
             navigating_from = Some((sample.t_s, sigma_att.to_degrees()));
         }
         let n = &filter.nominal().nav;

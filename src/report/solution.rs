@@ -158,6 +158,11 @@ fn record(filter: &ErrorStateFilter) -> Record {
             r[22 + 3 * k + i] = filter.sigma(block.start + i) * scale;
         }
     }
+    // The body's attitude σ, with the gyro triad's unlearnable rotation (ErrorStateFilter docs).
+    let att = filter.sigma_attitude_n();
+    for i in 0..3 {
+        r[22 + 3 * 2 + i] = att[i] * RAD_TO_DEG;
+    }
     r
 }
 

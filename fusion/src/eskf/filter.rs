@@ -21,10 +21,28 @@
 //! φ⁺ = log(exp(φ) exp(−δφ̂)) ≈ φ − δφ̂ + ½ δφ̂ × φ (BCH to first order), so
 //! P ← G P Gᵀ with G = I + ½[δφ̂×] on the attitude block (the sign of Solà's eq. 287 flipped
 //! for this global, left-multiplied error). Every other block's error is additive: G = I.
+//!
+//! The gyro misalignment is estimated as its symmetric part only (m_ij = m_ji, the triad's
+//! non-orthogonality). Its antisymmetric part is a rotation ρ of the gyro triad against the
+//! body: rotating the attitude, both triads' misalignments and the accelerometer bias together
+//! by ρ changes no measurement, so that direction is exactly unobservable (Yang et al., RSS
+//! 2020, §IV: one triad's rotation must be fixed), and an EKF that carries it gains information
+//! along it that it does not have (Huang, Mourikis & Roumeliotis 2010). The filter therefore
+//! keeps each (m_ij, m_ji) pair equal by estimate projection after every propagation and update
+//! (Simon 2010, "Kalman filtering with state constraints", eq. 15: P ← T P Tᵀ, T averaging the
+//! pair), its attitude is the gyro triad's, and the body's attitude differs from it by ρ:
+//! φ_body = φ + c_nb ρ. ρ is a Schmidt consider parameter (Simon 2006, §7.5): it enters no
+//! dynamics and no measurement and is never corrected, but its covariance with the state,
+//! C = Cov(δx, ρ), is carried (C ← Φ C in the propagation, C ← (I − K H) C in an update, the
+//! resets' Jacobians on its rows), so what the filter learns of its own attitude is learnt of
+//! ρ's effect on the body's. Its prior var((m_ij − m_ji)/2) comes from the initial covariance's
+//! misalignment pairs; the initial attitude covariance is the body's (what an alignment
+//! measures), so the triad's is P₀ + c Σ_ρ cᵀ with C_φ = −c Σ_ρ. The body's attitude
+//! covariance is [`ErrorStateFilter::attitude_covariance_n`].
 
 use super::measurement::Linearized;
 use super::process::{discretize, system_matrix, LinearizationPoint, ProcessNoise};
-use super::state::{Nominal, ATT, BA, MAL, MAU, N, POS, SA, VEL};
+use super::state::{Nominal, ATT, BA, MAL, MAU, MGL, MGU, N, POS, SA, VEL};
 use crate::earth::displaced;
 use crate::error::InputError;
 use crate::imu::ImuSample;
@@ -84,6 +102,84 @@ fn reset_attitude_origin(p: &mut Square, dphi: &Vec3) {
     p.fixed_columns_mut::<3>(ATT.start).copy_from(&cols);
 }
 
+/// The (m_ij, m_ji) pairs of the gyro misalignment, as (upper, lower) state indices, with the
+/// body axis of the rotation their difference is: (m_xy − m_yx)/2 = −ρ_z,
+/// (m_xz − m_zx)/2 = ρ_y, (m_yz − m_zy)/2 = −ρ_x (A = (M − Mᵀ)/2 = [ρ×]).
+const GYRO_PAIRS: [(usize, usize, usize); 3] = [(MGU.start, MGL.start, 2), (MGU.start + 1, MGL.start + 1, 1), (MGU.start + 2, MGL.start + 2, 0)];
+
+/// The variance of the gyro triad's rotation against the body, per body axis, that `p` holds in
+/// its misalignment pairs: var((m_ij − m_ji)/2) (module docs).
+fn gyro_rotation_variance_b(p: &Square) -> Vec3 {
+    let mut v = Vec3::zeros();
+    for (u, l, axis) in GYRO_PAIRS {
+        v[axis] = ((p[(u, u)] + p[(l, l)] - 2.0 * p[(u, l)]) / 4.0).max(0.0);
+    }
+    v
+}
+
+/// The gyro triad's rotation against the body, ρ (body axes, rad): the consider parameter of
+/// the module docs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Mounting {
+    /// Σ_ρ, diagonal (rad²).
+    var_b: Vec3,
+    /// C = Cov(δx, ρ).
+    cross: SMatrix<f64, N, 3>,
+}
+
+impl Mounting {
+    /// ρ's prior from `p0`'s misalignment pairs, and its covariance with the triad's attitude
+    /// when `p0`'s attitude block is the body's (module docs); `p0`'s attitude block becomes
+    /// the triad's.
+    fn from_initial(p0: &mut Square, c_nb: &crate::Mat3) -> Self {
+        let var_b = gyro_rotation_variance_b(p0);
+        let c_sigma = c_nb * crate::Mat3::from_diagonal(&var_b);
+        let mut cross = SMatrix::<f64, N, 3>::zeros();
+        cross.fixed_rows_mut::<3>(ATT.start).copy_from(&(-c_sigma));
+        let mut att = p0.fixed_view_mut::<3, 3>(ATT.start, ATT.start);
+        att += c_sigma * c_nb.transpose();
+        // The accelerometer's misalignment against the triad's axes is its own against the
+        // body's less [ρ×]: M_a' = M_a − [ρ×], so each pair moves by ∓ s ρ (s = −1, 1, −1 as
+        // in GYRO_PAIRS, A = [ρ×]).
+        for (k, (_, _, axis)) in GYRO_PAIRS.into_iter().enumerate() {
+            let sign = if axis == 1 { 1.0 } else { -1.0 };
+            let (u, l, v) = (MAU.start + k, MAL.start + k, var_b[axis]);
+            p0[(u, u)] += v;
+            p0[(l, l)] += v;
+            p0[(u, l)] -= v;
+            p0[(l, u)] -= v;
+            cross[(u, axis)] = -sign * v;
+            cross[(l, axis)] = sign * v;
+        }
+        Self { var_b, cross }
+    }
+}
+
+/// Keep the gyro misalignment symmetric (module docs): each pair of the nominal state and of
+/// P's (and C's) rows and columns replaced by its mean, P ← T P Tᵀ in O(N).
+fn constrain_gyro_misalignment(p: &mut Square, cross: &mut SMatrix<f64, N, 3>, nominal: &mut Nominal) {
+    let m = &mut nominal.gyro_misalignment;
+    let mean = (m.upper + m.lower) * 0.5;
+    (m.upper, m.lower) = (mean, mean);
+    for (u, l, _) in GYRO_PAIRS {
+        for k in 0..3 {
+            let row = 0.5 * (cross[(u, k)] + cross[(l, k)]);
+            cross[(u, k)] = row;
+            cross[(l, k)] = row;
+        }
+        for j in 0..N {
+            let row = 0.5 * (p[(u, j)] + p[(l, j)]);
+            p[(u, j)] = row;
+            p[(l, j)] = row;
+        }
+        for i in 0..N {
+            let col = 0.5 * (p[(i, u)] + p[(i, l)]);
+            p[(i, u)] = col;
+            p[(i, l)] = col;
+        }
+    }
+}
+
 /// What the fusion math found for one measurement.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct UpdateStats<const M: usize> {
@@ -106,6 +202,8 @@ pub struct ErrorStateFilter {
     nominal: Nominal,
     strapdown: Strapdown,
     p: Box<Square>,
+    /// The gyro triad's rotation against the body (module docs).
+    mounting: Mounting,
     noise: ProcessNoise,
     covariance_every: u32,
     recent: Recent,
@@ -152,12 +250,17 @@ impl ErrorStateFilter {
     }
 
     /// A filter at `nominal` with the full initial error covariance `p0` (symmetric).
-    pub fn with_covariance(nominal: Nominal, p0: Square, noise: ProcessNoise, covariance_every: u32) -> Self {
-        let p = Box::new(p0);
+    /// The gyro misalignment pairs' difference in `p0` becomes the triad's rotation against the
+    /// body, and their mean the estimated symmetric part (module docs).
+    pub fn with_covariance(mut nominal: Nominal, p0: Square, noise: ProcessNoise, covariance_every: u32) -> Self {
+        let mut p = Box::new(p0);
+        let mut mounting = Mounting::from_initial(&mut p, nominal.nav.q_nb.to_rotation_matrix().matrix());
+        constrain_gyro_misalignment(&mut p, &mut mounting.cross, &mut nominal);
         Self {
             strapdown: Strapdown::new(nominal.nav, StrapdownConfig::default()),
             nominal,
             p,
+            mounting,
             noise,
             covariance_every: covariance_every.max(1),
             recent: Recent::default(),
@@ -179,6 +282,22 @@ impl ErrorStateFilter {
     /// σ of the state `i` (√P_ii).
     pub fn sigma(&self, i: usize) -> f64 {
         self.p[(i, i)].max(0.0).sqrt()
+    }
+
+    /// The covariance of the body's attitude error φ + c_nb ρ (rad², navigation frame): the
+    /// gyro triad's, P's attitude block, ρ's resolved in n, and their covariance C_φ (module
+    /// docs).
+    pub fn attitude_covariance_n(&self) -> crate::Mat3 {
+        let c = self.nominal.nav.q_nb.to_rotation_matrix();
+        let c = c.matrix();
+        let cross_n = self.mounting.cross.fixed_rows::<3>(ATT.start) * c.transpose();
+        self.p.fixed_view::<3, 3>(ATT.start, ATT.start) + c * crate::Mat3::from_diagonal(&self.mounting.var_b) * c.transpose() + cross_n + cross_n.transpose()
+    }
+
+    /// σ of the body's attitude error about n's axes (rad): √diag of
+    /// [`Self::attitude_covariance_n`].
+    pub fn sigma_attitude_n(&self) -> Vec3 {
+        self.attitude_covariance_n().diagonal().map(|v| v.max(0.0).sqrt())
     }
 
     /// The corrected angular rate of the last sample (rad/s, body).
@@ -256,6 +375,7 @@ impl ErrorStateFilter {
         self.nominal = other.nominal;
         self.strapdown = other.strapdown.clone();
         *self.p = *other.p;
+        self.mounting = other.mounting;
         self.recent = other.recent;
     }
 
@@ -301,6 +421,8 @@ impl ErrorStateFilter {
         mul(&mut w.tmp, &w.phi, &self.p, false);
         mul(&mut self.p, &w.tmp, &w.phi, true);
         *self.p += w.qd;
+        self.mounting.cross = w.phi * self.mounting.cross;
+        constrain_gyro_misalignment(&mut self.p, &mut self.mounting.cross, &mut self.nominal);
         self.symmetrize();
         let Recent { omega_ib_b, f_ib_b, clamped_variances, accel_bias_frozen, .. } = self.recent;
         self.recent = Recent { omega_ib_b, f_ib_b, clamped_variances, accel_bias_frozen, ..Recent::default() };
@@ -369,6 +491,12 @@ impl ErrorStateFilter {
                 p[(i, POS.start + k)] += t * v;
             }
         }
+        for k in 0..3 {
+            for i in 0..3 {
+                let v = self.mounting.cross[(VEL.start + i, k)];
+                self.mounting.cross[(POS.start + i, k)] += t * v;
+            }
+        }
         let qa = accel_sigma_m_per_s2.powi(2);
         for i in 0..3 {
             let (r, v, a) = (POS.start + i, VEL.start + i, ATT.start + i);
@@ -420,8 +548,15 @@ impl ErrorStateFilter {
         let s = m.h * pht + m.r;
         joseph_expanded(&mut self.p, &k, &pht, &s);
         self.symmetrize();
+        // C ← (I − K H) C: ρ's own row of K is zero (it is considered, not estimated).
+        let hc = m.h * self.mounting.cross;
+        self.mounting.cross -= k * hc;
         self.nominal.inject(&dx);
-        reset_attitude_origin(&mut self.p, &super::state::block(&dx, ATT));
+        let dphi = super::state::block(&dx, ATT);
+        reset_attitude_origin(&mut self.p, &dphi);
+        let rows: SMatrix<f64, 3, 3> = attitude_reset_jacobian(&dphi) * self.mounting.cross.fixed_rows::<3>(ATT.start);
+        self.mounting.cross.fixed_rows_mut::<3>(ATT.start).copy_from(&rows);
+        constrain_gyro_misalignment(&mut self.p, &mut self.mounting.cross, &mut self.nominal);
         self.strapdown.set_state(self.nominal.nav);
         stats.applied = true;
         Some(stats)
@@ -441,6 +576,12 @@ impl ErrorStateFilter {
             self.p[(i, j)] = cross[j];
             self.p[(j, i)] = cross[j];
         }
+        // The new yaw is the body's: the triad's is it less ρ's yaw (module docs).
+        let c = *self.nominal.nav.q_nb.to_rotation_matrix().matrix();
+        let c_sigma = c * crate::Mat3::from_diagonal(&self.mounting.var_b);
+        self.p[(i, i)] += (c_sigma * c.transpose())[(2, 2)];
+        self.mounting.cross.set_row(i, &(-c_sigma.row(2)));
+        constrain_gyro_misalignment(&mut self.p, &mut self.mounting.cross, &mut self.nominal);
     }
 
     /// Replace blocks of the nominal state and their covariance (a controlled reset): the
@@ -455,6 +596,8 @@ impl ErrorStateFilter {
                 self.p[(j, i)] = 0.0;
             }
             self.p[(i, i)] = var;
+            self.mounting.cross.row_mut(i).fill(0.0);
         }
+        constrain_gyro_misalignment(&mut self.p, &mut self.mounting.cross, &mut self.nominal);
     }
 }

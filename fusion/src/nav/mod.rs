@@ -579,7 +579,7 @@ impl Navigator {
             nominal: *f.nominal(),
             sigma_pos_n_m: s3(POS),
             sigma_vel_n_m_per_s: s3(VEL),
-            sigma_att_rad: s3(ATT),
+            sigma_att_rad: f.sigma_attitude_n(),
         })
     }
 
