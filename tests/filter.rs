@@ -110,6 +110,20 @@ fn joined_in_flight_the_consumer_imu_is_consistent() {
     }
 }
 
+/// The same start over 30 seeds (1–30, as `gins sim --runs 30 --start-s 200`): ANEES inside
+/// the 30-run interval. Seed 21's gyro z-bias (0.68 °/s, 1.4σ of the turn-on) was learnt only
+/// to 0.39 ± 0.03 °/s while each yaw found again by velocity matching replaced the filter's,
+/// throwing away what the bias had done to it: 44° of yaw error, and attitude ANEES 1.81 over
+/// the 30 in `gins sim`. Fused as a yaw measurement (`realign_unsure_yaw`), the bias is learnt
+/// to 0.683 °/s.
+#[test]
+fn thirty_in_flight_joins_learn_the_gyro_bias_from_each_yaw_found_again() {
+    let mut x = experiment(OUTAGES.to_vec());
+    x.start_s = 200.0;
+    let (report, _) = monte_carlo(&x, 30, 1, |_, _| {}).unwrap();
+    assert_consistent("icm42688p joined at 200 s, 30 seeds", &report);
+}
+
 /// A receiver 150 ms late: fused at the time of validity by rewinding, the errors stay within
 /// 10 % of the zero-latency case; stamped with the arrival time instead, they are measurably
 /// worse (at 18–22 m/s a 150 ms lag is a ~3 m along-track error).

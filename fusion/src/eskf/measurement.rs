@@ -32,6 +32,8 @@ pub enum MeasurementKind {
     ZeroVelocity,
     /// Non-holonomic constraint.
     NonHolonomic,
+    /// A yaw found apart from the filter (a velocity-matching window).
+    Heading,
 }
 
 /// A linearized measurement of dimension M.

@@ -117,8 +117,14 @@ fn levelling_tilt_jacobian(f_b: &Vec3, yaw_turn: f64) -> nalgebra::SMatrix<f64, 
 /// covariance and its cross-covariance with every state of `p` (its attitude columns: with the
 /// attitude error `p` has, which the new one replaces).
 fn attitude_from_window(a: &InMotionAttitude, noise: &ProcessNoise, p: &Square) -> (Mat3, nalgebra::SMatrix<f64, 3, N>) {
-    let sensing = gyro_sensing_sigma(noise);
-    let white = noise.gyro_white.norm_squared() / 3.0 * a.imu_s;
+    let (j, own) = (window_jacobian(a), window_own_covariance(a, noise));
+    let cross = j * p;
+    (own + cross * j.transpose(), cross)
+}
+
+/// J = ∂φ/∂δx of a window's attitude error φ = J_g δb_g + J_a δa ([`attitude_from_window`]),
+/// on the gyro bias and the accelerometer's bias, scale and misalignment columns.
+fn window_jacobian(a: &InMotionAttitude) -> nalgebra::SMatrix<f64, 3, N> {
     let blocks: [(std::ops::Range<usize>, Mat3); 5] = [
         (BG, a.d_att_d_gyro_bias),
         (BA, a.d_att_d_accel.fixed_columns::<3>(0).into()),
@@ -126,15 +132,20 @@ fn attitude_from_window(a: &InMotionAttitude, noise: &ProcessNoise, p: &Square) 
         (MAU, a.d_att_d_accel.fixed_columns::<3>(6).into()),
         (MAL, a.d_att_d_accel.fixed_columns::<3>(9).into()),
     ];
-    let mut cross = nalgebra::SMatrix::<f64, 3, N>::zeros();
-    for (block, j) in &blocks {
-        cross += j * p.fixed_rows::<3>(block.start);
+    let mut j = nalgebra::SMatrix::<f64, 3, N>::zeros();
+    for (block, m) in &blocks {
+        j.fixed_columns_mut::<3>(block.start).copy_from(m);
     }
-    let mut p_att = a.p_att_measured + Mat3::identity() * ((sensing * a.turned_rad).powi(2) + white);
-    for (block, j) in &blocks {
-        p_att += cross.fixed_columns::<3>(block.start) * j.transpose();
-    }
-    (p_att, cross)
+    j
+}
+
+/// The part of a window's attitude covariance independent of the state: the estimator's own
+/// ([`InMotionAttitude::p_att_measured`]), the gyros' white noise over the window, and their
+/// scale and misalignment errors times the angle turned through ([`attitude_from_window`]).
+fn window_own_covariance(a: &InMotionAttitude, noise: &ProcessNoise) -> Mat3 {
+    let sensing = gyro_sensing_sigma(noise);
+    let white = noise.gyro_white.norm_squared() / 3.0 * a.imu_s;
+    a.p_att_measured + Mat3::identity() * ((sensing * a.turned_rad).powi(2) + white)
 }
 
 /// The σ of the gyros' scale and misalignment errors together, per unit of angle turned
@@ -349,9 +360,11 @@ impl Navigator {
     /// After a fix is fused: a yaw whose σ has outgrown [`in_motion::REALIGN_ABOVE_RAD`] (the
     /// gyro bias, not known in motion, walked it away while nothing observed it: straight and
     /// steady) is found again by velocity matching, from samples corrected with the filter's
-    /// sensor errors, once that halves its σ; it replaces the filter's, with its covariance
-    /// against every state (counted). The linear corrections a large yaw error would receive
-    /// once a turn makes it observable would spread it into every correlated state.
+    /// sensor errors, once that halves its σ, and fused as a measurement of the filter's yaw
+    /// ([`Self::window_yaw_measurement`], counted). Measured directly, the yaw is corrected
+    /// linearly at any size; the corrections a large yaw error would receive through the
+    /// velocity once a turn makes it observable are not linear in it, and would spread it into
+    /// every correlated state.
     pub(in crate::nav) fn realign_unsure_yaw(&mut self, fix: &GnssFix) {
         if self.replaying {
             return;
@@ -365,14 +378,40 @@ impl Navigator {
         }
         self.feed_yaw_gsf(fix);
         let Some(a) = self.motion_window_fix(fix, self.course(fix)) else { return };
-        let Some((p_att, cross)) = self.core.filter.as_ref().and_then(|f| self.window_against(&a, f.covariance(), sigma_yaw / 2.0)) else { return };
-        let mut row = cross.row(2).transpose();
-        row[ATT.start + 2] = p_att[(2, 2)];
+        if self.core.filter.as_ref().and_then(|f| self.window_against(&a, f.covariance(), sigma_yaw / 2.0)).is_none() {
+            return;
+        }
+        let m = self.window_yaw_measurement(&a);
         let f = self.core.filter.as_mut().expect("checked above");
-        f.replace_yaw(Euler::from_q_nb(&a.q_nb).yaw_rad, &row);
+        f.update(&m, None);
         // The window that gave it is used up: the next opens at the next fix.
         self.motion = None;
         self.counters.yaw_realignments += 1;
+    }
+
+    /// The window's yaw as a measurement of the filter's (module docs of [`super::in_motion`]
+    /// for the window): y = ψ_window − ψ̂ = φ_D − J_ψ δx − n, with J_ψ the window's yaw row of
+    /// ∂φ/∂δx ([`window_jacobian`]: it integrated samples corrected with the filter's sensor
+    /// errors) and n its own noise, R = var n ([`window_own_covariance`]). Fused, not put in
+    /// place of the filter's yaw: the difference between the two is what the gyro bias did
+    /// since the last yaw the filter knew, and a replacement threw it away (ICM-42688-P joined
+    /// at 200 s, seed 21: a 0.29 °/s z-bias error held with σ 0.03 °/s through 7 replacements,
+    /// 44° of yaw error and 480 m in a 60 s outage). The yaw error is a rotation about n's down
+    /// axis, so the measurement is linear in it at any size.
+    fn window_yaw_measurement(&self, a: &InMotionAttitude) -> crate::eskf::measurement::Linearized<1> {
+        let f = self.core.filter.as_ref().expect("a filter to realign");
+        let noise = self.in_motion_noise(a);
+        let mut h = nalgebra::SMatrix::<f64, 1, N>::zeros();
+        h.copy_from(&(-window_jacobian(a).row(2)));
+        h[(0, ATT.start + 2)] += 1.0;
+        let turn = Euler::from_q_nb(&a.q_nb).yaw_rad - Euler::from_q_nb(&f.nominal().nav.q_nb).yaw_rad;
+        let innovation = (turn + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
+        crate::eskf::measurement::Linearized {
+            kind: crate::eskf::MeasurementKind::Heading,
+            innovation: nalgebra::SVector::<f64, 1>::new(innovation),
+            h,
+            r: nalgebra::SMatrix::<f64, 1, 1>::new(window_own_covariance(a, &noise)[(2, 2)]),
+        }
     }
 
     /// A fix for the bank of yaw EKFs ([`super::yaw_gsf`]), opened at the first fix with a
