@@ -562,6 +562,30 @@ impl ErrorStateFilter {
         Some(stats)
     }
 
+    /// Replace the yaw with one determined apart from the filter (velocity matching): the
+    /// attitude turned about the navigation frame's down axis to `yaw_rad`, which leaves roll
+    /// and pitch as they are; `cross` is the new yaw error's covariance with every state (its
+    /// own variance at the yaw's index). The old yaw error is forgotten: for a yaw that holds
+    /// the information the filter already has (the Gaussian sum of yaw EKFs, run on the same
+    /// fixes), which a measurement update would count twice.
+    pub fn replace_yaw(&mut self, yaw_rad: f64, cross: &SVector<f64, N>) {
+        self.flush_covariance();
+        let turn = yaw_rad - crate::attitude::Euler::from_q_nb(&self.nominal.nav.q_nb).yaw_rad;
+        self.nominal.nav.q_nb = crate::attitude::exp_rotation_vector(&Vec3::new(0.0, 0.0, turn)) * self.nominal.nav.q_nb;
+        self.strapdown.set_state(self.nominal.nav);
+        let i = ATT.start + 2;
+        for j in 0..N {
+            self.p[(i, j)] = cross[j];
+            self.p[(j, i)] = cross[j];
+        }
+        // The new yaw is the body's: the triad's is it less ρ's yaw (module docs).
+        let c = *self.nominal.nav.q_nb.to_rotation_matrix().matrix();
+        let c_sigma = c * crate::Mat3::from_diagonal(&self.mounting.var_b);
+        self.p[(i, i)] += (c_sigma * c.transpose())[(2, 2)];
+        self.mounting.cross.set_row(i, &(-c_sigma.row(2)));
+        constrain_gyro_misalignment(&mut self.p, &mut self.mounting.cross, &mut self.nominal);
+    }
+
     /// Replace blocks of the nominal state and their covariance (a controlled reset): the
     /// given states get the given variances and lose their correlations with all others.
     pub fn reset(&mut self, nominal: Nominal, states_and_variances: &[(usize, f64)]) {

@@ -364,7 +364,10 @@ impl Navigator {
     /// ([`Self::window_yaw_measurement`], counted). Measured directly, the yaw is corrected
     /// linearly at any size; the corrections a large yaw error would receive through the
     /// velocity once a turn makes it observable are not linear in it, and would spread it into
-    /// every correlated state.
+    /// every correlated state. A window whose yaw prior was the Gaussian sum of yaw EKFs
+    /// replaces the filter's yaw instead: the bank ran on the fixes the filter fused, so its
+    /// yaw is not a measurement independent of the filter (fused, the multirotor joined at
+    /// 100 s, ICM-42688-P: position / velocity NEES 2.04 / 2.30 against 1.19 / 1.26).
     pub(in crate::nav) fn realign_unsure_yaw(&mut self, fix: &GnssFix) {
         if self.replaying {
             return;
@@ -378,12 +381,18 @@ impl Navigator {
         }
         self.feed_yaw_gsf(fix);
         let Some(a) = self.motion_window_fix(fix, self.course(fix)) else { return };
-        if self.core.filter.as_ref().and_then(|f| self.window_against(&a, f.covariance(), sigma_yaw / 2.0)).is_none() {
-            return;
+        let Some((p_att, cross)) = self.core.filter.as_ref().and_then(|f| self.window_against(&a, f.covariance(), sigma_yaw / 2.0)) else { return };
+        if a.prior_from_manoeuvres {
+            // The bank's yaw is made of the fixes the filter fused: it replaces the filter's.
+            let mut row = cross.row(2).transpose();
+            row[ATT.start + 2] = p_att[(2, 2)];
+            let f = self.core.filter.as_mut().expect("checked above");
+            f.replace_yaw(Euler::from_q_nb(&a.q_nb).yaw_rad, &row);
+        } else {
+            let m = self.window_yaw_measurement(&a);
+            let f = self.core.filter.as_mut().expect("checked above");
+            f.update(&m, None);
         }
-        let m = self.window_yaw_measurement(&a);
-        let f = self.core.filter.as_mut().expect("checked above");
-        f.update(&m, None);
         // The window that gave it is used up: the next opens at the next fix.
         self.motion = None;
         self.counters.yaw_realignments += 1;
