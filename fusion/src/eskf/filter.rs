@@ -32,10 +32,12 @@
 //! (Simon 2010, "Kalman filtering with state constraints", eq. 15: P ← T P Tᵀ, T averaging the
 //! pair), its attitude is the gyro triad's, and the body's attitude differs from it by ρ:
 //! φ_body = φ + c_nb ρ. ρ is a Schmidt consider parameter (Simon 2006, §7.5): it enters no
-//! dynamics and no measurement and is never corrected, but its covariance with the state,
-//! C = Cov(δx, ρ), is carried (C ← Φ C in the propagation, C ← (I − K H) C in an update, the
-//! resets' Jacobians on its rows), so what the filter learns of its own attitude is learnt of
-//! ρ's effect on the body's. Its prior var((m_ij − m_ji)/2) comes from the initial covariance's
+//! dynamics and is never corrected, but its covariance with the state, C = Cov(δx, ρ), is
+//! carried (C ← Φ C in the propagation, C ← (I − K H) C − K H_ρ Σ_ρ in an update, the resets'
+//! Jacobians on its rows), and a measurement sees the body's attitude, H_ρ = H_φ c_nb (the
+//! non-holonomic constraint, the lever arm, a yaw found in motion): what the filter learns of
+//! its own attitude is learnt of ρ's effect on the body's, and what a measurement in the body's
+//! axes tells of ρ is kept. Its prior var((m_ij − m_ji)/2) comes from the initial covariance's
 //! misalignment pairs; the initial attitude covariance is the body's (what an alignment
 //! measures), so the triad's is P₀ + c Σ_ρ cᵀ with C_φ = −c Σ_ρ. The body's attitude
 //! covariance is [`ErrorStateFilter::attitude_covariance_n`].
@@ -294,6 +296,12 @@ impl ErrorStateFilter {
         self.p.fixed_view::<3, 3>(ATT.start, ATT.start) + c * crate::Mat3::from_diagonal(&self.mounting.var_b) * c.transpose() + cross_n + cross_n.transpose()
     }
 
+    /// Σ_ρ (diagonal, body axes) and C = Cov(δx, ρ) (module docs), for the tests.
+    #[cfg(test)]
+    pub(super) fn mounting_parts(&self) -> (Vec3, SMatrix<f64, N, 3>) {
+        (self.mounting.var_b, self.mounting.cross)
+    }
+
     /// σ of the body's attitude error about n's axes (rad): √diag of
     /// [`Self::attitude_covariance_n`].
     pub fn sigma_attitude_n(&self) -> Vec3 {
@@ -509,11 +517,22 @@ impl ErrorStateFilter {
         self.symmetrize();
     }
 
-    /// The innovation statistics of a measurement without applying it.
-    pub fn evaluate<const M: usize>(&mut self, m: &Linearized<M>) -> Option<(SMatrix<f64, N, M>, SMatrix<f64, M, M>, UpdateStats<M>)> {
+    /// ∂h/∂ρ of a measurement: what it sees of the attitude is the body's, φ + c_nb ρ (module
+    /// docs), so H_ρ = H_φ c_nb.
+    fn h_rho<const M: usize>(&self, m: &Linearized<M>) -> SMatrix<f64, M, 3> {
+        m.h.fixed_columns::<3>(ATT.start) * self.nominal.nav.q_nb.to_rotation_matrix().matrix()
+    }
+
+    /// The innovation statistics of a measurement without applying it, with Cov(δx, z) and S.
+    /// With the consider parameter ρ (module docs; Simon 2006, §7.5): Cov(δx, z) = P Hᵀ + C H_ρᵀ
+    /// and S = H P Hᵀ + H C H_ρᵀ + H_ρ Cᵀ Hᵀ + H_ρ Σ_ρ H_ρᵀ + R.
+    #[allow(clippy::type_complexity)]
+    pub fn evaluate<const M: usize>(&mut self, m: &Linearized<M>) -> Option<(SMatrix<f64, N, M>, SMatrix<f64, M, M>, SMatrix<f64, M, M>, UpdateStats<M>)> {
         self.flush_covariance();
-        let pht = p_ht(&self.p, &m.h);
-        let s = m.h * pht + m.r;
+        let h_rho = self.h_rho(m);
+        let pht = p_ht(&self.p, &m.h) + self.mounting.cross * h_rho.transpose();
+        let hc = m.h * self.mounting.cross;
+        let s = m.h * pht + h_rho * (hc.transpose() + crate::Mat3::from_diagonal(&self.mounting.var_b) * h_rho.transpose()) + m.r;
         let s_inv = s.try_inverse()?;
         let nis = (m.innovation.transpose() * s_inv * m.innovation)[(0, 0)];
         if !nis.is_finite() {
@@ -522,14 +541,14 @@ impl ErrorStateFilter {
         let innovation_sigma = s.diagonal().map(|v| v.max(0.0).sqrt());
         // S is symmetric positive definite: ln det S = 2 Σ ln Lᵢᵢ of its Cholesky factor.
         let ln_det_s = s.cholesky().map_or(f64::NAN, |c| 2.0 * c.l_dirty().diagonal().iter().map(|d| d.ln()).sum::<f64>());
-        Some((pht, s_inv, UpdateStats { innovation: m.innovation, innovation_sigma, nis, ln_det_s, applied: false }))
+        Some((pht, s, s_inv, UpdateStats { innovation: m.innovation, innovation_sigma, nis, ln_det_s, applied: false }))
     }
 
     /// Fuse a measurement unless its NIS exceeds `gate` (when given). Joseph-form covariance
     /// update and closed-loop feedback (module docs). Returns the statistics either way, or
     /// `None` when S is singular or the innovation not finite (nothing is changed then).
     pub fn update<const M: usize>(&mut self, m: &Linearized<M>, gate: Option<f64>) -> Option<UpdateStats<M>> {
-        let (pht, s_inv, mut stats) = self.evaluate(m)?;
+        let (pht, s, s_inv, mut stats) = self.evaluate(m)?;
         if gate.is_some_and(|g| stats.nis > g) {
             return Some(stats);
         }
@@ -545,12 +564,13 @@ impl ErrorStateFilter {
         let dx = k * m.innovation;
         // Joseph form expanded: (I − KH)P(I − KH)ᵀ + KRKᵀ = P − K(HP) − (PHᵀ)Kᵀ + K S Kᵀ with
         // S = HPHᵀ + R — the same matrix for any gain K, in O(N²M) instead of two N³ products.
-        let s = m.h * pht + m.r;
+        // With ρ considered, PHᵀ is Cov(δx, z) and S the full innovation covariance
+        // ([`Self::evaluate`]): the same expansion holds.
         joseph_expanded(&mut self.p, &k, &pht, &s);
         self.symmetrize();
-        // C ← (I − K H) C: ρ's own row of K is zero (it is considered, not estimated).
-        let hc = m.h * self.mounting.cross;
-        self.mounting.cross -= k * hc;
+        // C ← (I − K H) C − K H_ρ Σ_ρ: ρ's own row of K is zero (considered, not estimated).
+        let correction = m.h * self.mounting.cross + self.h_rho(m) * crate::Mat3::from_diagonal(&self.mounting.var_b);
+        self.mounting.cross -= k * correction;
         self.nominal.inject(&dx);
         let dphi = super::state::block(&dx, ATT);
         reset_attitude_origin(&mut self.p, &dphi);

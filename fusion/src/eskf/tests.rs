@@ -191,8 +191,16 @@ fn covariance_helpers_match_the_textbook_forms() {
     assert!((c - a * b.transpose()).norm() < 1e-9);
 
     let x = maneuvering_nominal();
-    let p0: [f64; N] = std::array::from_fn(|i| 0.01 + i as f64 * 1e-3);
-    let mut f = ErrorStateFilter::new(x, &p0, noise(), 1);
+    // The gyro misalignment pairs fully correlated: no rotation of the triad against the body
+    // (Σ_ρ = 0), so the plain Joseph form is the textbook's; the consider form has its own test.
+    let mut p0 = Square::from_diagonal(&super::state::ErrorVector::from_fn(|i, _| 0.01 + i as f64 * 1e-3));
+    for k in 0..3 {
+        let (u, l) = (super::state::MGU.start + k, super::state::MGL.start + k);
+        let v = p0[(u, u)];
+        (p0[(l, l)], p0[(u, l)], p0[(l, u)]) = (v, v, v);
+    }
+    let mut f = ErrorStateFilter::with_covariance(x, p0, noise(), 1);
+    assert_eq!(f.mounting_parts().0, Vec3::zeros());
     let m = GnssPosition { position: x.position_at(&Vec3::zeros()), sigma_n_m: Vec3::new(1.0, 2.0, 3.0), lever_b_m: Vec3::new(0.3, 0.1, -0.5) }.linearize(&x);
     let p = *f.covariance();
     let s = m.h * p * m.h.transpose() + m.r;
@@ -209,6 +217,55 @@ fn covariance_helpers_match_the_textbook_forms() {
     assert!((f.covariance() - textbook).norm() < 1e-12, "{}", (f.covariance() - textbook).norm());
     // ln det S from the Cholesky factor against nalgebra's LU determinant.
     assert!((stats.ln_det_s - s.determinant().ln()).abs() < 1e-12, "{} vs {}", stats.ln_det_s, s.determinant().ln());
+}
+
+/// With the gyro triad's rotation ρ a consider parameter (`filter` module docs), an update is
+/// the Schmidt–Kalman filter's on the state augmented with ρ (Simon 2006, §7.5): P_aug =
+/// [[P, C], [Cᵀ, Σ_ρ]], H_aug = [H, H_φ c_nb], K_aug = [K; 0] with K = (P Hᵀ + C H_ρᵀ) S⁻¹,
+/// P_aug ← (I − K_aug H_aug) P_aug (·)ᵀ + K_aug R K_augᵀ, then the attitude origin's reset on
+/// the attitude rows. The filter's P and C after a GNSS position update with a lever arm (so H_φ
+/// is not zero) equal that, and ρ's variance is unchanged.
+#[test]
+fn the_triad_rotation_is_updated_as_a_schmidt_consider_parameter() {
+    use super::filter::ErrorStateFilter;
+    use super::state::ATT;
+    use nalgebra::DMatrix;
+    let x = maneuvering_nominal();
+    let p0: [f64; N] = std::array::from_fn(|i| 0.01 + i as f64 * 1e-3);
+    let mut f = ErrorStateFilter::new(x, &p0, noise(), 1);
+    let (var_rho, c) = f.mounting_parts();
+    assert!(var_rho.min() > 0.0, "a triad rotation to consider: {var_rho}");
+    let m = GnssPosition { position: x.position_at(&Vec3::zeros()), sigma_n_m: Vec3::new(1.0, 2.0, 3.0), lever_b_m: Vec3::new(0.3, 0.1, -0.5) }.linearize(&x);
+    let c_nb = *x.nav.q_nb.to_rotation_matrix().matrix();
+    let h_rho = m.h.fixed_columns::<3>(ATT.start) * c_nb;
+    assert!(h_rho.norm() > 1e-3, "the lever arm makes the position see the attitude");
+    let n = N + 3;
+    let mut pa = DMatrix::<f64>::zeros(n, n);
+    pa.view_mut((0, 0), (N, N)).copy_from(f.covariance());
+    pa.view_mut((0, N), (N, 3)).copy_from(&c);
+    pa.view_mut((N, 0), (3, N)).copy_from(&c.transpose());
+    pa.view_mut((N, N), (3, 3)).copy_from(&crate::Mat3::from_diagonal(&var_rho));
+    let mut ha = DMatrix::<f64>::zeros(3, n);
+    ha.view_mut((0, 0), (3, N)).copy_from(&m.h);
+    ha.view_mut((0, N), (3, 3)).copy_from(&h_rho);
+    let r = DMatrix::from_fn(3, 3, |i, j| m.r[(i, j)]);
+    let s = &ha * &pa * ha.transpose() + &r;
+    let mut k = &pa * ha.transpose() * s.clone().try_inverse().unwrap();
+    k.view_mut((N, 0), (3, 3)).fill(0.0);
+    let a = DMatrix::<f64>::identity(n, n) - &k * &ha;
+    let mut textbook = &a * &pa * a.transpose() + &k * &r * k.transpose();
+    let y = DMatrix::from_fn(3, 1, |i, _| m.innovation[i]);
+    let dx = &k * y;
+    let dphi = Vec3::new(dx[ATT.start], dx[ATT.start + 1], dx[ATT.start + 2]);
+    let mut g = DMatrix::<f64>::identity(n, n);
+    g.view_mut((ATT.start, ATT.start), (3, 3)).copy_from(&super::filter::attitude_reset_jacobian(&dphi));
+    textbook = &g * textbook * g.transpose();
+    f.update(&m, None).unwrap();
+    let (var_after, c_after) = f.mounting_parts();
+    let p_err = (DMatrix::from_fn(N, N, |i, j| f.covariance()[(i, j)]) - textbook.view((0, 0), (N, N))).norm();
+    let c_err = (DMatrix::from_fn(N, 3, |i, j| c_after[(i, j)]) - textbook.view((0, N), (N, 3))).norm();
+    assert!(p_err < 1e-12 && c_err < 1e-12, "P off by {p_err}, C by {c_err}");
+    assert_eq!(var_after, var_rho);
 }
 
 /// Q_c per body axis: c_nb diag(σ²) c_nbᵀ in the δv and φ blocks (a yaw of 90° puts the body
