@@ -584,25 +584,30 @@ impl ErrorStateFilter {
 
     /// Replace the yaw with one determined apart from the filter (velocity matching): the
     /// attitude turned about the navigation frame's down axis to `yaw_rad`, which leaves roll
-    /// and pitch as they are; `cross` is the new yaw error's covariance with every state (its
-    /// own variance at the yaw's index). The old yaw error is forgotten: for a yaw that holds
-    /// the information the filter already has (the Gaussian sum of yaw EKFs, run on the same
-    /// fixes), which a measurement update would count twice.
-    pub fn replace_yaw(&mut self, yaw_rad: f64, cross: &SVector<f64, N>) {
+    /// and pitch as they are. The new yaw is the body's, with error e = J δx + n: `j` its
+    /// Jacobian on the sensor-error states (none on the attitude), `r` = var n. The triad's yaw
+    /// error is e − (c_nb ρ)_D (module docs), so its row of P is J P − c₂ Cᵀ, its variance
+    /// J P Jᵀ + r − 2 c₂ (J C)ᵀ + c₂ Σ_ρ c₂ᵀ and its row of C is J C − c₂ Σ_ρ (c₂ the down row of
+    /// c_nb). The old yaw error is forgotten: for a yaw that holds the information the filter
+    /// already has (the Gaussian sum of yaw EKFs, run on the same fixes), which a measurement
+    /// update would count twice.
+    pub fn replace_yaw(&mut self, yaw_rad: f64, j: &SMatrix<f64, 1, N>, r: f64) {
         self.flush_covariance();
         let turn = yaw_rad - crate::attitude::Euler::from_q_nb(&self.nominal.nav.q_nb).yaw_rad;
         self.nominal.nav.q_nb = crate::attitude::exp_rotation_vector(&Vec3::new(0.0, 0.0, turn)) * self.nominal.nav.q_nb;
         self.strapdown.set_state(self.nominal.nav);
         let i = ATT.start + 2;
-        for j in 0..N {
-            self.p[(i, j)] = cross[j];
-            self.p[(j, i)] = cross[j];
+        let c2 = self.nominal.nav.q_nb.to_rotation_matrix().matrix().row(2).into_owned();
+        let sigma = crate::Mat3::from_diagonal(&self.mounting.var_b);
+        let jc = j * self.mounting.cross;
+        let row = j * *self.p - c2 * self.mounting.cross.transpose();
+        let var = (j * *self.p * j.transpose())[(0, 0)] + r - 2.0 * (c2 * jc.transpose())[(0, 0)] + (c2 * sigma * c2.transpose())[(0, 0)];
+        for k in 0..N {
+            self.p[(i, k)] = row[k];
+            self.p[(k, i)] = row[k];
         }
-        // The new yaw is the body's: the triad's is it less ρ's yaw (module docs).
-        let c = *self.nominal.nav.q_nb.to_rotation_matrix().matrix();
-        let c_sigma = c * crate::Mat3::from_diagonal(&self.mounting.var_b);
-        self.p[(i, i)] += (c_sigma * c.transpose())[(2, 2)];
-        self.mounting.cross.set_row(i, &(-c_sigma.row(2)));
+        self.p[(i, i)] = var;
+        self.mounting.cross.set_row(i, &(jc - c2 * sigma));
         constrain_gyro_misalignment(&mut self.p, &mut self.mounting.cross, &mut self.nominal);
     }
 

@@ -381,13 +381,14 @@ impl Navigator {
         }
         self.feed_yaw_gsf(fix);
         let Some(a) = self.motion_window_fix(fix, self.course(fix)) else { return };
-        let Some((p_att, cross)) = self.core.filter.as_ref().and_then(|f| self.window_against(&a, f.covariance(), sigma_yaw / 2.0)) else { return };
+        if self.core.filter.as_ref().and_then(|f| self.window_against(&a, f.covariance(), sigma_yaw / 2.0)).is_none() {
+            return;
+        }
         if a.prior_from_manoeuvres {
             // The bank's yaw is made of the fixes the filter fused: it replaces the filter's.
-            let mut row = cross.row(2).transpose();
-            row[ATT.start + 2] = p_att[(2, 2)];
+            let (j, own) = (window_jacobian(&a).row(2).into_owned(), window_own_covariance(&a, &self.in_motion_noise(&a)));
             let f = self.core.filter.as_mut().expect("checked above");
-            f.replace_yaw(Euler::from_q_nb(&a.q_nb).yaw_rad, &row);
+            f.replace_yaw(Euler::from_q_nb(&a.q_nb).yaw_rad, &j, own[(2, 2)]);
         } else {
             let m = self.window_yaw_measurement(&a);
             let f = self.core.filter.as_mut().expect("checked above");
