@@ -90,6 +90,16 @@ impl Euler {
     }
 }
 
+/// An angle into (−π, π] (rad).
+pub fn wrap_angle(a: f64) -> f64 {
+    let w = a.rem_euclid(std::f64::consts::TAU);
+    if w > std::f64::consts::PI {
+        w - std::f64::consts::TAU
+    } else {
+        w
+    }
+}
+
 /// The skew-symmetric (cross-product) matrix `[v×]`, so that `[v×] w = v × w`.
 pub fn skew(v: &Vec3) -> Mat3 {
     Mat3::new(0.0, -v.z, v.y, v.z, 0.0, -v.x, -v.y, v.x, 0.0)

@@ -277,7 +277,7 @@ fn course_rates(gnss: &[(f64, Vec3)], min_speed: f64) -> Vec<CourseRate> {
             continue;
         }
         let course = |v: Vec3| v.y.atan2(v.x);
-        let change = wrap(course(v2) - course(v0));
+        let change = crate::attitude::wrap_angle(course(v2) - course(v0));
         let (t_before_s, t_after_s) = (gnss[k - 1].0, gnss[k + 1].0);
         let rate_rad_per_s = change / (t_after_s - t_before_s);
         // A non-finite position or time makes a non-finite rate: that epoch is left out.
@@ -288,15 +288,6 @@ fn course_rates(gnss: &[(f64, Vec3)], min_speed: f64) -> Vec<CourseRate> {
     out
 }
 
-/// An angle into (−π, π].
-fn wrap(a: f64) -> f64 {
-    let w = a.rem_euclid(std::f64::consts::TAU);
-    if w > std::f64::consts::PI {
-        w - std::f64::consts::TAU
-    } else {
-        w
-    }
-}
 
 /// RMS of (course rate − gyro heading change rate) about its mean, for offset `tau`, and the
 /// epochs it covers.

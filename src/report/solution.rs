@@ -153,15 +153,14 @@ fn record(filter: &ErrorStateFilter) -> Record {
         }
     }
     let sigmas = [(POS, 1.0), (VEL, 1.0), (ATT, RAD_TO_DEG), (BG, 1.0 / units::DEG_PER_H), (BA, 1.0 / MILLI_GAL), (SG, 1e6), (SA, 1e6)];
+    // The attitude's is the body's, with the gyro triad's unlearnable rotation
+    // (ErrorStateFilter docs).
+    let sigma_att = filter.sigma_attitude_n();
     for (k, (block, scale)) in sigmas.into_iter().enumerate() {
         for i in 0..3 {
-            r[22 + 3 * k + i] = filter.sigma(block.start + i) * scale;
+            let sigma = if block == ATT { sigma_att[i] } else { filter.sigma(block.start + i) };
+            r[22 + 3 * k + i] = sigma * scale;
         }
-    }
-    // The body's attitude σ, with the gyro triad's unlearnable rotation (ErrorStateFilter docs).
-    let att = filter.sigma_attitude_n();
-    for i in 0..3 {
-        r[22 + 3 * 2 + i] = att[i] * RAD_TO_DEG;
     }
     r
 }

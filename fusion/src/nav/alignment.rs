@@ -411,11 +411,9 @@ impl Navigator {
     fn window_yaw_measurement(&self, a: &InMotionAttitude) -> crate::eskf::measurement::Linearized<1> {
         let f = self.core.filter.as_ref().expect("a filter to realign");
         let noise = self.in_motion_noise(a);
-        let mut h = nalgebra::SMatrix::<f64, 1, N>::zeros();
-        h.copy_from(&(-window_jacobian(a).row(2)));
+        let mut h: nalgebra::SMatrix<f64, 1, N> = -window_jacobian(a).row(2);
         h[(0, ATT.start + 2)] += 1.0;
-        let turn = Euler::from_q_nb(&a.q_nb).yaw_rad - Euler::from_q_nb(&f.nominal().nav.q_nb).yaw_rad;
-        let innovation = (turn + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
+        let innovation = crate::attitude::wrap_angle(Euler::from_q_nb(&a.q_nb).yaw_rad - Euler::from_q_nb(&f.nominal().nav.q_nb).yaw_rad);
         crate::eskf::measurement::Linearized {
             kind: crate::eskf::MeasurementKind::Heading,
             innovation: nalgebra::SVector::<f64, 1>::new(innovation),
