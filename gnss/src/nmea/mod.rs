@@ -9,7 +9,8 @@
 //! - position, fix quality, satellites, HDOP from GGA (required); ellipsoidal height =
 //!   GGA altitude (MSL) + geoid separation;
 //! - time of validity: the UTC time with the date of the latest RMC, to GPS time of week with
-//!   [`crate::time::GPS_UTC_LEAP_S`]; an epoch before any RMC date is refused (no GPS time);
+//!   the leap seconds of its date ([`crate::time::gps_minus_utc_s`]); an epoch before any RMC
+//!   date is refused (no GPS time);
 //! - σ: GST's latitude/longitude/altitude 1σ when present; otherwise σ_N = σ_E = HDOP·U/√2
 //!   and σ_D = 2·HDOP·U/√2 with a user-range error U by fix type ([`uere_m`]) — the usual
 //!   DOP approximation, documented so the filter's tuning can account for it;
@@ -20,7 +21,7 @@
 //! (dead reckoning), 7 (manual) and 8 (simulation) are not measured fixes and are refused.
 
 use crate::fix::{FixError, FixType, GnssFix, ReadStats, ReportedAccuracy, Velocity};
-use crate::time::{GpsTime, GPS_UTC_LEAP_S};
+use crate::time::{gps_minus_utc_at_gpst_s, GpsTime};
 use chrono::{Datelike, NaiveDate, NaiveTime, Timelike};
 use gins_fusion::earth::Geodetic;
 use gins_fusion::Vec3;
@@ -297,10 +298,12 @@ impl NmeaReader {
 
 /// NMEA sentences (GGA, RMC, GST, each with its checksum and CRLF) that describe a fix — for
 /// tests, benchmarks and simulated receivers that speak NMEA. The fix's GPS time becomes UTC
-/// with [`GPS_UTC_LEAP_S`]; the height is written as MSL altitude with zero geoid separation.
+/// with the leap seconds in force then ([`gps_minus_utc_at_gpst_s`]); the height is written as
+/// MSL altitude with zero geoid separation.
 pub fn format_epoch(fix: &GnssFix, talker: &str) -> String {
     let week = fix.week.unwrap_or(0);
-    let total = f64::from(week) * crate::time::SECONDS_PER_WEEK + fix.t_s - GPS_UTC_LEAP_S;
+    let gpst = f64::from(week) * crate::time::SECONDS_PER_WEEK + fix.t_s;
+    let total = gpst - gps_minus_utc_at_gpst_s(gpst);
     let days = (total / 86_400.0).floor();
     let sod = total - days * 86_400.0;
     let date = NaiveDate::from_ymd_opt(1980, 1, 6).and_then(|d| d.checked_add_days(chrono::Days::new(days as u64)));
@@ -431,6 +434,22 @@ mod tests {
         assert_eq!(ok.len(), 2);
         let v = ok[1].velocity.unwrap().v_eb_n_m_per_s;
         assert!(v.x.abs() < 1e-3 && (v.y - 2.0).abs() < 1e-3, "{v:?}");
+    }
+
+    #[test]
+    fn a_utc_log_takes_the_leap_seconds_of_its_date() {
+        // A receiver's own sentences at 12:00:00 UTC on three dates: GPST is UTC + 16 s in
+        // March 2015, + 17 s in July 2016, + 18 s in 2018 (IERS Bulletin C).
+        let sentence = |body: &str| format!("${body}*{:02X}\r\n", sentence::checksum(body));
+        for (ddmmyy, (y, m, d), leap) in [("100315", (2015, 3, 10), 16.0), ("150716", (2016, 7, 15), 17.0), ("020518", (2018, 5, 2), 18.0)] {
+            let text = sentence("GPGGA,120000.00,5411.0000,N,03736.0000,E,1,09,0.9,200.0,M,14.0,M,,")
+                + &sentence(&format!("GPRMC,120000.00,A,5411.0000,N,03736.0000,E,0.0,0.0,{ddmmyy},,,A"));
+            let (ok, err) = read_all(&text);
+            assert!(err.is_empty(), "{err:?}");
+            let gpst_noon = GpsTime::from_gpst(y, m, d, 43_200.0).unwrap();
+            assert_eq!(ok[0].week, Some(gpst_noon.week));
+            assert!((ok[0].t_s - gpst_noon.tow_s - leap).abs() < 1e-9, "{ddmmyy}: {} vs {}", ok[0].t_s, gpst_noon.tow_s + leap);
+        }
     }
 
     #[test]
