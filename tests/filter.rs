@@ -1,4 +1,4 @@
-//! The ESKF proven on simulated experiments (issue 4): consistency over Monte Carlo runs,
+//! The ESKF proven on simulated experiments: consistency over Monte Carlo runs,
 //! delayed fixes, outliers and reacquisition. Fixed seeds; every bound is stated where it is
 //! checked. The sensor is the consumer ICM-42688-P with the errors the filter models (biases,
 //! instability, white noise, scale factors), the receiver 5 Hz with white noise — a filter's
@@ -25,7 +25,6 @@ fn experiment(outages: Vec<(f64, f64)>) -> Experiment {
         sample_every_s: 1.0,
         fuse_at_arrival: false,
         start_s: 0.0,
-        ideal_linearization: false,
     }
 }
 
@@ -68,7 +67,7 @@ fn assert_consistent(label: &str, report: &gins::eval::experiment::Report) {
 /// The same 30 runs with every error of catalog part `name` the simulator knows —
 /// misalignment (which the filter estimates), nonlinearity, quantization and bandwidth (which
 /// it does not, beyond measuring the white noise at its rest) — inside the same bounds; one
-/// test per part of issue 19's bar (the consumer ICM-42688-P and BMI088, the industrial
+/// test per class of part (the consumer ICM-42688-P and BMI088, the industrial
 /// ADIS16465), so that they run in parallel.
 fn thirty_runs_with_every_sensor_error(name: &str) {
     let mut x = experiment(OUTAGES.to_vec());

@@ -65,12 +65,6 @@ pub struct Args {
     /// Print the report as one JSON object.
     #[arg(long)]
     pub json: bool,
-    /// A consistency experiment, not navigation: the filter's F couples the attitude error into
-    /// the velocity with the simulator's true specific force instead of the estimated one (a
-    /// partial "ideal EKF"), to tell the first-order linearization's error from the model's.
-    /// Without `--latency`.
-    #[arg(long)]
-    pub ideal_linearization: bool,
 }
 
 /// The receiver noise of `gins sim --receiver`.
@@ -116,7 +110,6 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     };
     receiver.validate()?;
     // A rewind replays samples for which the truth was set once only.
-    anyhow::ensure!(!(args.ideal_linearization && args.latency > 0.0), "--ideal-linearization: only without --latency (a late fix's rewind would replay samples without their truth)");
     anyhow::ensure!(args.start_s.is_finite() && (0.0..scenario.duration_s()).contains(&args.start_s), "--start-s {}: must be in 0..{} s (the scenario)", args.start_s, scenario.duration_s());
     let mut settings = match &args.navigator {
         Some(path) => crate::config::load_navigator_settings(path)?,
@@ -138,7 +131,6 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         sample_every_s: 1.0,
         fuse_at_arrival: false,
         start_s: args.start_s,
-        ideal_linearization: args.ideal_linearization,
     };
     let started = std::time::Instant::now();
     let show_progress = !args.json && args.runs > 1;

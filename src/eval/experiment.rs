@@ -2,7 +2,7 @@
 //! receiver with outages (and latency) → navigator, scored against the truth. One run is
 //! [`run_once`]; [`monte_carlo`] repeats it over seeds and aggregates what `gins sim` reports.
 //!
-//! Scores (DESIGN.md §6):
+//! Scores:
 //! - per outage window: the maximum and final horizontal and vertical error of the coasting
 //!   solution, and the filter's predicted horizontal σ at the window's end;
 //! - consistency: NEES of position, velocity and attitude sampled at 1 Hz once navigating,
@@ -44,10 +44,6 @@ pub struct Experiment {
     /// flight. The sensor and receiver run from 0 all the same, so a run's noise is the same
     /// whatever the start; outage windows that begin before it are not scored.
     pub start_s: f64,
-    /// The ideal-EKF experiment: the filter's F couples the attitude error into the velocity
-    /// with the true specific force ([`Navigator::set_ideal_specific_force`]), to tell the
-    /// first-order linearization's error from the model's.
-    pub ideal_linearization: bool,
 }
 
 /// One sampled epoch of one run.
@@ -157,9 +153,6 @@ pub fn run_once(x: &Experiment, seed: u64) -> anyhow::Result<RunResult> {
         let observed = receiver.observe(&epoch.state);
         if epoch.state.t_s < x.start_s {
             continue;
-        }
-        if x.ideal_linearization {
-            nav.set_ideal_specific_force(epoch.imu.dv_b_m_per_s / epoch.imu.dt_s);
         }
         nav.push_imu(&measured).map_err(|e| anyhow::anyhow!("IMU sample {k}: {e}"))?;
         if let Some(f) = observed {

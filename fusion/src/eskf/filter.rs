@@ -227,9 +227,6 @@ struct Recent {
     f_ib_b: Vec3,
     /// Negative variances that rounding left on P's diagonal and that were set to zero.
     clamped_variances: u64,
-    /// The true specific force of the next sample (body, m/s²), for an ideal-EKF experiment
-    /// ([`ErrorStateFilter::set_ideal_specific_force`]); `None` in navigation.
-    ideal_f_ib_b: Option<Vec3>,
     /// Updates leave the accelerometer bias alone (while the accelerometers clip:
     /// [`ErrorStateFilter::set_accel_bias_learning`]).
     accel_bias_frozen: bool,
@@ -357,20 +354,6 @@ impl ErrorStateFilter {
         (self.noise.gyro_white, self.noise.accel_white) = (gyro_white, accel_white);
     }
 
-    /// An ideal-EKF experiment, in simulation only: the specific force that couples the attitude
-    /// error into the velocity in F (−[(ĉ_nb f)×] φ) is `f_true_b`, the truth of the next
-    /// sample, in place of the corrected estimate; set before each sample (a covariance step
-    /// uses the last one set, and forgets it). With it the velocity error obeys
-    /// δv̇ = ĉ δf + [φ×] ĉ f_true + O(φ²) exactly in δf, where the estimate's f̂ = f_true − δf
-    /// leaves out the bilinear term [φ×] ĉ δf (docs/datasets.md, "Joined in flight": the
-    /// consumer parts' in-flight overconfidence goes with it). It is a partial "ideal EKF"
-    /// (Huang, Mourikis & Roumeliotis 2010 evaluate every Jacobian at the truth to tell
-    /// linearization error from model error): the attitude stays the estimate's, since with
-    /// c_true there as well the coupling is again first order in δf.
-    pub fn set_ideal_specific_force(&mut self, f_true_b: Vec3) {
-        self.recent.ideal_f_ib_b = Some(f_true_b);
-    }
-
     /// Propagate the covariance every `samples` IMU samples from now on (pending samples are
     /// propagated first).
     pub fn set_covariance_every(&mut self, samples: u32) {
@@ -418,7 +401,6 @@ impl ErrorStateFilter {
             v_eb_n: self.nominal.nav.v_eb_n,
             c_nb: *self.nominal.nav.q_nb.to_rotation_matrix().matrix(),
             f_ib_b: self.recent.pending_dv / dt,
-            f_coupling_b: self.recent.ideal_f_ib_b.unwrap_or(self.recent.pending_dv / dt),
             omega_ib_b: self.recent.pending_dtheta / dt,
             gyro_sensing_inverse: self.nominal.gyro_sensing_inverse(),
             accel_sensing_inverse: self.nominal.accel_sensing_inverse(),

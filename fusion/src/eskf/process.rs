@@ -73,10 +73,9 @@ pub struct ProcessNoise {
     pub scale_states: bool,
     /// Gyro misalignment σ per off-diagonal element (rad): initial, and the stationary σ of a
     /// first-order GM of the scale factors' correlation time `scale_tau_s`. Misalignment is
-    /// mechanical and the simulator draws it constant, but as a random constant in the filter
-    /// it measured overconfident in attitude against truth (`gins sim --runs 10 --errors all`,
-    /// ICM-42688-P: attitude ANEES 1.60, outside 0.56–1.57); with the GM's driving noise,
-    /// 1.48. What the constant model misses is not found yet (issue 19's closing note).
+    /// mechanical and the simulator draws it constant; the GM's driving noise lets the filter
+    /// follow what a random constant in the filter would hold too tightly (the attitude NEES
+    /// against truth: docs/simulator.md).
     pub gyro_misalignment_sigma: f64,
     /// Accelerometer misalignment σ per off-diagonal element (rad): a random constant, its
     /// initial correlation with the levelled tilt set by the alignment.
@@ -162,10 +161,6 @@ pub struct LinearizationPoint {
     pub c_nb: Mat3,
     /// Corrected specific force, body (m/s²).
     pub f_ib_b: Vec3,
-    /// The specific force that couples the attitude error into the velocity, −[(c_nb f)×] φ
-    /// (body, m/s²): `f_ib_b`, or the true one in an ideal-EKF experiment
-    /// ([`super::ErrorStateFilter::set_ideal_specific_force`]).
-    pub f_coupling_b: Vec3,
     /// Corrected angular rate, body (rad/s).
     pub omega_ib_b: Vec3,
     /// The gyro correction's inverse sensing matrix S_g⁻¹ ([`super::state::Nominal::gyro_sensing_inverse`]).
@@ -209,7 +204,7 @@ pub fn system_matrix(lp: &LinearizationPoint, noise: &ProcessNoise, f: &mut Squa
     let mut gravity = Mat3::zeros();
     gravity[(2, 2)] = 2.0 * g / ((e.radii.meridian_m * e.radii.transverse_m).sqrt() + lp.h_m);
 
-    let f_n = lp.c_nb * lp.f_coupling_b;
+    let f_n = lp.c_nb * lp.f_ib_b;
     let sv = skew(&v);
     set_block(f, POS, POS, &f_rr);
     set_block(f, POS, VEL, &Mat3::identity());

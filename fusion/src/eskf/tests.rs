@@ -71,7 +71,6 @@ fn system_matrix_matches_the_nonlinear_mechanization() {
         v_eb_n: x.nav.v_eb_n,
         c_nb: *x.nav.q_nb.to_rotation_matrix().matrix(),
         f_ib_b: corrected.dv_b_m_per_s / dt,
-        f_coupling_b: corrected.dv_b_m_per_s / dt,
         omega_ib_b: corrected.dtheta_b_rad / dt,
         gyro_sensing_inverse: x.gyro_sensing_inverse(),
         accel_sensing_inverse: x.accel_sensing_inverse(),

@@ -588,15 +588,6 @@ impl Navigator {
         self.core.filter.as_ref()
     }
 
-    /// An ideal-EKF experiment, in simulation only: the filter's F couples the attitude error
-    /// into the velocity with the true specific force of the next sample
-    /// ([`ErrorStateFilter::set_ideal_specific_force`]). Nothing before the filter exists.
-    pub fn set_ideal_specific_force(&mut self, f_true_b: Vec3) {
-        if let Some(f) = self.core.filter.as_mut() {
-            f.set_ideal_specific_force(f_true_b);
-        }
-    }
-
     /// Feed one raw IMU sample. Refused samples leave everything unchanged and are counted.
     pub fn push_imu(&mut self, raw: &ImuSample) -> Result<(), InputError> {
         let r = self.imu(raw);
