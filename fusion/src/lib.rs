@@ -1,7 +1,8 @@
 //! # gins-fusion — the navigation math of gins
 //!
-//! Pure computation: no I/O, no async, no files. Everything the daemon and the offline tools
-//! compute about motion lives here; the root package only wires it to the outside world.
+//! Pure computation: no I/O, no async, no files. The navigation core — what the daemon, the
+//! replay and the simulator run — lives here; the paper's reproductions build on it in
+//! `gins-paper`, and the root package wires both to the outside world.
 //!
 //! ## Conventions (the one place they are written down)
 //!
@@ -42,11 +43,7 @@
 //! - [`attitude`] quaternion, DCM, Euler ψ/θ/γ, rotation vectors, Rodrigues–Hamilton parameters.
 //! - [`strapdown`] the NED mechanization on increments (paper Fig. 3).
 //! - [`imu`] sample type, sensor error model (paper Tables 1–2) and catalog specs.
-//! - [`allan`] Allan deviation and the noise terms read from it.
 //! - [`sim`] trajectories from scenario segments and their exact IMU increments.
-//! - [`budget`] the paper's error budget (Tables 3–4).
-//! - [`calibrate`] Kalman-filter calibration on a stationary base (paper §2.2).
-//! - [`rolling`] the rolling-vehicle attitude system with two skewed gyros (paper §3, eqs. 1–6).
 //! - [`gnss_fix`] the GNSS fix the filter fuses (produced by gins-gnss).
 //! - [`eskf`] the error-state Kalman filter: the algebra (state layout, propagation, measurement
 //!   models, update, gating).
@@ -54,7 +51,6 @@
 //!   stillness detector, the rewind buffer for delayed fixes, the settings schema and its
 //!   defaults, and the aiding of each source (GNSS, ZUPT, NHC) — when to fuse, apart from how.
 //! - [`stats`] normal and chi-square quantiles.
-//! - [`time_offset`] the IMU clock's offset from GNSS time, from turn rates.
 //!
 //! ## References
 //! - Groves, P. D. *Principles of GNSS, Inertial, and Multisensor Integrated Navigation
@@ -66,20 +62,15 @@
 //! - Raspopov, V. Ya., Matveev, V. V. "Strapdown attitude and navigation systems on
 //!   micromechanical sensors", Tula State University (the seed paper of gins).
 
-pub mod allan;
 pub mod attitude;
-pub mod budget;
-pub mod calibrate;
 pub mod earth;
 pub mod error;
 pub mod eskf;
 pub mod gnss_fix;
 pub mod imu;
 pub mod nav;
-pub mod rolling;
 pub mod sim;
 pub mod stats;
-pub mod time_offset;
 pub mod strapdown;
 pub mod units;
 

@@ -1,9 +1,10 @@
 //! `gins budget`: the paper's Tables 3 and 4 reproduced — by the full mechanization on a
 //! simulated stationary IMU with one error, and by the Schuler closed form — beside the
-//! paper's figures, with an explanation of where they disagree.
+//! paper's figures; at the paper's 2 minutes, where and why they disagree, worked out from the run.
 
 use crate::report::{sig, Table};
-use gins_fusion::budget::{default_site, implied_constant_error, tables, Budget, BudgetRow, PAPER_DURATION_S};
+use gins_paper::budget::{default_site, implied_constant_error, tables, Budget, BudgetRow, PAPER_DURATION_S};
+use gins_fusion::units;
 use serde::Serialize;
 
 /// Arguments of `gins budget`.
@@ -100,6 +101,54 @@ fn table(title: &str, unit: &str, rows: &[BudgetRow], paper_applies: bool) -> St
     t.render()
 }
 
+/// Why the mechanization and the paper disagree, worked out from this run's rows (the first
+/// and last of Table 3, the first of Table 4): Table 3 is the linear small-tilt model with
+/// g = 10 m/s², which the mechanization leaves at large tilt; Table 4's pairs imply another
+/// duration than the tables' 2 minutes ([`implied_constant_error`]).
+fn explanation(b: &Budget) -> [String; 2] {
+    let t = b.duration_s;
+    let (first, last) = (&b.gyro[0], &b.gyro[b.gyro.len() - 1]);
+    let eps = |row: &BudgetRow| row.magnitude * units::DEG_PER_H;
+    let linear = |row: &BudgetRow| (10.0 * eps(row) * t * t / 2.0, 10.0 * eps(row) * t.powi(3) / 6.0);
+    let (v_lin, p_lin) = linear(first);
+    let tilt_deg = (eps(last) * t).to_degrees();
+    let g = b.gravity_m_per_s2;
+    let large_angle = g * (1.0 - (eps(last) * t).cos()) / eps(last);
+    let small_angle = g * eps(last) * t * t / 2.0;
+    let accel = &b.accel[0];
+    let implied = implied_constant_error(&accel.paper);
+    [
+        format!(
+            "Table 3 is the linear small-tilt model g·ε·t²/2, g·ε·t³/6 with g = 10 m/s²: {} m/s and {} m for {} deg/h. \
+             The mechanization (g = {} m/s²) gives {} of that velocity; at {} deg/h the tilt reaches {} deg after {} s \
+             and the velocity error follows g(1 − cos εt)/ε, {} against the linear form.",
+            sig(v_lin, 3),
+            sig(p_lin, 3),
+            first.magnitude,
+            sig(g, 4),
+            percent(first.mechanized.velocity_m_per_s, v_lin),
+            last.magnitude,
+            sig(tilt_deg, 2),
+            t,
+            percent(large_angle, small_angle),
+        ),
+        format!(
+            "Table 4 does not fit {} s. A constant error b gives δv = b·t and δp = b·t²/2: {} m/s and {} m for {} g. \
+             The paper's own pair implies t = 2·δp/δv = {} s and b = δv/t = {} m/s², so its figures are {}× (velocity) \
+             and {}× (position) what {} s give.",
+            t,
+            sig(accel.mechanized.velocity_m_per_s, 3),
+            sig(accel.mechanized.position_m, 3),
+            accel.magnitude,
+            sig(implied.duration_s, 3),
+            sig(implied.error_m_per_s2, 3),
+            sig(accel.paper.velocity_m_per_s / accel.mechanized.velocity_m_per_s, 2),
+            sig(accel.paper.position_m / accel.mechanized.position_m, 2),
+            t,
+        ),
+    ]
+}
+
 /// Compute and print.
 pub fn run(args: &Args) -> anyhow::Result<()> {
     anyhow::ensure!(
@@ -127,17 +176,11 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     if !paper_applies {
         println!("\nThe paper's figures are for 120 s; the vs_paper columns apply only to --duration 120.");
     }
-    let implied = implied_constant_error(&budget.accel[0].paper);
-    println!(
-        "\nWhy they differ:\n\
-         - Table 3 is the linear small-tilt model g·ε·t²/2, g·ε·t³/6 evaluated with g = 10 m/s²: 3.49 m/s and 140 m\n  \
-           for 10 deg/h. The mechanization (true g = 9.81) gives 2 % less; at 1000 deg/h the tilt reaches 33 deg after\n  \
-           2 min and the true error follows g(1 − cos εt)/ε, 3 % below the linear closed form.\n\
-         - Table 4 does not fit 2 minutes. A constant error b gives δv = b·t and δp = b·t²/2 (Schuler changes that by\n  \
-           < 0.1 % over 2 min), i.e. 0.118 m/s and 7.1 m for 1e-4 g. The paper's own pairs imply t = 2·δp/δv = {:.0} s\n  \
-           and b = δv/t = {:.2e} m/s²: Table 4 is the same model for about 3 minutes with g = 10 m/s², so its figures\n  \
-           are 1.5× (velocity) and 2.3× (position) what 2 minutes give.",
-        implied.duration_s, implied.error_m_per_s2
-    );
+    if paper_applies {
+        println!("\nWhy they differ:");
+        for line in explanation(&budget) {
+            println!("- {line}");
+        }
+    }
     Ok(())
 }

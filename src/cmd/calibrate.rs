@@ -7,7 +7,7 @@ use crate::config::load_catalog;
 use crate::report::{sig, Table};
 use anyhow::Context;
 use gins_fusion::attitude::Euler;
-use gins_fusion::calibrate::{StationaryAttitude, StationaryCalibration};
+use gins_paper::calibrate::{StationaryAttitude, StationaryCalibration};
 use gins_fusion::earth::Geodetic;
 use gins_fusion::imu::model::ImuErrorModel;
 use gins_fusion::imu::ImuSample;
@@ -137,7 +137,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     }
     let axes = ["x", "y", "z"];
     if args.json {
-        let axis_json = |e: &[gins_fusion::calibrate::AxisEstimate; 3]| {
+        let axis_json = |e: &[gins_paper::calibrate::AxisEstimate; 3]| {
             axes.iter().zip(e).map(|(a, e)| serde_json::json!({"axis": a, "bias_estimate": e.estimate, "sigma": e.sigma, "gain": e.gain})).collect::<Vec<_>>()
         };
         let d = |i: usize| serde_json::json!({"raw_deg": raw[i].to_degrees(), "calibrated_deg": calibrated[i].to_degrees()});
@@ -187,7 +187,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
 
 /// Estimates and gain against time over the window; roll, pitch and heading drift against time
 /// after it, raw (dashed) and calibrated.
-fn plots(dir: &std::path::Path, history: &[(f64, [gins_fusion::calibrate::AxisEstimate; 3], f64)], drift: &[(f64, Vec3, Vec3)]) -> anyhow::Result<()> {
+fn plots(dir: &std::path::Path, history: &[(f64, [gins_paper::calibrate::AxisEstimate; 3], f64)], drift: &[(f64, Vec3, Vec3)]) -> anyhow::Result<()> {
     use crate::report::plot::{Plot, Series};
     std::fs::create_dir_all(dir)?;
     let colors = ["#1f5fbf", "#2e8b57", "#c0392b"];

@@ -11,12 +11,12 @@
 use crate::report::plot::{Plot, Series};
 use crate::report::{sig, Table};
 use anyhow::Context;
-use gins_fusion::calibrate::ScalarKalman;
+use gins_paper::calibrate::ScalarKalman;
 use gins_fusion::imu::model::ImuErrorModel;
 use gins_fusion::imu::spec::ImuSpec;
 use gins_fusion::imu::ImuSample;
-use gins_fusion::rolling::{resolve_command, RollingEstimator, SkewedRates};
-use gins_fusion::sim::spin::{OrthogonalAttitude, SpinScenario};
+use gins_paper::rolling::{resolve_command, RollingEstimator, SkewedRates};
+use gins_paper::spin::{OrthogonalAttitude, SpinScenario};
 use gins_fusion::Vec3;
 use std::f64::consts::PI;
 use std::path::PathBuf;

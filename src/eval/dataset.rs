@@ -13,7 +13,7 @@ use crate::input::reference::ReferenceStream;
 use anyhow::Context;
 use gins_fusion::nav::settings::NavigatorSettings;
 use gins_fusion::nav::NavigatorConfig;
-use gins_fusion::time_offset::{ClockEstimate, TimeOffsetError, TimeOffsetEstimate};
+use crate::eval::time_offset::{ClockEstimate, TimeOffsetError, TimeOffsetEstimate};
 use gins_fusion::Vec3;
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
@@ -141,8 +141,8 @@ impl Dataset {
         }
         const SEARCH_S: f64 = 1.0;
         const SEGMENT_S: f64 = 60.0;
-        let one = gins_fusion::time_offset::estimate(&imu, &gnss, SEARCH_S, MIN_SPEED_M_PER_S)?;
-        Ok((one, gins_fusion::time_offset::estimate_clock(&imu, &gnss, SEGMENT_S, SEARCH_S, MIN_SPEED_M_PER_S)))
+        let one = crate::eval::time_offset::estimate(&imu, &gnss, SEARCH_S, MIN_SPEED_M_PER_S)?;
+        Ok((one, crate::eval::time_offset::estimate_clock(&imu, &gnss, SEGMENT_S, SEARCH_S, MIN_SPEED_M_PER_S)))
     }
 
     /// The navigator's settings applied to the sensor's defaults, with the dataset's lever

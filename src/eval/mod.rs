@@ -8,6 +8,7 @@
 //! - [`attitude_drift`]: the recorded IMU's free-inertial attitude drift against the aided
 //!   solution, a measure of the data independent of the scoring.
 //! - [`peer`]: a dataset in the peer filter KF-GINS's formats, and its result scored like gins's.
+//! - [`time_offset`]: the IMU clock's offset and drift against GNSS time, from turn rates.
 
 pub mod attitude_drift;
 pub mod dataset;
@@ -15,3 +16,4 @@ pub mod experiment;
 pub mod peer;
 pub mod replay;
 pub mod score;
+pub mod time_offset;

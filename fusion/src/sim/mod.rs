@@ -20,7 +20,6 @@
 
 pub mod channel;
 pub mod scenario;
-pub mod spin;
 
 pub use scenario::{Kinematics, Scenario, ScenarioError, Segment, Trajectory, Vehicle};
 

@@ -6,8 +6,8 @@
 use gins_fusion::imu::model::ImuErrorModel;
 use gins_fusion::imu::spec::{AxisModel, ImuSpec};
 use gins_fusion::imu::ImuSample;
-use gins_fusion::rolling::{RollingEstimator, SkewedRates};
-use gins_fusion::sim::spin::SpinScenario;
+use gins_paper::rolling::{RollingEstimator, SkewedRates};
+use gins_paper::spin::SpinScenario;
 use gins_fusion::Vec3;
 use std::f64::consts::PI;
 

@@ -24,9 +24,9 @@
 //! at rest, so the accelerometer estimate is "bias plus g·tilt" — exactly what a levelled
 //! strapdown needs removed, since levelling uses the same samples.
 
-use crate::attitude::Euler;
-use crate::earth::{Geodetic, LocalEarth, OMEGA_IE_RAD_PER_S};
-use crate::Vec3;
+use gins_fusion::attitude::Euler;
+use gins_fusion::earth::{Geodetic, LocalEarth, OMEGA_IE_RAD_PER_S};
+use gins_fusion::Vec3;
 
 /// A scalar Kalman filter for one axis (module docs).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -244,7 +244,7 @@ impl StationaryCalibration {
     }
 
     /// Feed one sample (increments over dt); non-finite samples are refused.
-    pub fn push(&mut self, sample: &crate::imu::ImuSample) -> bool {
+    pub fn push(&mut self, sample: &gins_fusion::imu::ImuSample) -> bool {
         if sample.validate().is_err() {
             return false;
         }
@@ -300,8 +300,8 @@ impl StationaryCalibration {
 pub struct StationaryAttitude {
     omega_ie_n: Vec3,
     gyro_bias_rad_per_s: Vec3,
-    q0: crate::Quat,
-    q: crate::Quat,
+    q0: gins_fusion::Quat,
+    q: gins_fusion::Quat,
     previous: Option<Vec3>,
 }
 
@@ -315,26 +315,26 @@ impl StationaryAttitude {
     /// Integrate one sample: q_nb ← exp(−ω_ie Δt) ⊗ q_nb ⊗ exp(φ), φ the coning-corrected
     /// rotation vector — the strapdown's attitude update (Groves 2013 eq. 5.75; Savage 1998
     /// Part 1 eq. 31) with the Earth rate as the only navigation-frame rate.
-    pub fn push(&mut self, s: &crate::imu::ImuSample) {
-        use crate::attitude::exp_rotation_vector;
+    pub fn push(&mut self, s: &gins_fusion::imu::ImuSample) {
+        use gins_fusion::attitude::exp_rotation_vector;
         let d = s.dtheta_b_rad - self.gyro_bias_rad_per_s * s.dt_s;
-        let phi = crate::strapdown::coning_rotation_vector(&self.previous.unwrap_or(d), &d);
+        let phi = gins_fusion::strapdown::coning_rotation_vector(&self.previous.unwrap_or(d), &d);
         self.previous = Some(d);
-        self.q = crate::Quat::new_normalize((exp_rotation_vector(&(-self.omega_ie_n * s.dt_s)) * self.q * exp_rotation_vector(&phi)).into_inner());
+        self.q = gins_fusion::Quat::new_normalize((exp_rotation_vector(&(-self.omega_ie_n * s.dt_s)) * self.q * exp_rotation_vector(&phi)).into_inner());
     }
 
     /// Roll, pitch and heading drift (rad): the rotation from the initial attitude in n, split
     /// into its roll/pitch parts in the initial body axes and its heading part about down
     /// (small angles).
     pub fn drift(&self) -> Vec3 {
-        let error_n = crate::attitude::log_rotation_vector(&(self.q * self.q0.inverse()));
+        let error_n = gins_fusion::attitude::log_rotation_vector(&(self.q * self.q0.inverse()));
         let e = self.q0.to_rotation_matrix().inverse() * error_n;
         Vec3::new(e.x, e.y, error_n.z)
     }
 }
 
 /// The drift of a [`StationaryAttitude`] over all of `samples`.
-pub fn attitude_drift(samples: &[crate::imu::ImuSample], gyro_bias_rad_per_s: Vec3, site: &Geodetic, initial: Euler) -> Vec3 {
+pub fn attitude_drift(samples: &[gins_fusion::imu::ImuSample], gyro_bias_rad_per_s: Vec3, site: &Geodetic, initial: Euler) -> Vec3 {
     let mut a = StationaryAttitude::new(site, initial, gyro_bias_rad_per_s);
     samples.iter().for_each(|s| a.push(s));
     a.drift()
@@ -343,11 +343,11 @@ pub fn attitude_drift(samples: &[crate::imu::ImuSample], gyro_bias_rad_per_s: Ve
 #[cfg(test)]
 mod drift_tests {
     use super::*;
-    use crate::imu::model::ImuErrorModel;
-    use crate::imu::spec::ImuSpec;
-    use crate::imu::ImuSample;
-    use crate::sim::body_rates;
-    use crate::sim::Kinematics;
+    use gins_fusion::imu::model::ImuErrorModel;
+    use gins_fusion::imu::spec::ImuSpec;
+    use gins_fusion::imu::ImuSample;
+    use gins_fusion::sim::body_rates;
+    use gins_fusion::sim::Kinematics;
 
     /// The drift left after calibration is what the theory says: a sensor with a turn-on bias
     /// b and white noise N only, heading known, is calibrated for 60 s; over the next T = 60 s

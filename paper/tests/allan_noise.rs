@@ -6,7 +6,7 @@
 //! well inside the 10 % bound; the white part is read at τ = 0.5…5 s, where the GM
 //! contributes < 1 % of the variance.
 
-use gins_fusion::allan::{bias_instability, log_spaced_clusters, overlapping_adev, white_noise_density};
+use gins_paper::allan::{bias_instability, log_spaced_clusters, overlapping_adev, white_noise_density};
 use gins_fusion::imu::model::ImuErrorModel;
 use gins_fusion::imu::spec::Catalog;
 use gins_fusion::imu::ImuSample;

@@ -2,8 +2,8 @@
 //! constant gyro drift or accelerometer error alone, on a stationary, level IMU.
 //!
 //! Each figure is computed twice:
-//! - **mechanized**: the full nonlinear strapdown ([`crate::strapdown`]) fed with the exact
-//!   stationary increments ([`crate::sim::body_rates`]) plus the one constant error on the
+//! - **mechanized**: the full nonlinear strapdown ([`gins_fusion::strapdown`]) fed with the exact
+//!   stationary increments ([`gins_fusion::sim::body_rates`]) plus the one constant error on the
 //!   x (north-pointing) sensor, started from the true state; the horizontal position and
 //!   velocity error at the end are reported;
 //! - **analytic**: the closed-form single-channel Schuler error model
@@ -12,13 +12,13 @@
 //!   accelerometer bias b: δv = (b/ω_s) sin ω_s t, δp = (b/ω_s²)(1 − cos ω_s t);
 //!   ω_s = √(g/R). For t ≪ 84 min these are g ε t²/2, g ε t³/6 and b t, b t²/2.
 
-use crate::attitude::Euler;
-use crate::earth::{curvilinear_difference_n, Geodetic, LocalEarth};
-use crate::imu::ImuSample;
-use crate::sim::{body_rates, Kinematics};
-use crate::strapdown::{NavState, Strapdown, StrapdownConfig};
-use crate::units;
-use crate::Vec3;
+use gins_fusion::attitude::Euler;
+use gins_fusion::earth::{curvilinear_difference_n, Geodetic, LocalEarth};
+use gins_fusion::imu::ImuSample;
+use gins_fusion::sim::{body_rates, Kinematics};
+use gins_fusion::strapdown::{NavState, Strapdown, StrapdownConfig};
+use gins_fusion::units;
+use gins_fusion::Vec3;
 
 /// The paper's Table 3: gyro drift (°/h) → (position error m, velocity error m/s) after 2 min.
 pub const PAPER_TABLE_3: [(f64, f64, f64); 3] = [(10.0, 140.0, 3.5), (100.0, 1400.0, 35.0), (1000.0, 14000.0, 350.0)];
@@ -132,6 +132,8 @@ pub struct Budget {
     pub gyro: Vec<BudgetRow>,
     /// Table 4 rows.
     pub accel: Vec<BudgetRow>,
+    /// Normal gravity at the site (m/s²), which the mechanization uses.
+    pub gravity_m_per_s2: f64,
 }
 
 /// IMU rate of the mechanized runs (Hz): far above anything a stationary run needs.
@@ -165,7 +167,8 @@ pub fn tables(site: &Geodetic, duration_s: f64) -> Budget {
             }
         })
         .collect();
-    Budget { duration_s, gyro, accel }
+    let gravity_m_per_s2 = LocalEarth::at(site.lat_rad, site.h_m).g_n.z;
+    Budget { duration_s, gyro, accel, gravity_m_per_s2 }
 }
 
 #[cfg(test)]

@@ -28,7 +28,7 @@
 //! segments scatter more than their σ say (Press et al., Numerical Recipes, 3rd ed., §15.2,
 //! fitting data to a straight line).
 
-use crate::Vec3;
+use gins_fusion::Vec3;
 
 /// What was found.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -277,7 +277,7 @@ fn course_rates(gnss: &[(f64, Vec3)], min_speed: f64) -> Vec<CourseRate> {
             continue;
         }
         let course = |v: Vec3| v.y.atan2(v.x);
-        let change = crate::attitude::wrap_angle(course(v2) - course(v0));
+        let change = gins_fusion::attitude::wrap_angle(course(v2) - course(v0));
         let (t_before_s, t_after_s) = (gnss[k - 1].0, gnss[k + 1].0);
         let rate_rad_per_s = change / (t_after_s - t_before_s);
         // A non-finite position or time makes a non-finite rate: that epoch is left out.

@@ -12,7 +12,7 @@
 //! every effect measured here).
 
 use crate::rolling::{body_rates, skewed_gyro_rates};
-use crate::{Quat, Vec3};
+use gins_fusion::{Quat, Vec3};
 use serde::Deserialize;
 use std::f64::consts::PI;
 
@@ -174,19 +174,19 @@ pub struct OrthogonalAttitude {
 }
 
 /// Passive rotation matrices of the paper's sequence (module docs of [`crate::rolling`]).
-fn c_bg(yaw: f64, pitch: f64, roll: f64) -> crate::Mat3 {
+fn c_bg(yaw: f64, pitch: f64, roll: f64) -> gins_fusion::Mat3 {
     let (sy, cy) = yaw.sin_cos();
     let (sp, cp) = pitch.sin_cos();
     let (sr, cr) = roll.sin_cos();
-    let a_y = crate::Mat3::new(cy, 0.0, -sy, 0.0, 1.0, 0.0, sy, 0.0, cy);
-    let a_z = crate::Mat3::new(cp, sp, 0.0, -sp, cp, 0.0, 0.0, 0.0, 1.0);
-    let a_x = crate::Mat3::new(1.0, 0.0, 0.0, 0.0, cr, sr, 0.0, -sr, cr);
+    let a_y = gins_fusion::Mat3::new(cy, 0.0, -sy, 0.0, 1.0, 0.0, sy, 0.0, cy);
+    let a_z = gins_fusion::Mat3::new(cp, sp, 0.0, -sp, cp, 0.0, 0.0, 0.0, 1.0);
+    let a_x = gins_fusion::Mat3::new(1.0, 0.0, 0.0, 0.0, cr, sr, 0.0, -sr, cr);
     a_x * a_z * a_y
 }
 
 /// ψ, θ, γ of a reference → body matrix: row 0 is (cos θ cos ψ, sin θ, −cos θ sin ψ) and
 /// column 1 is (sin θ, cos θ cos γ, −cos θ sin γ).
-fn angles(c: &crate::Mat3) -> (f64, f64, f64) {
+fn angles(c: &gins_fusion::Mat3) -> (f64, f64, f64) {
     let pitch = c[(0, 1)].clamp(-1.0, 1.0).asin();
     let yaw = (-c[(0, 2)]).atan2(c[(0, 0)]);
     let roll = (-c[(2, 1)]).atan2(c[(1, 1)]);
@@ -202,7 +202,7 @@ impl OrthogonalAttitude {
 
     /// Advance by the measured body increment Δθ (rad).
     pub fn push(&mut self, dtheta_b_rad: &Vec3) {
-        self.q_gb *= crate::attitude::exp_rotation_vector(dtheta_b_rad);
+        self.q_gb *= gins_fusion::attitude::exp_rotation_vector(dtheta_b_rad);
     }
 
     /// ψ, θ, γ now.

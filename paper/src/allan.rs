@@ -14,7 +14,7 @@
 //! on another range. The ranges are the caller's: where each term dominates depends on the
 //! sensor.
 
-use crate::imu::spec::FLICKER_FLOOR_FACTOR;
+use gins_fusion::imu::spec::FLICKER_FLOOR_FACTOR;
 
 /// One point of an Allan deviation curve.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
