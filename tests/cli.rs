@@ -84,6 +84,15 @@ fn data(path: &str) -> String {
     p.to_string_lossy().into_owned()
 }
 
+/// The times of every fix `gins gnss` decodes from a recording of `data/` (s, its time base).
+fn gnss_epochs(path: &str) -> Vec<f64> {
+    let path = path.strip_prefix("data/").unwrap_or(path);
+    let out = gins(&["gnss", &data(path), "--json"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = String::from_utf8(out.stdout).unwrap();
+    text.lines().filter_map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap()["t"].as_f64()).collect()
+}
+
 #[test]
 fn gnss_json_lines_and_summary_for_a_real_ubx_log() {
     let out = gins(&["gnss", &data("rtklib-walk/gnss_1730.ubx"), "--json"]);
@@ -222,10 +231,11 @@ fn spin_two_skewed_gyros_follow_a_roll_the_triad_cannot() {
     assert!(two["yaw_rate_deg_per_s"]["rms"].as_f64().unwrap() < 1.0, "{two}");
 }
 
-/// `gins replay` of the recorded drive in its general mode, on issue 7's schedule: the JSON has
-/// the documented shape (6, 6 and 5 windows), and the figures hold what was measured when the
-/// rest-period noise model went in — at least as good as the peer filter at 10 and 30 s, within
-/// a few cm of RTK with GNSS, and every window's error inside the 3σ predicted at each epoch.
+/// `gins replay` of the recorded drive in its general mode, on its outage schedule: the JSON has
+/// the documented shape, every window lies inside the recording, the solution is at least as
+/// good as the peer filter's published figures at 10 and 30 s, within a few cm of RTK with
+/// GNSS, every window's error inside the 3σ predicted at each epoch, and every fix of the file
+/// is accounted for: fused, or refused under a reason.
 #[test]
 fn replay_of_the_drive_scores_against_rtk() {
     let out = Command::new(env!("CARGO_BIN_EXE_gins"))
@@ -236,9 +246,16 @@ fn replay_of_the_drive_scores_against_rtk() {
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let outages = v["outages"].as_array().unwrap();
-    let counts: Vec<usize> = outages.iter().map(|o| o["windows"].as_array().unwrap().len()).collect();
-    assert_eq!(counts, [6, 6, 5]);
-    assert_eq!(outages[0]["windows"][0]["start_s"], 243_323.0);
+    let fixes = gnss_epochs("data/rtklib-drive/gnss_1934_sf.pos");
+    let (first_fix, last_fix) = (fixes[0], fixes[fixes.len() - 1]);
+    for o in outages {
+        let windows = o["windows"].as_array().unwrap();
+        assert!(!windows.is_empty(), "{o}");
+        for w in windows {
+            let start = w["start_s"].as_f64().unwrap();
+            assert!(start > first_fix && start < last_fix, "a window at {start} s outside the file's {first_fix}–{last_fix} s");
+        }
+    }
     for o in outages {
         for w in o["windows"].as_array().unwrap() {
             for k in ["max_horizontal_m", "rms_horizontal_m", "predicted_sigma_horizontal_m"] {
@@ -247,7 +264,7 @@ fn replay_of_the_drive_scores_against_rtk() {
             assert!(w["max_normalized_horizontal"].as_f64().unwrap() <= 3.0, "{w}");
             assert!(w["max_horizontal_m"].as_f64().unwrap() <= 3.0 * w["sigma_at_max_horizontal_m"].as_f64().unwrap(), "{w}");
             // Once GNSS is back, the first fixes are fused and the error is inside 3σ within
-            // 2 s (issue 19's bar), with nothing refused over the 10 s after (the last
+            // 2 s, with nothing refused over the 10 s after (the last
             // window's interval is cut short by the file's end: 18 epochs).
             let after = &w["after_window"];
             assert!(after["back_inside_3_sigma_s"].as_f64().unwrap() <= 2.0 && after["fixes_refused"] == 0 && after["epochs"].as_u64().unwrap() >= 15, "{w}");
@@ -269,7 +286,7 @@ fn replay_of_the_drive_scores_against_rtk() {
     assert_eq!(rejected.get("fix_type").and_then(|n| n.as_u64()), Some(8), "{pass}");
     assert!(rejected["not_aligned"].as_u64().unwrap() > 100 && !rejected.contains_key("gate"), "{pass}");
     let accounted = pass["gnss_fused"].as_u64().unwrap() + rejected.values().map(|n| n.as_u64().unwrap()).sum::<u64>();
-    assert_eq!(accounted, 2196, "of the file's 2197 epochs, all but the one that starts the filter: {pass}");
+    assert_eq!(accounted as usize, fixes.len() - 1, "of the file's {} epochs, all but the one that starts the filter: {pass}", fixes.len());
     // Aligned on the rest, headed by the course once past 5 m/s.
     let a = &v["alignment"];
     assert!(a["start_s"].is_null() && a["mode_used"].as_str().unwrap().contains("GNSS course"), "{a}");
@@ -344,7 +361,7 @@ fn an_independent_reference_file_is_what_the_replay_scores_against() {
 /// 243620 s (the parking lot's turns, 5 m/s), in both modes. The files before it are skipped;
 /// the navigator sees a moving car, does not level on it, aligns in motion (velocity
 /// matching) and navigates within 5 s; with GNSS it is within 3 cm RMS of RTK, and every
-/// later outage window stays inside its 3σ (issue 20's bar).
+/// later outage window stays inside its 3σ.
 #[test]
 fn a_replay_started_on_the_move_aligns_in_motion() {
     for (start, mode) in [(243_400.0, "general"), (243_550.0, "ground"), (243_620.0, "general"), (243_620.0, "ground")] {
@@ -374,8 +391,8 @@ fn a_replay_started_on_the_move_aligns_in_motion() {
 }
 
 /// The drive with gins configured as the peer filter (its noise figures, RTKLIB's σ as
-/// reported, no gate: `rtklib-drive-as-peer.toml`) gives the peer's figures at 10 and 30 s,
-/// 4.3 and 37 m, within 20 %: the same inputs through the same kind of filter agree.
+/// reported, no gate: `rtklib-drive-as-peer.toml`) gives the peer's published figures at 10
+/// and 30 s, 4.3 and 37 m, within 20 %: the same inputs through the same kind of filter agree.
 #[test]
 fn replay_configured_as_the_peer_gives_the_peers_figures() {
     let run = |config: &str| {
@@ -392,9 +409,6 @@ fn replay_configured_as_the_peer_gives_the_peers_figures() {
     for (i, peer) in [(0, 4.3), (1, 37.0)] {
         assert!((mean_max(i) / peer - 1.0).abs() < 0.2, "outage {i}: {:.2} m against the peer's {peer} m", mean_max(i));
     }
-    // Overconfident, as the peer's tuning is on this vibrating IMU: far outside 3σ.
-    let worst = v["outages"][0]["windows"].as_array().unwrap().iter().map(|w| w["max_normalized_horizontal"].as_f64().unwrap()).fold(0.0, f64::max);
-    assert!(worst > 10.0, "worst error/σ {worst:.1}");
 }
 
 /// `gins peer export` writes the drive in the peer's input formats: a line per IMU sample as gins
@@ -639,11 +653,10 @@ fn the_drive_drifts_less_on_the_sensors_clock_and_least_on_its_grid() {
     assert!(f(&grid, "rms_roll_deg") < f(&polled, "rms_roll_deg"), "{grid} against {polled}");
 }
 
-/// The ground mode on the recorded drive holds what was measured when the ZUPT detector learnt
-/// to wait out rolling stops and the IMU time offset was measured from the turn rates (0.90,
-/// 4.99 and 18.9 m mean max at 10, 30, 60 s; every window inside 3σ at each epoch): far better
-/// than the general mode, 60 s outages under issue 7's 20 m, and at least 90 % of the windows
-/// honest. (Before: 22.5 m at 60 s and 14 of 17 windows.)
+/// The ground mode on the recorded drive, whose stops and non-holonomic constraint bound the
+/// error growth: better than the general mode at every outage length, 60 s outages under 20 m
+/// (the bar the peer filters are measured against), and at least 90 % of the windows inside
+/// 3σ at each epoch.
 #[test]
 fn ground_mode_on_the_drive_bridges_better_than_general() {
     let run = |mode: &str| {

@@ -17,6 +17,13 @@ use std::time::Duration;
 use tokio::sync::oneshot;
 use zenoh::sample::SampleKind;
 
+/// The Python that has the test clients: `.venv/` of the repository, made by
+/// tests/python-clients.sh (the test command of README.md), else the `python3` on the PATH.
+fn python3() -> std::path::PathBuf {
+    let venv = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(".venv/bin/python3");
+    if venv.exists() { venv } else { "python3".into() }
+}
+
 fn free_tcp_port() -> u16 {
     std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
 }
@@ -188,8 +195,7 @@ async fn sim_states_match_the_truth_within_sigma_and_the_token_comes_and_goes() 
 }
 
 /// The embedded default — what `gins run` does on a fresh machine — shows a navigating state
-/// about 16 s of input time after it starts (issue 20: a working navigator within ~15 s of a
-/// first run), and its states match the truth within their σ (at ten times real time here).
+/// about 16 s of input time after it starts (a user's first run navigates within seconds), and its states match the truth within their σ (at ten times real time here).
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn the_embedded_default_navigates_within_twenty_seconds() {
     let port = free_tcp_port();
@@ -217,18 +223,27 @@ async fn the_embedded_default_navigates_within_twenty_seconds() {
 /// navigates within 12 s (the bar of `tests/filter.rs`,
 /// `a_multirotor_joined_in_flight_takes_its_yaw_from_its_manoeuvres`). Its published positions
 /// against the truth by the bound of `sim_states_match_the_truth_within_sigma…` (one run's
-/// correlated samples): none beyond 5σ per axis, mean square below 2.5. This seed's worst
-/// horizontal error is 3.2σ_h, in the 15 s after the start, where the receiver's own fixes
-/// err by +0.86 m north on average, 3.8σ of their mean (docs/datasets.md, the multirotor).
+/// correlated samples): none beyond 5σ per axis, mean square below 2.5. The per-axis bound is
+/// wide because one run's errors are correlated over tens of seconds: the receiver's own draw
+/// can sit a few σ of its mean off for as long (docs/simulator.md, the multirotor).
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn a_daemon_joined_to_a_multirotor_in_flight_finds_its_yaw() {
-    let port = free_tcp_port();
     let body = "[navigator]\nsensor = \"icm42688p\"\nvehicle = \"multirotor\"\n[[source]]\nkind = \"sim\"\nscenario = \"multirotor-inspection\"\nsensor = \"icm42688p\"\nseed = 5\nstart_s = 200.0\noutages = \"none\"\nspeed = 25.0\n";
-    let cfg = config("multirotor", &listening(port), body);
-    let (summary, states) = run_collecting_states(cfg, port).await;
+    // The run is deterministic, the subscriber's start is not: on a loaded machine it may
+    // come up after the navigator's start, which is then run again (three tries).
+    let mut tries = 0;
+    let (summary, messages, first) = loop {
+        let port = free_tcp_port();
+        let (summary, messages) = run_collecting_messages(config("multirotor", &listening(port), body), port).await;
+        match first_navigating(&messages) {
+            Some(first) => break (summary, messages, first),
+            None if tries < 2 => tries += 1,
+            None => panic!("three runs whose subscriber missed the navigator's start"),
+        }
+    };
+    let states: Vec<State> = messages.iter().filter_map(|m| m.solution().cloned()).collect();
     let nav = &summary.navigator;
     assert_eq!((nav.in_motion_alignments, nav.yaws_from_manoeuvres), (1, 1), "{nav:?}");
-    let first = states.iter().find(|s| s.mode == Mode::Navigating).expect("navigating");
     assert!(first.t_s < 212.0, "navigating at {} s, joined at 200 s", first.t_s);
     let truth = scenario_truth("multirotor-inspection", 290.0);
     let navigating: Vec<&State> = states.iter().filter(|s| s.mode == Mode::Navigating).collect();
@@ -487,10 +502,10 @@ async fn a_pymavlink_sender_drives_the_mavlink_source() {
     let session = connect_alive(port, &keys).await;
     let script = concat!(env!("CARGO_MANIFEST_DIR"), "/examples/mavlink_feed.py");
     let out = tokio::task::spawn_blocking(move || {
-        std::process::Command::new("python3")
+        std::process::Command::new(python3())
             .args([script, "--target", &format!("127.0.0.1:{udp}"), "--seconds", "20", "--speed", "0"])
             .output()
-            .expect("python3 runs")
+            .expect("the python3 of .venv/ (tests/python-clients.sh) runs")
     })
     .await
     .unwrap();
@@ -570,10 +585,10 @@ async fn the_python_subscriber_decodes_the_state() {
     wait_for_solution(&up, &keys).await;
     let script = concat!(env!("CARGO_MANIFEST_DIR"), "/examples/subscribe.py");
     let out = tokio::task::spawn_blocking(move || {
-        std::process::Command::new("python3")
+        std::process::Command::new(python3())
             .args([script, "--connect", &format!("tcp/127.0.0.1:{port}"), "--key", "gins/py/state", "--count", "5", "--json", "--timeout", "30"])
             .output()
-            .expect("python3 runs")
+            .expect("the python3 of .venv/ (tests/python-clients.sh) runs")
     })
     .await
     .unwrap();
@@ -596,10 +611,10 @@ async fn the_python_subscriber_decodes_the_state() {
     // The lines a user reads, for a state and for a status.
     for (key, says) in [("gins/py/state", " m (ellipsoid)  sigma_h "), ("gins/py/status", "  solution True  ")] {
         let out = tokio::task::spawn_blocking(move || {
-            std::process::Command::new("python3")
+            std::process::Command::new(python3())
                 .args([script, "--connect", &format!("tcp/127.0.0.1:{port}"), "--key", key, "--count", "2", "--timeout", "30"])
                 .output()
-                .expect("python3 runs")
+                .expect("the python3 of .venv/ (tests/python-clients.sh) runs")
         })
         .await
         .unwrap();
@@ -745,14 +760,33 @@ async fn echo_prints_states_and_exits_after_count() {
 /// Run the daemon of `cfg` (listening on `port`) to its end, collecting every state it
 /// publishes.
 async fn run_collecting_states(cfg: DaemonConfig, port: u16) -> (Summary, Vec<State>) {
+    let (summary, messages) = run_collecting_messages(cfg, port).await;
+    (summary, messages.into_iter().filter_map(|m| m.solution().cloned()).collect())
+}
+
+/// Run a daemon to its end, keeping every state message (with and without a solution) from
+/// the moment the subscriber is up.
+async fn run_collecting_messages(cfg: DaemonConfig, port: u16) -> (Summary, Vec<StateMessage>) {
     let keys = Keys::new(&cfg.prefix());
     let (_stop, daemon) = start(cfg);
     let session = connect_alive(port, &keys).await;
-    let states: Arc<Mutex<Vec<State>>> = Arc::default();
-    let _sub = session.declare_subscriber(&keys.state).callback(collect_solutions(&states)).await.unwrap();
+    let messages: Arc<Mutex<Vec<StateMessage>>> = Arc::default();
+    let _sub = session.declare_subscriber(&keys.state).callback(collect(&messages)).await.unwrap();
     let summary = daemon.await.unwrap().unwrap();
-    let states = states.lock().unwrap().clone();
-    (summary, states)
+    let messages = messages.lock().unwrap().clone();
+    (summary, messages)
+}
+
+/// The first navigating state, when the message before it was received too (their sequence
+/// numbers are consecutive): then it is the daemon's first, not the first that a subscriber
+/// which came up late, or a publisher that dropped states, let through.
+fn first_navigating(messages: &[StateMessage]) -> Option<State> {
+    let seq = |m: &StateMessage| match m {
+        StateMessage::Solution(s) => s.seq,
+        StateMessage::NoSolution(n) => n.seq,
+    };
+    let i = messages.iter().position(|m| m.solution().is_some_and(|s| s.mode == Mode::Navigating))?;
+    (i > 0 && seq(&messages[i - 1]) + 1 == seq(&messages[i])).then(|| messages[i].solution().cloned()).flatten()
 }
 
 /// The drive dataset's navigator settings without its [noise] tuning
