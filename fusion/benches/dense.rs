@@ -1,4 +1,4 @@
-//! The filter's dense 21×21 product (`eskf::dense::mul`, faer) against nalgebra's, and what
+//! The filter's dense 33×33 product (`eskf::dense::mul`, faer) against nalgebra's, and what
 //! faer's AVX kernels cost the scalar code that runs after them with and without the
 //! `vzeroupper` that `dense::mul` ends with (see `eskf::dense`).
 //! Run with `cargo bench -p gins-fusion --bench dense`.

@@ -1,5 +1,5 @@
 //! ESKF benchmarks: strapdown + covariance propagation per IMU sample (33 states, covariance
-//! every sample), and one GNSS position update. Targets (issue 4): ≤ 1.5 µs per sample,
+//! every sample), and one GNSS position update. Targets: ≤ 1.5 µs per sample,
 //! ≤ 5 µs per update. Run with `cargo bench -p gins-fusion --bench eskf`.
 
 use divan::{black_box, Bencher};

@@ -1,5 +1,5 @@
 //! Strapdown benchmarks: one mechanization step, and the simulator's truth generation per
-//! sample. Run with `cargo bench -p gins-fusion`. Target (issue 2): < 150 ns per step.
+//! sample. Run with `cargo bench -p gins-fusion`. Target: < 150 ns per step.
 
 use divan::{black_box, Bencher};
 use gins_fusion::earth::Geodetic;

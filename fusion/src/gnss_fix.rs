@@ -2,7 +2,7 @@
 //! own time, whatever the source — the type the filter fuses.
 //!
 //! It lives in gins-fusion because the filter consumes it and the dependency arrow points from
-//! gins-gnss to gins-fusion (DESIGN.md §2); gins-gnss, which produces fixes, re-exports it.
+//! gins-gnss to gins-fusion; gins-gnss, which produces fixes, re-exports it.
 //!
 //! Units and frames: geodetic position on WGS-84 (radians and metres, as everywhere inside
 //! gins), velocity in NED (m/s), standard deviations per NED axis (m, m/s). `t_s` is on the

@@ -1,4 +1,4 @@
-//! The mechanization and the filter allocate nothing per sample (DESIGN.md §4): a counting
+//! The mechanization and the filter allocate nothing per sample: a counting
 //! global allocator watches 10 000 strapdown steps with the sensor model applied to each, then
 //! the ESKF propagating its covariance (faer's products) at every sample and fusing a GNSS
 //! position every 40. One test, so no other test allocates while the counter runs.

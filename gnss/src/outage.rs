@@ -3,7 +3,7 @@
 //! experiment means the same thing on simulated and real data.
 //!
 //! A window withholds the fixes valid in (start, start + duration] — open at the start, closed
-//! at the end, as the replay scoring of issue 7 defines it.
+//! at the end, as the replay scoring defines it.
 //!
 //! Schedules, in configuration files (`[outages]` with `kind = …`) or on the command line
 //! (`--outages SPEC`):

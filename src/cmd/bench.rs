@@ -5,7 +5,7 @@
 //! thread, and measures for every IMU sample the time from publishing it to receiving the state
 //! it produced (matched by time of validity). The daemon's CPU use is read from
 //! `/proc/<pid>/stat` over the measurement window, so the sender and receiver in this process
-//! are not counted. Targets (issue 5): p99 < 1 ms, CPU < 10 % of one core at 1 kHz.
+//! are not counted. Targets: p99 < 1 ms, CPU < 10 % of one core at 1 kHz.
 
 use crate::daemon::bus::{self, Keys};
 use crate::daemon::messages::{GnssIn, ImuIn, IMU_SCHEMA};

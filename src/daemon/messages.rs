@@ -1,7 +1,7 @@
 //! The wire schema: every message the daemon publishes or accepts, as JSON with the Zenoh
 //! encoding `application/json`. Each carries a `schema` string (`gins.<kind>/<version>`); a
 //! reader checks it and a breaking change bumps the version. Field names carry their units
-//! (DESIGN.md §3). docs/daemon.md documents every field; this module is its source of truth.
+//! docs/daemon.md documents every field; this module is its source of truth.
 //!
 //! Times: `t_s` is the time of validity in the navigation time base (GPS seconds of week for
 //! receiver-timed inputs, the source's own clock otherwise: simulation seconds, MAVLink time

@@ -1,4 +1,4 @@
-//! `gins run`: the fusion daemon (DESIGN.md §5).
+//! `gins run`: the fusion daemon.
 //!
 //! ```text
 //!  sources ──bounded queue──▶ solver loop ──mailbox──▶ publisher ──▶ Zenoh: state / status /

@@ -1,4 +1,4 @@
-//! Side by side with KF-GINS (i2Nav-WHU's loosely coupled filter, the peer of issue 7): a
+//! Side by side with KF-GINS (i2Nav-WHU's loosely coupled filter, the peer gins is measured against): a
 //! dataset written out in its input formats, and its navigation result scored exactly as
 //! `gins replay` scores gins ([`crate::eval::score`]), so that the two filters are compared on the
 //! same inputs, the same schedule and the same scorer.

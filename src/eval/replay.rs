@@ -1,5 +1,5 @@
-//! Replay of recorded data through the navigator and its scoring against RTK (issue 7's
-//! schedule, so figures compare with the peer filters'):
+//! Replay of recorded data through the navigator and its scoring against RTK (the peer
+//! filters' outage schedule, so figures compare with the peer filters'):
 //!
 //! - outage windows of L s start at `first_start_s` and then every `every_s`, as long as a
 //!   window ends at least `end_margin_s` before the last RTK epoch; GNSS epochs in (a, b] are

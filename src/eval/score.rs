@@ -1,6 +1,6 @@
 //! A navigation solution scored against reference epochs (the dataset's RTK-fixed epochs, or
-//! an independent trajectory: [`crate::input::reference`]), as issue 7 prescribes so that
-//! figures compare with the peer filters':
+//! an independent trajectory: [`crate::input::reference`]), on the schedule the peer filters are
+//! scored on, so that figures compare with the peer filters':
 //!
 //! - at every reference epoch the solution is interpolated linearly between the two solution
 //!   samples around it and moved to the antenna with the lever arm;
@@ -9,7 +9,7 @@
 //!   outside the windows towards the RMS with GNSS (while the solution is GNSS-aided);
 //! - the [`AFTER_WINDOW_S`] after each window are scored too ([`AfterWindow`]): an outage is
 //!   over only once the solution is back, and a filter that refuses the returning fixes keeps
-//!   drifting there, unseen by the window's own figures (issue 19);
+//!   drifting there, unseen by the window's own figures;
 //! - where the reference gives an attitude, the attitude error (the angle of the rotation
 //!   between the two) is scored the same way.
 //!
@@ -52,7 +52,7 @@ pub struct WindowScore {
 }
 
 /// How long after a window its return is scored (s): long enough for a filter that refuses
-/// the returning fixes to be caught at it (issue 19 saw 10 s of refusals), short against the
+/// the returning fixes to be caught at it (10 s of refusals would show), short against the
 /// drive's 30 s between a 60 s window's end and the next start.
 pub const AFTER_WINDOW_S: f64 = 10.0;
 

@@ -1,7 +1,7 @@
 //! The navigation solution at IMU rate as CSV: one line per IMU sample with position,
-//! velocity, attitude, the estimated biases and scale factors and the σ of those 21 error states (the 12
-//! misalignment states are not written) — what a
-//! post-processing user plots or compares with a reference (the peer filter KF-GINS writes the
+//! velocity, attitude, the estimated biases and scale factors, and the σ of those 21 of the
+//! 33 error states (the 12 misalignment states are not written) — what a post-processing user
+//! plots or compares with a reference (the peer filter KF-GINS writes the
 //! same three groups: navigation result, IMU errors, standard deviations).
 //!
 //! At 100 Hz a long recording makes millions of lines, so numbers are written in fixed point

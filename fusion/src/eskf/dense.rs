@@ -1,5 +1,4 @@
-//! The dense covariance algebra of the filter, on faer (DESIGN.md §2: faer for dense
-//! covariance algebra).
+//! The dense covariance algebra of the filter, on faer.
 //!
 //! The matrices themselves stay fixed-size nalgebra arrays ([`Square`]): inline storage, so a
 //! snapshot for the delayed-fix rewind is a plain copy and nothing is ever allocated. faer

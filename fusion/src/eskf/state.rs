@@ -18,7 +18,7 @@
 //! `u_measured = (I + diag(s) + M) u_true + b + w` with M the off-diagonal cross-coupling
 //! (non-orthogonality and mounting; Groves 2013 eqs. 4.16–4.17, Titterton & Weston 2004
 //! eq. 8.1); [`Nominal::correct`] inverts it. Misalignment is what a consumer triad carries
-//! most of (≈ 10 mrad: 0.6° of cross-axis rate in every turn, issue 19); OpenVINS estimates
+//! most of (≈ 10 mrad: 0.6° of cross-axis rate in every turn); OpenVINS estimates
 //! the same intrinsics online (Yang et al., "Online IMU Intrinsic Calibration: Is It
 //! Necessary?", RSS 2020).
 

@@ -31,8 +31,8 @@ pub struct ImuSample {
 }
 
 impl ImuSample {
-    /// A sample from rate-type readings held over the interval (rad/s, m/s²): the source-side
-    /// conversion DESIGN.md §3 asks for.
+    /// A sample from rate-type readings held over the interval (rad/s, m/s²): the conversion
+    /// every rate-type source makes, at the source.
     pub fn from_rates(t_s: f64, dt_s: f64, omega_ib_b: Vec3, f_ib_b: Vec3) -> Self {
         Self { t_s, dt_s, dtheta_b_rad: omega_ib_b * dt_s, dv_b_m_per_s: f_ib_b * dt_s }
     }

@@ -7,7 +7,7 @@
 //!
 //! **Bias instability** is the datasheet figure B: the flat floor of the Allan deviation is
 //! 0.664·B (IEEE Std 952-1997, Annex C). gins models it as a first-order Gauss–Markov process
-//! with correlation time τ_c (DESIGN.md §4); its stationary σ is chosen so that the GM's Allan
+//! with correlation time τ_c; its stationary σ is chosen so that the GM's Allan
 //! deviation peaks at 0.664·B ([`gauss_markov_sigma_for_instability`]).
 //!
 //! **Random draws.** Turn-on bias, scale-factor error and misalignment are 1σ values; each
