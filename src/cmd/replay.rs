@@ -3,6 +3,7 @@
 
 use crate::eval::dataset::{Dataset, ReplayMode};
 use crate::eval::replay::{pass, windows, GnssSpan, Trace, WindowScore};
+use crate::report::progress::{LogLines, Progress};
 use crate::report::{sig, Table};
 use crate::report::solution::SolutionWriter;
 use anyhow::Context;
@@ -237,11 +238,12 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let nav = d.navigator(args.mode)?;
     let started = std::time::Instant::now();
     let schedule = parse_schedule(args.outages.as_deref())?;
-    // Progress only where someone watches: on a terminal, not into a log file.
-    let show = !args.json && std::io::IsTerminal::is_terminal(&std::io::stderr());
+    let show = !args.json;
     // The pass without outages comes first: it also finds the GNSS file's span, which the
     // windows are laid on (both files are streamed; nothing is read ahead).
-    let (clean, clean_wall_s, solution_lines) = pass_without_outages(&d, nav, args.solution.as_deref(), progress(show, "pass without outages".into()))?;
+    let mut progress = Progress::new("pass without outages", 100, LogLines::AtEnd, show);
+    let (clean, clean_wall_s, solution_lines) = pass_without_outages(&d, nav, args.solution.as_deref(), |f| progress.set(percent(f)))?;
+    progress.finish();
     anyhow::ensure!(clean.span.last_reference_s.is_finite(), "{}: no reference epochs to score against (RTK-fixed, or the dataset's `reference`)", d.reference.as_deref().unwrap_or(&d.gnss).display());
     // A window is scored only once the navigator is navigating: before, there is nothing to
     // bridge (with the recording's own start, every window already is).
@@ -254,15 +256,14 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let mut samples = clean.imu_samples;
     let (mut outages, mut traces) = (Vec::new(), Vec::new());
     for (k, (l, w)) in groups.iter().enumerate() {
-        let p = pass(&d, nav, w, None, progress(show, format!("{l} s outages ({}/{})", k + 1, groups.len())))?;
+        let mut progress = Progress::new(format!("{l} s outages ({}/{})", k + 1, groups.len()), 100, LogLines::AtEnd, show);
+        let p = pass(&d, nav, w, None, |f| progress.set(percent(f)))?;
+        progress.finish();
         samples += p.imu_samples;
         let mut o = OutageReport::new(*l, p.windows, true);
         o.gnss_rejected_by_reason = Some(p.gnss_rejected_by_reason);
         outages.push(o);
         traces.push((*l, p.trace));
-    }
-    if show {
-        eprintln!();
     }
     let report = ReplayReport {
         dataset: d.name.clone(),
@@ -314,16 +315,9 @@ fn heading_name(h: &gins_fusion::nav::HeadingSource) -> &'static str {
     }
 }
 
-/// Progress on stderr when `show`, a line rewritten at each whole percent.
-fn progress(show: bool, label: String) -> impl FnMut(f64) {
-    let mut shown = -1i64;
-    move |f: f64| {
-        let percent = (100.0 * f).floor() as i64;
-        if show && percent != shown {
-            shown = percent;
-            eprint!("\r{label} {percent:>3} %");
-        }
-    }
+/// A fraction of a pass in whole percent, for its progress.
+fn percent(fraction: f64) -> u64 {
+    (100.0 * fraction.clamp(0.0, 1.0)).floor() as u64
 }
 
 /// The pass without outages, writing the solution to `solution` if given: the pass, its wall

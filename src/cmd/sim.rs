@@ -3,6 +3,7 @@
 
 use crate::config::{load_catalog, load_scenario};
 use crate::eval::experiment::{default_outages, monte_carlo, Experiment, Report};
+use crate::report::progress::{LogLines, Progress};
 use crate::report::{sig, Table};
 use anyhow::Context;
 use gins_fusion::nav::settings::NavigatorSettings;
@@ -133,15 +134,9 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         start_s: args.start_s,
     };
     let started = std::time::Instant::now();
-    let show_progress = !args.json && args.runs > 1;
-    let (report, runs) = monte_carlo(&experiment, args.runs, args.seed, |done, total| {
-        if show_progress {
-            eprint!("\rrun {done}/{total}");
-            if done == total {
-                eprintln!();
-            }
-        }
-    })?;
+    let mut progress = Progress::new("run", args.runs as u64, LogLines::EachStep, !args.json && args.runs > 1);
+    let (report, runs) = monte_carlo(&experiment, args.runs, args.seed, |done, _| progress.set(done as u64))?;
+    progress.finish();
     let wall = started.elapsed().as_secs_f64();
     if let Some(dir) = &args.out {
         std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;

@@ -20,7 +20,6 @@ use crate::input::gnss_file::GnssStream;
 use gins_fusion::earth::Geodetic;
 use gins_fusion::gnss_fix::FixType;
 use gins_fusion::Quat;
-use std::io::BufRead;
 use std::path::{Path, PathBuf};
 
 /// One reference epoch.
@@ -72,11 +71,11 @@ pub enum ReferenceError {
     },
 }
 
-/// A CSV reference (module docs).
+/// A CSV reference (module docs), read by the csv crate: `#` comment lines and empty lines
+/// skipped, fields trimmed.
 pub struct CsvReference {
     path: PathBuf,
-    lines: std::io::Lines<std::io::BufReader<std::fs::File>>,
-    line: usize,
+    records: csv::StringRecordsIntoIter<std::fs::File>,
     previous_s: f64,
     next: Option<ReferenceEpoch>,
 }
@@ -84,28 +83,25 @@ pub struct CsvReference {
 impl CsvReference {
     fn open(path: &Path) -> Result<Self, ReferenceError> {
         let file = std::fs::File::open(path).map_err(|source| ReferenceError::Io { path: path.to_path_buf(), source })?;
-        Ok(Self { path: path.to_path_buf(), lines: std::io::BufReader::new(file).lines(), line: 0, previous_s: f64::NEG_INFINITY, next: None })
+        let reader = csv::ReaderBuilder::new().has_headers(false).flexible(true).comment(Some(b'#')).trim(csv::Trim::All).from_reader(file);
+        Ok(Self { path: path.to_path_buf(), records: reader.into_records(), previous_s: f64::NEG_INFINITY, next: None })
     }
 
     /// Read up to the next epoch into `self.next` (None at the end).
     fn fill(&mut self) -> Result<(), ReferenceError> {
         while self.next.is_none() {
-            let Some(text) = self.lines.next() else { return Ok(()) };
-            let text = text.map_err(|source| ReferenceError::Io { path: self.path.clone(), source })?;
-            self.line += 1;
-            let trimmed = text.trim();
-            if trimmed.is_empty() || trimmed.starts_with('#') {
-                continue;
-            }
-            let Some(epoch) = parse_line(trimmed) else {
-                let header = self.line == 1 && trimmed.split(',').next().is_some_and(|f| f.trim().parse::<f64>().is_err());
+            let Some(record) = self.records.next() else { return Ok(()) };
+            let record = record.map_err(|e| ReferenceError::Io { path: self.path.clone(), source: e.into() })?;
+            let line = record.position().map_or(0, |p| p.line() as usize);
+            let Some(epoch) = parse_record(&record) else {
+                let header = line == 1 && record.get(0).is_some_and(|f| f.parse::<f64>().is_err());
                 if header {
                     continue;
                 }
-                return Err(ReferenceError::Malformed { path: self.path.clone(), line: self.line, got: text });
+                return Err(ReferenceError::Malformed { path: self.path.clone(), line, got: record.iter().collect::<Vec<_>>().join(",") });
             };
             if epoch.t_s <= self.previous_s {
-                return Err(ReferenceError::TimeBackwards { path: self.path.clone(), line: self.line, t_s: epoch.t_s, previous_s: self.previous_s });
+                return Err(ReferenceError::TimeBackwards { path: self.path.clone(), line, t_s: epoch.t_s, previous_s: self.previous_s });
             }
             self.previous_s = epoch.t_s;
             self.next = Some(epoch);
@@ -114,9 +110,9 @@ impl CsvReference {
     }
 }
 
-/// One CSV line as an epoch, or None if it is not 4 or 7 finite numbers.
-fn parse_line(line: &str) -> Option<ReferenceEpoch> {
-    let v: Vec<f64> = line.split(',').map(|f| f.trim().parse()).collect::<Result<_, _>>().ok()?;
+/// One CSV record as an epoch, or None if it is not 4 or 7 finite numbers.
+fn parse_record(record: &csv::StringRecord) -> Option<ReferenceEpoch> {
+    let v: Vec<f64> = record.iter().map(str::parse).collect::<Result<_, _>>().ok()?;
     if !(v.len() == 4 || v.len() == 7) || v.iter().any(|x| !x.is_finite()) {
         return None;
     }
