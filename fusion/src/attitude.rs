@@ -90,6 +90,15 @@ impl Euler {
     }
 }
 
+/// Roll and pitch (rad) of a body whose specific force, or a sum of its increments, is `f_b`
+/// at rest, where f_b is −g resolved in b: roll = atan2(−f_y, −f_z), pitch =
+/// atan2(f_x, √(f_y² + f_z²)) (Groves 2013 eq. 5.101, static levelling).
+pub fn level_from_specific_force(f_b: &Vec3) -> (f64, f64) {
+    let roll = (-f_b.y).atan2(-f_b.z);
+    let pitch = f_b.x.atan2((f_b.y * f_b.y + f_b.z * f_b.z).sqrt());
+    (roll, pitch)
+}
+
 /// An angle into (−π, π] (rad).
 pub fn wrap_angle(a: f64) -> f64 {
     let w = a.rem_euclid(std::f64::consts::TAU);

@@ -52,7 +52,7 @@ use crate::strapdown::{Strapdown, StrapdownConfig};
 use crate::Vec3;
 use nalgebra::{SMatrix, SVector};
 
-pub use super::dense::{mul, Square};
+use super::dense::{mul, Square};
 
 /// P Hᵀ for an M-row measurement: the columns of P weighted by H's (mostly zero) entries.
 fn p_ht<const M: usize>(p: &Square, h: &SMatrix<f64, M, N>) -> SMatrix<f64, N, M> {

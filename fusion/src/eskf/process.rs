@@ -34,7 +34,7 @@ use crate::earth::LocalEarth;
 use crate::earth::OMEGA_IE_RAD_PER_S;
 use crate::imu::spec::ImuSpec;
 use crate::{Mat3, Vec3};
-use super::filter::Square;
+use super::dense::Square;
 use std::ops::Range;
 
 /// Continuous process-noise densities and Gauss–Markov parameters, SI.

@@ -9,7 +9,7 @@ use crate::imu::spec::ImuSpec;
 use crate::imu::ImuSample;
 use crate::strapdown::{NavState, Strapdown, StrapdownConfig};
 use crate::Vec3;
-use super::filter::{mul, Square};
+use super::dense::{mul, Square};
 
 fn maneuvering_nominal() -> Nominal {
     Nominal {
@@ -179,7 +179,8 @@ fn measurement_jacobians_match_numerical_differentiation() {
 /// textbook G((I − KH)P(I − KH)ᵀ + KRKᵀ)Gᵀ (G the attitude reset); the update's ln det S with the determinant of S.
 #[test]
 fn covariance_helpers_match_the_textbook_forms() {
-    use super::filter::{ErrorStateFilter, Square};
+    use super::dense::Square;
+    use super::filter::ErrorStateFilter;
     use super::measurement::GnssPosition;
     let a = Square::from_fn(|i, j| ((i * 7 + j * 3) % 11) as f64 - 5.0);
     let b = Square::from_fn(|i, j| ((i * 5 + j) % 13) as f64 * 0.1);

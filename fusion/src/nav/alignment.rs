@@ -15,12 +15,12 @@
 
 use super::in_motion::{self, InMotionAttitude, MotionWindow};
 use super::{Mode, Navigator, Resume};
-use crate::attitude::{exp_rotation_vector, Euler};
+use crate::attitude::{exp_rotation_vector, level_from_specific_force, Euler};
 use crate::earth::{displaced, Geodetic, LocalEarth, OMEGA_IE_RAD_PER_S};
 use crate::eskf::control::{Diagnostic, Outcome, RejectReason};
 use crate::eskf::measurement::MeasurementKind;
 use crate::eskf::state::{Nominal, ATT, BA, BG, MAL, MAU, MGL, MGU, N, POS, SA, SG, VEL};
-use crate::eskf::filter::Square;
+use crate::eskf::dense::Square;
 use crate::eskf::ErrorStateFilter;
 use nalgebra::SVector;
 use crate::gnss_fix::GnssFix;
@@ -74,14 +74,6 @@ pub struct AlignmentConfig {
 /// a heading. The walk starts with 23° (its course with the pedestrian's sideslip allowance).
 pub const MAX_HEADING_SIGMA_RAD: f64 = std::f64::consts::FRAC_PI_4;
 
-/// Roll and pitch of the mean specific force at rest (Groves 2013 eq. 5.101).
-pub(super) fn mean_level(dv: &Vec3) -> (f64, f64) {
-    // f_b at rest is −g resolved in b: roll = atan2(−f_y, −f_z), pitch = atan2(f_x, √(f_y² + f_z²)).
-    let roll = (-dv.y).atan2(-dv.z);
-    let pitch = dv.x.atan2((dv.y * dv.y + dv.z * dv.z).sqrt());
-    (roll, pitch)
-}
-
 /// The tilt error the static levelling leaves, as a function of the accelerometer errors
 /// (rows φ_N, φ_E; columns the error state): levelling makes ĉ_nb f̃ vertical, f̃ = f + δf with
 /// δf = δb_a + diag(f) δs_a + J_U(f) δm_a,U + J_L(f) δm_a,L (the sensor model of
@@ -95,7 +87,7 @@ pub(super) fn mean_level(dv: &Vec3) -> (f64, f64) {
 fn levelling_tilt_jacobian(f_b: &Vec3, yaw_turn: f64) -> nalgebra::SMatrix<f64, 2, N> {
     use crate::eskf::state::Misalignment;
     let g = f_b.norm().max(1e-6);
-    let (roll, pitch) = mean_level(f_b);
+    let (roll, pitch) = level_from_specific_force(f_b);
     let c = Euler { yaw_rad: 0.0, pitch_rad: pitch, roll_rad: roll }.to_q_nb().to_rotation_matrix().into_inner();
     let (j_u, j_l) = Misalignment::jacobians(f_b);
     let mut df = nalgebra::SMatrix::<f64, 3, N>::zeros();
@@ -218,7 +210,7 @@ impl Navigator {
             core.state.leveled = core.state.align_s >= self.config.alignment.static_s && !core.state.last_fix_moving;
         } else {
             // Savage 1998 eq. 7.2.2.1-5 with the rest rate (bias + Earth rate) removed.
-            let (roll, pitch) = mean_level(&core.state.align_dv);
+            let (roll, pitch) = level_from_specific_force(&core.state.align_dv);
             let q = core.state.coarse_q_nb.get_or_insert_with(|| Euler { yaw_rad: 0.0, pitch_rad: pitch, roll_rad: roll }.to_q_nb());
             let rest_rate = core.state.align_dtheta / core.state.align_s;
             let turn = raw.dtheta_b_rad - rest_rate * raw.dt_s;
@@ -541,7 +533,7 @@ impl Navigator {
     /// Heading and its σ by gyrocompassing the rest period (Groves 2013 eq. 5.103).
     pub(super) fn gyrocompass(&self) -> (f64, f64) {
         let core = &self.core;
-        let (roll, pitch) = mean_level(&core.state.align_dv);
+        let (roll, pitch) = level_from_specific_force(&core.state.align_dv);
         let c_level = Euler { yaw_rad: 0.0, pitch_rad: pitch, roll_rad: roll }.to_c_nb();
         let w = c_level * (core.state.align_dtheta / core.state.align_s);
         // Levelled, the Earth rate is (ω cos L cos ψ, −ω cos L sin ψ, ·) in the yaw-free frame.
@@ -601,7 +593,7 @@ impl Navigator {
                 let e = Euler::from_q_nb(&q);
                 (e.roll_rad, e.pitch_rad)
             }
-            None => mean_level(&core.state.align_dv),
+            None => level_from_specific_force(&core.state.align_dv),
         };
         let earth = LocalEarth::at(position.lat_rad, position.h_m);
         let q_nb = Euler { yaw_rad: yaw, pitch_rad: pitch, roll_rad: roll }.to_q_nb();

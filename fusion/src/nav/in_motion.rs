@@ -389,7 +389,7 @@ impl Default for Perturbation {
 /// not converge, or if the yaw is left without information (no prior, straight and steady).
 pub(super) fn match_rotation(pairs: &[(Vec3, Vec3, Vec3)], prior: YawPrior) -> Option<Quat> {
     let (_, last_beta, _) = *pairs.last()?;
-    let (roll, pitch) = super::alignment::mean_level(&last_beta);
+    let (roll, pitch) = crate::attitude::level_from_specific_force(&last_beta);
     let level = Euler { yaw_rad: 0.0, pitch_rad: pitch, roll_rad: roll }.to_q_nb();
     let yaw0 = match prior {
         Some((yaw, _)) => yaw,

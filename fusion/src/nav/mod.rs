@@ -8,13 +8,12 @@
 //! - [`alignment`]: levelling, heading and the filter's start;
 //! - [`in_motion`]: the attitude of a vehicle already moving, by velocity matching;
 //! - [`yaw_gsf`]: the yaw from GNSS velocity in any manoeuvre, by a Gaussian sum of EKFs;
-//! - [`stillness`]: the detector that says the vehicle is at rest;
 //! - [`rewind`]: delayed fixes fused at their time of validity by buffer-and-replay;
 //! - [`forecast`]: the outage forecasts, which check σ over an outage's span while GNSS is
 //!   there and rescale the white noise;
 //! - [`settings`]: the navigator's settings as a user writes them, and the defaults;
-//! - [`aid`]: when each source is fused — GNSS, zero-velocity updates, the non-holonomic
-//!   constraint.
+//! - [`aid`]: when each source is fused — GNSS, zero-velocity updates (with the detector that
+//!   says the vehicle is at rest), the non-holonomic constraint.
 
 use crate::error::InputError;
 use crate::eskf::control::{gate_threshold, Diagnostic, GnssControlConfig};
@@ -27,7 +26,7 @@ use crate::stats::BatchMeans;
 use crate::Quat;
 use crate::Vec3;
 use rewind::Event;
-use stillness::StillDetector;
+use aid::zupt::StillDetector;
 use std::collections::VecDeque;
 
 pub mod aid;
@@ -36,7 +35,6 @@ pub mod forecast;
 pub mod in_motion;
 pub mod rewind;
 pub mod settings;
-pub mod stillness;
 pub mod yaw_gsf;
 
 pub use aid::zupt::ZuptConfig;

@@ -1,6 +1,6 @@
 //! The navigator's tests: alignment, rejection, stillness, rewinds.
 
-use super::stillness::StillDetector;
+use super::aid::zupt::StillDetector;
 use super::*;
 use crate::attitude::Euler;
 use crate::eskf::control::{GnssControlConfig, Outcome, RejectReason};

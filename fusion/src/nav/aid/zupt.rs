@@ -1,10 +1,13 @@
-//! Zero-velocity aiding: at rest (the stillness detector, [`crate::nav::stillness`]) the
-//! velocity is zero within σ, applied at most every `every` samples since the updates of
-//! neighbouring samples are correlated.
+//! Zero-velocity aiding: the stillness detector ([`StillDetector`]) says whether the vehicle
+//! is at rest, from the IMU alone, with the navigation-frame acceleration once the filter
+//! runs; at rest the velocity is zero within σ, applied at most every `every` samples since
+//! the updates of neighbouring samples are correlated.
 
+use crate::earth::{Geodetic, LocalEarth};
 use crate::eskf::measurement::ZeroVelocity;
-use crate::nav::stillness::Stillness;
+use crate::imu::ImuSample;
 use crate::nav::Navigator;
+use crate::Vec3;
 
 /// Zero-velocity detection and update.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -42,6 +45,116 @@ impl Navigator {
             if filter.update(&m, Some(self.gates[3])).is_some_and(|s| s.applied) && !self.replaying {
                 self.counters.zupts += 1;
             }
+        }
+    }
+}
+
+/// A stationarity detector: exponential moving averages, with a time constant of `window`
+/// samples, of |ω|, of ||f| − g| and — once navigating — of the navigation-frame acceleration
+/// vector a_n = C_nb f_b + g_n (a few numbers of state, so snapshots stay small).
+///
+/// The first two are the classic magnitude tests (Groves 2013 §15.3.3; Skog et al. 2010). They
+/// cannot see a vehicle coasting or braking gently to a stop: at 1 m/s² of deceleration |f|
+/// changes by a²/2g ≈ 0.05 m/s², below the engine's vibration. The mean of a_n shows the
+/// deceleration itself while the vibration, zero-mean, averages out of it.
+///
+/// A mean of a signed vector passes through zero when braking turns into accelerating: a car
+/// at a rolling stop. So rest is declared only once all three means have stayed below their
+/// thresholds for a whole window. Measured on the recorded drive (ground mode): without this
+/// hold, a ZUPT fired 0.5 s after a rolling stop, at 0.5–1.5 m/s, collapsed σ and gave a
+/// window 5.5 σ of error; with it, 60 s outages 22.5 → 19.0 m mean max.
+///
+/// Leaving rest is seen in the body frame, where the filter cannot hide it: the specific force
+/// f_b of a vehicle at rest is constant, so a mean over a tenth of the window moving away from
+/// the window's mean (by more than the a_n threshold) is motion. The a_n test alone lagged a
+/// drive-off and could be fooled by its own updates: on the recorded drive (with the white
+/// noise modelled per axis) a car pulling away at 0.5 m/s² was held at zero velocity for 2 s,
+/// because each update tilted the estimated attitude to explain the acceleration away, which
+/// took a_n back under the threshold; the gate then refused the fixes that followed (a reset,
+/// 23 cm RMS with GNSS). At rest the fast mean stays within a few hundredths of the slow one:
+/// the vibration's 0.08–0.14 m/s² per sample averages down over ten samples.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(in crate::nav) struct StillDetector {
+    rate: f64,
+    accel: f64,
+    accel_n: Vec3,
+    f_b: Vec3,
+    fast_f_b: Vec3,
+    seen: u64,
+    held: u64,
+}
+
+/// The detector's outputs: the moving means.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(in crate::nav) struct Stillness {
+    /// Mean |ω| (rad/s).
+    pub(in crate::nav) rate: f64,
+    /// Mean ||f| − g| (m/s²).
+    pub(in crate::nav) accel: f64,
+    /// |mean a_n| (m/s²); zero before navigation starts.
+    pub(in crate::nav) accel_n: f64,
+    /// |fast mean of f_b − mean of f_b| (m/s²).
+    pub(in crate::nav) f_b_change: f64,
+    /// Consecutive samples, this one included, that passed every test ([`Self::below`]).
+    pub(in crate::nav) held: u64,
+}
+
+impl Stillness {
+    /// Every test passed, for a whole window.
+    pub(in crate::nav) fn is_still(&self, z: &ZuptConfig) -> bool {
+        self.below(z) && self.held >= z.window as u64
+    }
+
+    /// All three means below their thresholds now, and f_b not moving away from its mean.
+    fn below(&self, z: &ZuptConfig) -> bool {
+        self.rate < z.max_rate_rad_per_s && self.accel < z.max_accel_m_per_s2 && self.accel_n < z.max_nav_accel_m_per_s2 && self.f_b_change < z.max_nav_accel_m_per_s2
+    }
+}
+
+impl StillDetector {
+    pub(in crate::nav) fn new() -> Self {
+        Self { rate: 0.0, accel: 0.0, accel_n: Vec3::zeros(), f_b: Vec3::zeros(), fast_f_b: Vec3::zeros(), seen: 0, held: 0 }
+    }
+
+    /// One sample: |ω|, ||f| − g|, a_n and the specific force f_b itself.
+    pub(in crate::nav) fn push(&mut self, rate: f64, f_b: Vec3, g: f64, accel_n: Vec3, z: &ZuptConfig) -> Stillness {
+        let window = z.window.max(1) as u64;
+        self.seen += 1;
+        // Until a window has filled, a plain running mean.
+        let alpha = 1.0 / (self.seen.min(window) as f64);
+        let fast = 1.0 / (self.seen.min((window / 10).max(1)) as f64);
+        self.rate += alpha * (rate - self.rate);
+        self.accel += alpha * ((f_b.norm() - g).abs() - self.accel);
+        self.accel_n += alpha * (accel_n - self.accel_n);
+        self.f_b += alpha * (f_b - self.f_b);
+        self.fast_f_b += fast * (f_b - self.fast_f_b);
+        let mut s = Stillness { rate: self.rate, accel: self.accel, accel_n: self.accel_n.norm(), f_b_change: (self.fast_f_b - self.f_b).norm(), held: 0 };
+        self.held = if s.below(z) { self.held + 1 } else { 0 };
+        s.held = self.held;
+        s
+    }
+}
+
+impl Navigator {
+    /// The detector's verdict on one sample; it runs only when zero-velocity updates are
+    /// configured (otherwise every mean is infinite: never still).
+    pub(in crate::nav) fn detect_stillness(&mut self, raw: &ImuSample) -> Stillness {
+        let core = &mut self.core;
+        match self.config.zupt {
+            Some(z) => {
+                let p = core.filter.as_ref().map(|f| f.nominal().nav.position).or(core.state.position).unwrap_or(Geodetic { lat_rad: 0.0, lon_rad: 0.0, h_m: 0.0 });
+                let g = LocalEarth::at(p.lat_rad, p.h_m).g_n.z;
+                let f_b = raw.dv_b_m_per_s / raw.dt_s;
+                // a_n = C_nb f_b + g_n (Groves 2013 eq. 5.53 without the Coriolis terms, which
+                // are below 1 mm/s² at these speeds), with the estimated sensor errors removed and
+                // the attitude of the previous sample.
+                let accel_n = core.filter.as_ref().map_or_else(Vec3::zeros, |f| {
+                    let n = f.nominal();
+                    n.nav.q_nb * (n.correct(raw).dv_b_m_per_s / raw.dt_s) + Vec3::new(0.0, 0.0, g)
+                });
+                core.state.still.push(raw.dtheta_b_rad.norm() / raw.dt_s, f_b, g, accel_n, &z)
+            }
+            None => Stillness { rate: f64::INFINITY, accel: f64::INFINITY, accel_n: f64::INFINITY, f_b_change: f64::INFINITY, held: 0 },
         }
     }
 }
