@@ -14,7 +14,7 @@
 //! the heading source: the source's yaw, when it has one, is a prior there.
 
 use super::in_motion::{self, InMotionAttitude, MotionWindow};
-use super::{Mode, Navigator, Resume};
+use super::{Dropped, Navigator, Start, Transition};
 use crate::attitude::{exp_rotation_vector, level_from_specific_force, Euler};
 use crate::earth::{displaced, Geodetic, LocalEarth, OMEGA_IE_RAD_PER_S};
 use crate::eskf::control::{Diagnostic, Outcome, RejectReason};
@@ -66,6 +66,79 @@ pub struct AlignmentConfig {
     /// Start position, when known without GNSS.
     #[serde(default)]
     pub position: Option<Geodetic>,
+}
+
+/// The rest being levelled on: the sums of the IMU's increments and time, the error of the
+/// mean rate by 1 s batches (the rest's vibration averages out of each batch; per-sample σ/√n
+/// would count it), and the rest's white noise.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Rest {
+    dv: Vec3,
+    dtheta: Vec3,
+    s: f64,
+    rate_batches: crate::stats::BatchMeans,
+    noise: super::RestNoise,
+}
+
+impl Rest {
+    pub(super) fn new() -> Self {
+        Self { dv: Vec3::zeros(), dtheta: Vec3::zeros(), s: 0.0, rate_batches: crate::stats::BatchMeans::new(1.0), noise: super::RestNoise::default() }
+    }
+
+    fn push(&mut self, raw: &ImuSample) {
+        self.dv += raw.dv_b_m_per_s;
+        self.dtheta += raw.dtheta_b_rad;
+        self.rate_batches.push(raw.dtheta_b_rad, raw.dt_s);
+        self.noise.push(raw);
+        self.s += raw.dt_s;
+    }
+}
+
+/// What is kept of a solution dropped at an IMU gap ([`Navigator::resume_after_gap`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct Resume {
+    /// Yaw (rad) and its σ, grown by the unseen rotation.
+    pub yaw_rad: f64,
+    pub sigma_yaw_rad: f64,
+    /// The tilt's σ, grown likewise (rad).
+    pub sigma_tilt_rad: f64,
+}
+
+/// The alignment's own record (in the navigator's rewound state): the rest, the start
+/// position, whether the vehicle was last seen moving, and once levelled the attitude the gyros
+/// carry until the filter starts; after an IMU gap, what the filter resumes from.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Alignment {
+    rest: Rest,
+    /// The rest has been averaged (alignment waits only for a position or heading).
+    leveled: bool,
+    position: Option<Geodetic>,
+    position_sigma_m: Vec3,
+    /// The last fix's velocity was inconsistent with rest ([`Navigator::moving`]).
+    last_fix_moving: bool,
+    /// After levelling, while waiting for a heading: the attitude propagated by the gyros
+    /// (bias-compensated by the mean rest rate) from the levelled roll and pitch with yaw 0,
+    /// so that the vehicle's tilt when the heading arrives is known (a car may have driven up
+    /// a hill meanwhile); the time it has been propagated, and the angle it has turned through
+    /// (rad, Σ|Δθ|).
+    coarse_q_nb: Option<crate::Quat>,
+    coarse_s: f64,
+    coarse_turned_rad: f64,
+    /// After an IMU gap too long to bridge: the attitude when the data stopped.
+    resume: Option<Resume>,
+}
+
+impl Alignment {
+    /// The start position, once known (configured, or the last fix's before the filter
+    /// started).
+    pub(super) fn position(&self) -> Option<Geodetic> {
+        self.position
+    }
+
+    /// Nothing averaged yet; the start position if the configuration knows it.
+    pub(super) fn new(position: Option<Geodetic>) -> Self {
+        Self { rest: Rest::new(), leveled: false, position, position_sigma_m: Vec3::repeat(1.0), last_fix_moving: false, coarse_q_nb: None, coarse_s: 0.0, coarse_turned_rad: 0.0, resume: None }
+    }
 }
 
 /// The largest heading σ a static alignment starts the filter with (rad, 45°): the error
@@ -177,14 +250,14 @@ impl Navigator {
     /// the next fix ([`Self::align_with_fix`]), the tilt from the coarse attitude the gyros
     /// carry from the last one.
     pub(super) fn resume_after_gap(&mut self, gap_s: f64) {
-        let Some(f) = self.core.filter.as_ref() else { return };
+        let Some(f) = self.core.phase.filter() else { return };
         let q = f.nominal().nav.q_nb;
         let unseen = (self.config.imu_gap.rate_sigma_rad_per_s * gap_s).min(std::f64::consts::PI);
         let tilt = f.sigma(ATT.start).max(f.sigma(ATT.start + 1));
         let resume = Resume { yaw_rad: Euler::from_q_nb(&q).yaw_rad, sigma_yaw_rad: f.sigma(ATT.start + 2).hypot(unseen).min(std::f64::consts::PI), sigma_tilt_rad: tilt.hypot(unseen) };
-        self.drop_filter();
-        let s = &mut self.core.state;
-        (s.coarse_q_nb, s.coarse_s, s.coarse_turned_rad, s.resume, s.mode) = (Some(q), 0.0, 0.0, Some(resume), Mode::Aligning);
+        self.drop_filter(Dropped::ImuGap);
+        let a = &mut self.core.alignment;
+        (a.coarse_q_nb, a.coarse_s, a.coarse_turned_rad, a.resume) = (Some(q), 0.0, 0.0, Some(resume));
     }
 
     /// One sample before the filter starts: averaged while at rest, then (levelled) the
@@ -197,33 +270,29 @@ impl Navigator {
         if let Some(g) = self.yaw_gsf.as_mut() {
             g.push(raw);
         }
+        self.transition(Transition::Aligning);
         let core = &mut self.core;
-        core.state.mode = Mode::Aligning;
-        if !core.state.leveled {
-            core.state.align_dv += raw.dv_b_m_per_s;
-            core.state.align_dtheta += raw.dtheta_b_rad;
-            core.state.align_rate_batches.push(raw.dtheta_b_rad, raw.dt_s);
-            core.state.rest_noise.push(raw);
-            core.state.align_s += raw.dt_s;
+        if !core.alignment.leveled {
+            core.alignment.rest.push(raw);
             // A rest the IMU cannot tell from steady motion (a GNSS outage in straight flight)
             // is not levelled on while the last fix said the vehicle moves.
-            core.state.leveled = core.state.align_s >= self.config.alignment.static_s && !core.state.last_fix_moving;
+            core.alignment.leveled = core.alignment.rest.s >= self.config.alignment.static_s && !core.alignment.last_fix_moving;
         } else {
             // Savage 1998 eq. 7.2.2.1-5 with the rest rate (bias + Earth rate) removed.
-            let (roll, pitch) = level_from_specific_force(&core.state.align_dv);
-            let q = core.state.coarse_q_nb.get_or_insert_with(|| Euler { yaw_rad: 0.0, pitch_rad: pitch, roll_rad: roll }.to_q_nb());
-            let rest_rate = core.state.align_dtheta / core.state.align_s;
+            let (roll, pitch) = level_from_specific_force(&core.alignment.rest.dv);
+            let q = core.alignment.coarse_q_nb.get_or_insert_with(|| Euler { yaw_rad: 0.0, pitch_rad: pitch, roll_rad: roll }.to_q_nb());
+            let rest_rate = core.alignment.rest.dtheta / core.alignment.rest.s;
             let turn = raw.dtheta_b_rad - rest_rate * raw.dt_s;
             *q *= exp_rotation_vector(&turn);
-            core.state.coarse_s += raw.dt_s;
-            core.state.coarse_turned_rad += turn.norm();
+            core.alignment.coarse_s += raw.dt_s;
+            core.alignment.coarse_turned_rad += turn.norm();
         }
-        let just_leveled = core.state.leveled && core.state.coarse_q_nb.is_none();
+        let just_leveled = core.alignment.leveled && core.alignment.coarse_q_nb.is_none();
         if just_leveled && self.turned_during_rest() {
             return self.restart_levelling();
         }
         // After a gap the filter resumes at the next fix, which gives position and velocity.
-        if self.core.state.leveled && self.core.state.resume.is_none() {
+        if self.core.alignment.leveled && self.core.alignment.resume.is_none() {
             let known_heading = match self.config.alignment.heading {
                 HeadingSource::Fixed { yaw_deg, sigma_deg } => Some((yaw_deg.to_radians(), sigma_deg.to_radians())),
                 HeadingSource::Gyrocompass => Some(self.gyrocompass()),
@@ -232,8 +301,8 @@ impl Navigator {
             // A heading not known (gyrocompassing with a gyro whose bias hides the Earth rate)
             // does not start the filter.
             let known_heading = known_heading.filter(|&(_, sigma)| sigma <= MAX_HEADING_SIGMA_RAD);
-            if let (Some((yaw, sigma_yaw)), Some(position)) = (known_heading, self.core.state.position) {
-                let sigma_pos = self.core.state.position_sigma_m;
+            if let (Some((yaw, sigma_yaw)), Some(position)) = (known_heading, self.core.alignment.position) {
+                let sigma_pos = self.core.alignment.position_sigma_m;
                 self.start(position, sigma_pos, Vec3::zeros(), Vec3::repeat(0.05), yaw, sigma_yaw, raw.t_s);
             }
         }
@@ -245,9 +314,9 @@ impl Navigator {
     /// turn (a daemon started on a moving vehicle): levelling there would take the turn rate
     /// for a bias and the centripetal acceleration for a tilt.
     fn turned_during_rest(&self) -> bool {
-        let s = &self.core.state;
-        let mean = (s.align_dtheta / s.align_s).norm();
-        let white = (self.process_noise().gyro_white / s.align_s.sqrt()).norm();
+        let rest = &self.core.alignment.rest;
+        let mean = (rest.dtheta / rest.s).norm();
+        let white = (self.process_noise().gyro_white / rest.s.sqrt()).norm();
         mean > OMEGA_IE_RAD_PER_S + self.config.imu_limits.gyro_bias_bound_rad_per_s + 3.0 * white
     }
 
@@ -265,10 +334,8 @@ impl Navigator {
 
     /// Forget the levelling sums (the vehicle was not at rest), counted.
     fn restart_levelling(&mut self) {
-        let s = &mut self.core.state;
-        (s.align_dv, s.align_dtheta, s.align_s, s.leveled) = (Vec3::zeros(), Vec3::zeros(), 0.0, false);
-        s.align_rate_batches = crate::stats::BatchMeans::new(1.0);
-        s.rest_noise = super::RestNoise::default();
+        let a = &mut self.core.alignment;
+        (a.rest, a.leveled) = (Rest::new(), false);
         self.counters.levelling_restarts += 1;
     }
 
@@ -276,16 +343,16 @@ impl Navigator {
     /// course as heading source, starts the filter once the vehicle moves fast enough.
     pub(super) fn align_with_fix(&mut self, fix: &GnssFix) {
         let moving = self.moving(fix);
-        self.core.state.last_fix_moving = moving;
-        if !self.core.state.leveled && self.core.state.align_s > 0.0 && moving {
+        self.core.alignment.last_fix_moving = moving;
+        if !self.core.alignment.leveled && self.core.alignment.rest.s > 0.0 && moving {
             self.restart_levelling();
         }
-        self.core.state.position = Some(fix.position);
-        self.core.state.position_sigma_m = fix.sigma_pos_n_m * self.config.gnss.sigma_scale;
-        self.core.state.last_gnss_t_s = Some(fix.t_s);
+        self.core.alignment.position = Some(fix.position);
+        self.core.alignment.position_sigma_m = fix.sigma_pos_n_m * self.config.gnss.sigma_scale;
+        self.core.gnss.taken_by_alignment(fix.t_s, false);
         let course = self.course(fix);
         self.feed_yaw_gsf(fix);
-        if !self.core.state.leveled && self.core.state.resume.is_none() && self.align_in_motion(fix, course) {
+        if !self.core.alignment.leveled && self.core.alignment.resume.is_none() && self.align_in_motion(fix, course) {
             return;
         }
         // After a gap: the course when there is one, else the last heading with its grown σ;
@@ -295,19 +362,19 @@ impl Navigator {
         // spread into the tilt (`gins sim --scenario multirotor-inspection --errors modelled
         // --outages none`, 10 runs: attitude NEES 2.32 from 0.2 rad, 1.59 from 2°).
         let from_manoeuvres = self.yaw_from_manoeuvres(in_motion::REALIGN_ABOVE_RAD);
-        let heading = course.or(self.core.state.resume.map(|r| (r.yaw_rad, r.sigma_yaw_rad))).filter(|&(_, sigma)| sigma <= MAX_HEADING_SIGMA_RAD);
+        let heading = course.or(self.core.alignment.resume.map(|r| (r.yaw_rad, r.sigma_yaw_rad))).filter(|&(_, sigma)| sigma <= MAX_HEADING_SIGMA_RAD);
         let (heading, counted) = match heading {
             Some(h) => (Some(h), false),
             None => (from_manoeuvres, from_manoeuvres.is_some()),
         };
-        if let (true, Some(v), Some((course, sigma_course))) = (self.core.state.leveled, fix.velocity, heading) {
+        if let (true, Some(v), Some((course, sigma_course))) = (self.core.alignment.leveled, fix.velocity, heading) {
             let scale = self.config.gnss.sigma_scale;
-            let t = self.core.state.last_imu_t_s.unwrap_or(fix.t_s);
+            let t = self.core.imu.last_t_s.unwrap_or(fix.t_s);
             let position = displaced(&fix.position, &(v.v_eb_n_m_per_s * (t - fix.t_s)));
             self.start(position, fix.sigma_pos_n_m * scale, v.v_eb_n_m_per_s, v.sigma_n_m_per_s * scale, course, sigma_course, t);
             self.counters.yaws_from_manoeuvres += u64::from(counted);
-            self.core.state.last_gnss_fused_s = Some(fix.t_s);
-            self.core.state.mode = Mode::Navigating;
+            self.core.gnss.taken_by_alignment(fix.t_s, true);
+            self.transition(Transition::Aided);
             let mut d = Diagnostic::rejected_early(fix.t_s, MeasurementKind::GnssPosition, RejectReason::NotAligned);
             d.outcome = Outcome::Reset;
             self.diagnostics.push(d);
@@ -341,8 +408,8 @@ impl Navigator {
         self.start_in_motion(fix, &a.q_nb, v, p, noise);
         self.counters.in_motion_alignments += 1;
         self.counters.yaws_from_manoeuvres += u64::from(a.prior_from_manoeuvres);
-        self.core.state.last_gnss_fused_s = Some(fix.t_s);
-        self.core.state.mode = Mode::Navigating;
+        self.core.gnss.taken_by_alignment(fix.t_s, true);
+        self.transition(Transition::Aided);
         let mut d = Diagnostic::rejected_early(fix.t_s, MeasurementKind::GnssPosition, RejectReason::NotAligned);
         d.outcome = Outcome::Reset;
         self.diagnostics.push(d);
@@ -364,7 +431,7 @@ impl Navigator {
         if self.replaying {
             return;
         }
-        let Some(f) = self.core.filter.as_ref() else { return };
+        let Some(f) = self.core.phase.filter() else { return };
         let sigma_yaw = f.sigma(ATT.start + 2);
         if sigma_yaw <= in_motion::REALIGN_ABOVE_RAD {
             self.motion = None;
@@ -373,17 +440,17 @@ impl Navigator {
         }
         self.feed_yaw_gsf(fix);
         let Some(a) = self.motion_window_fix(fix, self.course(fix)) else { return };
-        if self.core.filter.as_ref().and_then(|f| self.window_against(&a, f.covariance(), sigma_yaw / 2.0)).is_none() {
+        if self.core.phase.filter().and_then(|f| self.window_against(&a, f.covariance(), sigma_yaw / 2.0)).is_none() {
             return;
         }
         if a.prior_from_manoeuvres {
             // The bank's yaw is made of the fixes the filter fused: it replaces the filter's.
             let (j, own) = (window_jacobian(&a).row(2).into_owned(), window_own_covariance(&a, &self.in_motion_noise(&a)));
-            let f = self.core.filter.as_mut().expect("checked above");
+            let f = self.core.phase.filter_mut().expect("checked above");
             f.replace_yaw(Euler::from_q_nb(&a.q_nb).yaw_rad, &j, own[(2, 2)]);
         } else {
             let m = self.window_yaw_measurement(&a);
-            let f = self.core.filter.as_mut().expect("checked above");
+            let f = self.core.phase.filter_mut().expect("checked above");
             f.update(&m, None);
         }
         // The window that gave it is used up: the next opens at the next fix.
@@ -401,7 +468,7 @@ impl Navigator {
     /// 44° of yaw error and 480 m in a 60 s outage). The yaw error is a rotation about n's down
     /// axis, so the measurement is linear in it at any size.
     fn window_yaw_measurement(&self, a: &InMotionAttitude) -> crate::eskf::measurement::Linearized<1> {
-        let f = self.core.filter.as_ref().expect("a filter to realign");
+        let f = self.core.phase.filter().expect("a filter to realign");
         let noise = self.in_motion_noise(a);
         let mut h: nalgebra::SMatrix<f64, 1, N> = -window_jacobian(a).row(2);
         h[(0, ATT.start + 2)] += 1.0;
@@ -428,7 +495,7 @@ impl Navigator {
         if !matches!(self.config.alignment.heading, HeadingSource::Manoeuvres | HeadingSource::Gyrocompass) {
             return;
         }
-        if self.yaw_gsf.is_none() && self.core.filter.is_some() {
+        if self.yaw_gsf.is_none() && self.core.phase.filter().is_some() {
             return;
         }
         let (noise, sigma_bg, lever_arm) = (self.config.noise, self.gyro_bias_sigma_in_motion(), self.config.lever_arm_b_m);
@@ -489,13 +556,13 @@ impl Navigator {
         };
         let (sigma_v, h) = (self.matched_velocity_sigma(&v), self.fix_height(fix));
         let prior = match self.config.alignment.heading {
-            HeadingSource::Fixed { yaw_deg, sigma_deg } if self.core.filter.is_none() => Some((yaw_deg.to_radians(), sigma_deg.to_radians())),
+            HeadingSource::Fixed { yaw_deg, sigma_deg } if self.core.phase.filter().is_none() => Some((yaw_deg.to_radians(), sigma_deg.to_radians())),
             HeadingSource::GnssCourse { .. } => course,
             _ => None,
         };
         // Without one, the manoeuvres' yaw, once the bank knows it well enough for the window:
         // to start the filter, or to halve the σ of a yaw it has.
-        let max_sigma = self.core.filter.as_ref().map_or(in_motion::MAX_SIGMA_RAD, |f| 0.5 * f.sigma(ATT.start + 2));
+        let max_sigma = self.core.phase.filter().map_or(in_motion::MAX_SIGMA_RAD, |f| 0.5 * f.sigma(ATT.start + 2));
         let from_manoeuvres = prior.is_none().then(|| self.yaw_from_manoeuvres(max_sigma)).flatten();
         let mut open = MotionWindow::new(fix.t_s, v.v_eb_n_m_per_s, sigma_v, h, prior.or(from_manoeuvres), self.config.lever_arm_b_m);
         open.prior_from_manoeuvres = from_manoeuvres.is_some();
@@ -522,23 +589,22 @@ impl Navigator {
     /// and process noise `noise` ([`Self::in_motion_noise`]): position and velocity from the
     /// fix, the sensor errors at zero.
     fn start_in_motion(&mut self, fix: &GnssFix, q_nb: &crate::Quat, v: Vec3, p: Square, noise: ProcessNoise) {
-        let t = self.core.state.last_imu_t_s.unwrap_or(fix.t_s);
+        let t = self.core.imu.last_t_s.unwrap_or(fix.t_s);
         let lever_n = q_nb.transform_vector(&self.config.lever_arm_b_m);
         let nav = NavState { t_s: t, position: displaced(&fix.position, &(v * (t - fix.t_s) - lever_n)), v_eb_n: v, q_nb: *q_nb };
-        self.core.filter = Some(ErrorStateFilter::with_covariance(Nominal::new(nav), p, noise, self.config.covariance_every));
-        self.core.state.mode = Mode::Coasting;
+        self.transition(Transition::Started(ErrorStateFilter::with_covariance(Nominal::new(nav), p, noise, self.config.covariance_every), Start::InMotion));
         self.motion = None;
     }
 
     /// Heading and its σ by gyrocompassing the rest period (Groves 2013 eq. 5.103).
     pub(super) fn gyrocompass(&self) -> (f64, f64) {
         let core = &self.core;
-        let (roll, pitch) = level_from_specific_force(&core.state.align_dv);
+        let (roll, pitch) = level_from_specific_force(&core.alignment.rest.dv);
         let c_level = Euler { yaw_rad: 0.0, pitch_rad: pitch, roll_rad: roll }.to_c_nb();
-        let w = c_level * (core.state.align_dtheta / core.state.align_s);
+        let w = c_level * (core.alignment.rest.dtheta / core.alignment.rest.s);
         // Levelled, the Earth rate is (ω cos L cos ψ, −ω cos L sin ψ, ·) in the yaw-free frame.
         let yaw = (-w.y).atan2(w.x);
-        let cos_lat = core.state.position.map_or(1.0, |p| p.lat_rad.cos());
+        let cos_lat = core.alignment.position.map_or(1.0, |p| p.lat_rad.cos());
         // The horizontal gyros see the Earth rate; the less certain one bounds the heading.
         let e = self.rest_rate_error();
         let sigma = (self.config.noise.gyro_bias_initial_sigma.hypot(e.x.max(e.y)) / (OMEGA_IE_RAD_PER_S * cos_lat)).min(std::f64::consts::PI);
@@ -550,9 +616,9 @@ impl Navigator {
     /// then 16 % or less), else the white noise over the rest's length.
     fn rest_rate_error(&self) -> Vec3 {
         let core = &self.core;
-        match core.state.align_rate_batches.standard_error() {
-            Some(e) if core.state.align_rate_batches.batches() >= 20 => e,
-            _ => self.process_noise().gyro_white / core.state.align_s.sqrt(),
+        match core.alignment.rest.rate_batches.standard_error() {
+            Some(e) if core.alignment.rest.rate_batches.batches() >= 20 => e,
+            _ => self.process_noise().gyro_white / core.alignment.rest.s.sqrt(),
         }
     }
 
@@ -573,7 +639,7 @@ impl Navigator {
     /// by the forecasts so far ([`super::forecast`]).
     pub fn process_noise(&self) -> crate::eskf::process::ProcessNoise {
         let measured = match self.config.white_noise_from_rest {
-            true => self.core.state.rest_noise.applied_to(&self.config.noise, &self.config.imu_limits),
+            true => self.core.alignment.rest.noise.applied_to(&self.config.noise, &self.config.imu_limits),
             false => self.config.noise,
         };
         self.forecast_scaled(&measured)
@@ -588,12 +654,12 @@ impl Navigator {
         let core = &mut self.core;
         // Roll and pitch: levelled at rest, or as propagated since then (3-2-1 pitch and roll do
         // not depend on yaw, so the arbitrary yaw of the propagation drops out).
-        let (roll, pitch) = match core.state.coarse_q_nb {
+        let (roll, pitch) = match core.alignment.coarse_q_nb {
             Some(q) => {
                 let e = Euler::from_q_nb(&q);
                 (e.roll_rad, e.pitch_rad)
             }
-            None => level_from_specific_force(&core.state.align_dv),
+            None => level_from_specific_force(&core.alignment.rest.dv),
         };
         let earth = LocalEarth::at(position.lat_rad, position.h_m);
         let q_nb = Euler { yaw_rad: yaw, pitch_rad: pitch, roll_rad: roll }.to_q_nb();
@@ -603,9 +669,9 @@ impl Navigator {
         // of that mean (`rest_rate_error`), the Earth rate's share of the heading error, and
         // the bias wander.
         let c_bn = q_nb.to_rotation_matrix().inverse();
-        let mean_rate_b = core.state.align_dtheta / core.state.align_s;
+        let mean_rate_b = core.alignment.rest.dtheta / core.alignment.rest.s;
         let heading_share = sigma_yaw.min(1.0) * OMEGA_IE_RAD_PER_S * earth.cos_lat;
-        let gyro_bias_sigma = averaging.map(|a| (a.powi(2) + heading_share.powi(2) + noise.gyro_bias_psd * core.state.align_s).sqrt());
+        let gyro_bias_sigma = averaging.map(|a| (a.powi(2) + heading_share.powi(2) + noise.gyro_bias_psd * core.alignment.rest.s).sqrt());
         // The levelling error is the accelerometer bias over g (they are fully correlated at
         // rest; the filter learns them apart once the vehicle manoeuvres).
         // Propagated since levelling, the tilt also carries the noise and bias of the horizontal
@@ -613,8 +679,8 @@ impl Navigator {
         // and misalignment errors times the angle turned through.
         let (white_h, bias_h) = (noise.gyro_white.x.max(noise.gyro_white.y), gyro_bias_sigma.x.max(gyro_bias_sigma.y));
         let sensing = gyro_sensing_sigma(&noise);
-        let propagated = (white_h.powi(2) * core.state.coarse_s + (bias_h * core.state.coarse_s).powi(2) + (sensing * core.state.coarse_turned_rad).powi(2)).sqrt();
-        let resumed = core.state.resume.take().map_or(0.0, |r| r.sigma_tilt_rad);
+        let propagated = (white_h.powi(2) * core.alignment.coarse_s + (bias_h * core.alignment.coarse_s).powi(2) + (sensing * core.alignment.coarse_turned_rad).powi(2)).sqrt();
+        let resumed = core.alignment.resume.take().map_or(0.0, |r| r.sigma_tilt_rad);
         let tilt = (noise.accel_bias_initial_sigma / earth.g_n.z).max(1e-4).hypot(propagated).hypot(resumed);
         let mut nominal = Nominal::new(nav);
         nominal.gyro_bias_rad_per_s = mean_rate_b - c_bn * earth.omega_ie_n();
@@ -622,8 +688,8 @@ impl Navigator {
         if resumed == 0.0 {
             // The levelled tilt and the accelerometer errors, correlated as the levelling made
             // them (`levelling_tilt_jacobian`); the gyro-propagated part stays independent.
-            let yaw_turn = yaw - core.state.coarse_q_nb.map_or(0.0, |q| Euler::from_q_nb(&q).yaw_rad);
-            let a = levelling_tilt_jacobian(&(core.state.align_dv / core.state.align_s), yaw_turn);
+            let yaw_turn = yaw - core.alignment.coarse_q_nb.map_or(0.0, |q| Euler::from_q_nb(&q).yaw_rad);
+            let a = levelling_tilt_jacobian(&(core.alignment.rest.dv / core.alignment.rest.s), yaw_turn);
             let cross = a * p;
             let tilt_block = cross * a.transpose() + nalgebra::Matrix2::identity() * (1e-8 + propagated * propagated);
             for k in 0..2 {
@@ -634,8 +700,8 @@ impl Navigator {
             }
             p.fixed_view_mut::<2, 2>(ATT.start, ATT.start).copy_from(&tilt_block);
         }
-        core.filter = Some(ErrorStateFilter::with_covariance(nominal, p, noise, self.config.covariance_every));
-        core.state.mode = Mode::Coasting;
+        let filter = ErrorStateFilter::with_covariance(nominal, p, noise, self.config.covariance_every);
+        self.transition(Transition::Started(filter, Start::AtRest));
     }
 
 }

@@ -99,7 +99,7 @@ impl Navigator {
         self.forecast.last_dt_s = raw.dt_s;
         let Some(shadow) = self.forecast.shadow.as_mut() else { return };
         let _ = shadow.push_imu(raw);
-        if shadow.core.filter.is_none() {
+        if shadow.core.phase.filter().is_none() {
             self.forecast.shadow = None;
         }
     }
@@ -164,7 +164,7 @@ impl Navigator {
             self.forecast.last_ratio = Some(total / dof as f64);
         }
         let (limits, dt, datasheet) = (self.config.imu_limits, self.forecast.last_dt_s, self.config.noise);
-        let Some(filter) = self.core.filter.as_mut().filter(|_| decided) else { return };
+        let Some(filter) = self.core.phase.filter_mut().filter(|_| decided) else { return };
         let before = self.forecast.psd_scale;
         let after = (before * total / dof as f64).max(1.0);
         let density = (after / before).sqrt();
@@ -191,7 +191,7 @@ impl Navigator {
 
     /// A new shadow from the current state, while GNSS-aided.
     fn start_forecast(&mut self, t_s: f64) {
-        if self.core.filter.is_none() || self.core.state.mode != super::Mode::Navigating {
+        if self.core.phase.mode() != super::Mode::Navigating {
             return;
         }
         // The covariance at 5 Hz at most: the outage figures move by under 2 % between every
@@ -199,7 +199,7 @@ impl Navigator {
         let config = NavigatorConfig { covariance_every: self.config.covariance_every.max(SHADOW_COVARIANCE_EVERY), ..self.config };
         let mut shadow = Navigator::new(config);
         shadow.core = self.core.clone();
-        if let Some(f) = shadow.core.filter.as_mut() {
+        if let Some(f) = shadow.core.phase.filter_mut() {
             f.set_covariance_every(config.covariance_every);
         }
         shadow.is_shadow = true;
@@ -212,7 +212,7 @@ impl Navigator {
     /// would see it ([`Self::fuse_gnss`]) without applying it, and the prediction's share of
     /// S (traces).
     fn horizontal_forecast(&mut self, fix: &GnssFix) -> Option<(f64, f64)> {
-        let filter = self.core.filter.as_mut()?;
+        let filter = self.core.phase.filter_mut()?;
         let pos = super::aid::gnss::position_measurement(&self.config, filter.nominal(), fix);
         filter.flush_covariance();
         let predicted = pos.h * filter.covariance() * pos.h.transpose();

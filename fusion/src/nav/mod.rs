@@ -1,32 +1,29 @@
-//! The navigator: the mode machine around the ESKF, and what the daemon, `gins sim` and `gins
-//! replay` drive. One file per job:
+//! The navigator: the phase machine around the ESKF, and what the daemon, `gins sim` and
+//! `gins replay` drive. One file per job:
 //!
-//! - here: the modes and the navigator's state — `waiting` (no IMU data yet) → `aligning` (at
-//!   rest: averaging specific force and angular rate; waiting for a position) → `navigating`
-//!   (GNSS fused within `coast_after_s`) ↔ `coasting` (inertial only), reported with every
-//!   state;
-//! - [`alignment`]: levelling, heading and the filter's start;
+//! - here: the phases ([`Phase`]: waiting → aligning → navigating, the filter owned by the
+//!   last, with the published mode `navigating` or `coasting` by the age of the last fused
+//!   fix), their transitions, made in one function and counted by reason
+//!   ([`TransitionCounts`]), and the IMU input's checks;
+//! - [`alignment`]: levelling, heading and the filter's start, with its own record of the rest;
 //! - [`in_motion`]: the attitude of a vehicle already moving, by velocity matching;
 //! - [`yaw_gsf`]: the yaw from GNSS velocity in any manoeuvre, by a Gaussian sum of EKFs;
 //! - [`rewind`]: delayed fixes fused at their time of validity by buffer-and-replay;
 //! - [`forecast`]: the outage forecasts, which check σ over an outage's span while GNSS is
 //!   there and rescale the white noise;
 //! - [`settings`]: the navigator's settings as a user writes them, and the defaults;
-//! - [`aid`]: when each source is fused — GNSS, zero-velocity updates (with the detector that
-//!   says the vehicle is at rest), the non-holonomic constraint.
+//! - [`aid`]: each aid source — GNSS, zero-velocity updates (with the detector that says the
+//!   vehicle is at rest), the non-holonomic constraint — with its own state and the status of
+//!   its latest fusion: when to fuse, apart from how.
 
 use crate::error::InputError;
 use crate::eskf::control::{gate_threshold, Diagnostic, GnssControlConfig};
 use crate::eskf::process::ProcessNoise;
 use crate::eskf::state::{Nominal, ATT, POS, VEL};
 use crate::eskf::ErrorStateFilter;
-use crate::earth::Geodetic;
 use crate::imu::ImuSample;
-use crate::stats::BatchMeans;
-use crate::Quat;
 use crate::Vec3;
 use rewind::Event;
-use aid::zupt::StillDetector;
 use std::collections::VecDeque;
 
 pub mod aid;
@@ -281,65 +278,122 @@ impl ImuLimits {
     }
 }
 
-/// The mutable navigation state: what a rewind restores — the filter, and the plain data
-/// around it, one `Copy` struct, so a field added later is restored with the rest.
+/// What the navigator is doing: one variant per phase, each owning what only it has. The
+/// transitions between them are made in one place, [`Navigator::transition`], each for a
+/// reason that is counted ([`TransitionCounts`]).
+#[derive(Debug, Clone)]
+enum Phase {
+    /// No IMU sample yet.
+    Waiting,
+    /// Before the filter starts: levelling at rest, or aligning in motion, and waiting for a
+    /// position and a heading ([`alignment`]).
+    Aligning,
+    /// The filter runs; `aided` while a fix was fused within `coast_after_s` (the published
+    /// mode `navigating`, else `coasting`).
+    Navigating { filter: ErrorStateFilter, aided: bool },
+}
+
+impl Phase {
+    fn filter(&self) -> Option<&ErrorStateFilter> {
+        match self {
+            Phase::Navigating { filter, .. } => Some(filter),
+            _ => None,
+        }
+    }
+
+    fn filter_mut(&mut self) -> Option<&mut ErrorStateFilter> {
+        match self {
+            Phase::Navigating { filter, .. } => Some(filter),
+            _ => None,
+        }
+    }
+
+    /// The published mode.
+    fn mode(&self) -> Mode {
+        match self {
+            Phase::Waiting => Mode::Waiting,
+            Phase::Aligning => Mode::Aligning,
+            Phase::Navigating { aided: true, .. } => Mode::Navigating,
+            Phase::Navigating { aided: false, .. } => Mode::Coasting,
+        }
+    }
+}
+
+/// Why the navigator changes phase ([`Navigator::transition`]).
+#[derive(Debug)]
+enum Transition {
+    /// An IMU sample before the filter starts.
+    Aligning,
+    /// The filter starts.
+    Started(ErrorStateFilter, Start),
+    /// A fix fused within `coast_after_s`.
+    Aided,
+    /// None fused for `coast_after_s`.
+    Coasting,
+    /// The filter is dropped; alignment resumes.
+    Dropped(Dropped),
+}
+
+/// How the filter started.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Start {
+    /// Levelled at rest (or resumed after an IMU gap from the attitude carried since).
+    AtRest,
+    /// Aligned in motion, by velocity matching ([`in_motion`]).
+    InMotion,
+}
+
+/// Why the filter was dropped.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Dropped {
+    /// An IMU gap too long to bridge ([`ImuGapModel::max_bridged_s`]).
+    ImuGap,
+    /// The input that started it would have made it non-finite, or one that would have, with
+    /// no earlier state to go back to.
+    Diverging,
+}
+
+/// The phase changes, by reason (module docs of [`Phase`]); while a rewind replays, nothing is
+/// counted twice.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(default)]
+pub struct TransitionCounts {
+    /// `waiting` → `aligning`: the first IMU sample.
+    pub aligning: u64,
+    /// The filter started, levelled at rest (or resumed after a gap).
+    pub started_at_rest: u64,
+    /// The filter started on a moving vehicle, by velocity matching.
+    pub started_in_motion: u64,
+    /// `coasting` → `navigating`: a fix fused.
+    pub aided: u64,
+    /// `navigating` → `coasting`: none fused for `coast_after_s`.
+    pub coasting: u64,
+    /// The filter dropped at an IMU gap too long to bridge.
+    pub dropped_at_imu_gap: u64,
+    /// The filter dropped: the input that started it would have made it non-finite.
+    pub dropped_diverging: u64,
+}
+
+/// The IMU input's own record: the last sample's time, the samples since the start, and the
+/// last one on which an accelerometer axis clipped.
+#[derive(Debug, Clone, Copy, Default)]
+struct ImuInput {
+    last_t_s: Option<f64>,
+    samples: u64,
+    accel_clipped_t_s: Option<f64>,
+}
+
+/// The mutable navigation state: what a rewind restores — the phase (and with it the filter)
+/// and the plain records of each part beside it, each `Copy`, so a field added later is
+/// restored with the rest.
 #[derive(Debug, Clone)]
 struct Core {
-    filter: Option<ErrorStateFilter>,
-    state: CoreState,
-}
-
-/// The navigator's state beside the filter (see [`Core`]).
-#[derive(Debug, Clone, Copy)]
-struct CoreState {
-    mode: Mode,
-    /// Alignment sums: Δv, Δθ, time; the last sample time.
-    align_dv: Vec3,
-    align_dtheta: Vec3,
-    align_s: f64,
-    /// The error of the mean rest rate, by 1 s batches (the rest's vibration averages out of
-    /// each batch; per-sample σ/√n would count it).
-    align_rate_batches: BatchMeans,
-    /// The white noise of the levelling rest.
-    rest_noise: RestNoise,
-    last_imu_t_s: Option<f64>,
-    position: Option<Geodetic>,
-    position_sigma_m: Vec3,
-    /// The rest period has been averaged (alignment waits only for a position or heading).
-    leveled: bool,
-    /// The last fix's velocity was inconsistent with rest ([`Navigator::moving`]).
-    last_fix_moving: bool,
-    /// After levelling, while waiting for a heading: the attitude propagated by the gyros
-    /// (bias-compensated by the mean rest rate) from the levelled roll and pitch with yaw 0,
-    /// so that the vehicle's tilt when the heading arrives is known (a car may have driven up
-    /// a hill meanwhile); and the time it has been propagated.
-    coarse_q_nb: Option<Quat>,
-    coarse_s: f64,
-    /// The angle the coarse attitude has been turned through since levelling (rad, Σ|Δθ|).
-    coarse_turned_rad: f64,
-    last_gnss_fused_s: Option<f64>,
-    last_gnss_t_s: Option<f64>,
-    gated_since_s: Option<f64>,
-    /// The last two position fixes the gate refused in the current run of refusals, oldest
-    /// first.
-    last_gated: [Option<aid::gnss::GatedFix>; 2],
-    still: StillDetector,
-    samples: u64,
-    /// The last sample on which an accelerometer axis clipped.
-    accel_clipped_t_s: Option<f64>,
-    /// After an IMU gap too long to bridge: the attitude when the data stopped, to resume
-    /// from at the next fix.
-    resume: Option<Resume>,
-}
-
-/// What is kept of a solution dropped at an IMU gap ([`Navigator::resume_after_gap`]).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub(crate) struct Resume {
-    /// Yaw (rad) and its σ, grown by the unseen rotation.
-    pub yaw_rad: f64,
-    pub sigma_yaw_rad: f64,
-    /// The tilt's σ, grown likewise (rad).
-    pub sigma_tilt_rad: f64,
+    phase: Phase,
+    imu: ImuInput,
+    alignment: alignment::Alignment,
+    gnss: aid::gnss::GnssAid,
+    zupt: aid::zupt::ZuptAid,
+    nhc: aid::nhc::NhcAid,
 }
 
 /// The accelerometer bias is not learnt for this long after the last clipped sample (s): the
@@ -355,11 +409,14 @@ impl Core {
     /// Copy `other` into this one without allocating (the filter's covariance is copied in
     /// place).
     fn restore_from(&mut self, other: &Core) {
-        match (&mut self.filter, &other.filter) {
-            (Some(mine), Some(theirs)) => mine.restore_from(theirs),
+        match (&mut self.phase, &other.phase) {
+            (Phase::Navigating { filter: mine, aided: a }, Phase::Navigating { filter: theirs, aided: b }) => {
+                mine.restore_from(theirs);
+                *a = *b;
+            }
             (mine, theirs) => *mine = theirs.clone(),
         }
-        self.state = other.state;
+        (self.imu, self.alignment, self.gnss, self.zupt, self.nhc) = (other.imu, other.alignment, other.gnss, other.zupt, other.nhc);
     }
 }
 
@@ -444,6 +501,9 @@ pub struct NavCounters {
     /// Times the forecasts rescaled the white noise ([`forecast`]).
     #[serde(default)]
     pub white_noise_rescaled: u64,
+    /// The navigator's changes of phase, by reason.
+    #[serde(default)]
+    pub transitions: TransitionCounts,
 }
 
 /// The navigator (module docs).
@@ -501,31 +561,12 @@ impl Navigator {
         let position = config.alignment.position;
         Self {
             core: Core {
-                filter: None,
-                state: CoreState {
-                    mode: Mode::Waiting,
-                    align_dv: Vec3::zeros(),
-                    align_dtheta: Vec3::zeros(),
-                    align_s: 0.0,
-                    align_rate_batches: BatchMeans::new(1.0),
-                    rest_noise: RestNoise::default(),
-                    last_imu_t_s: None,
-                    position,
-                    position_sigma_m: Vec3::repeat(1.0),
-                    leveled: false,
-                    last_fix_moving: false,
-                    coarse_q_nb: None,
-                    coarse_s: 0.0,
-                    coarse_turned_rad: 0.0,
-                    last_gnss_fused_s: None,
-                    last_gnss_t_s: None,
-                    gated_since_s: None,
-                    last_gated: [None; 2],
-                    still: StillDetector::new(),
-                    samples: 0,
-                    accel_clipped_t_s: None,
-                    resume: None,
-                },
+                phase: Phase::Waiting,
+                imu: ImuInput::default(),
+                alignment: alignment::Alignment::new(position),
+                gnss: aid::gnss::GnssAid::default(),
+                zupt: aid::zupt::ZuptAid::new(),
+                nhc: aid::nhc::NhcAid::default(),
             },
             config,
             history: VecDeque::new(),
@@ -550,7 +591,7 @@ impl Navigator {
 
     /// Counters so far.
     pub fn counters(&self) -> NavCounters {
-        NavCounters { clamped_variances: self.core.filter.as_ref().map_or(0, ErrorStateFilter::clamped_variances), ..self.counters }
+        NavCounters { clamped_variances: self.core.phase.filter().map_or(0, ErrorStateFilter::clamped_variances), ..self.counters }
     }
 
     /// How the fixes' clock compares with the IMU's.
@@ -560,7 +601,7 @@ impl Navigator {
 
     /// The current mode.
     pub fn mode(&self) -> Mode {
-        self.core.state.mode
+        self.core.phase.mode()
     }
 
     /// The diagnostics of the update attempts since the last call.
@@ -570,10 +611,10 @@ impl Navigator {
 
     /// The solution, once aligned.
     pub fn solution(&self) -> Option<NavSolution> {
-        let f = self.core.filter.as_ref()?;
+        let f = self.core.phase.filter()?;
         let s3 = |b: std::ops::Range<usize>| Vec3::new(f.sigma(b.start), f.sigma(b.start + 1), f.sigma(b.start + 2));
         Some(NavSolution {
-            mode: self.core.state.mode,
+            mode: self.core.phase.mode(),
             nominal: *f.nominal(),
             sigma_pos_n_m: s3(POS),
             sigma_vel_n_m_per_s: s3(VEL),
@@ -581,9 +622,14 @@ impl Navigator {
         })
     }
 
+    /// The status of each aid source's latest fusion attempt ([`aid::AidStatus`]).
+    pub fn aid_status(&self) -> aid::AidStatuses {
+        aid::AidStatuses { gnss_position: self.core.gnss.status(), zupt: self.core.zupt.status(), nhc: self.core.nhc.status() }
+    }
+
     /// The filter, once aligned (for covariance inspection).
     pub fn filter(&self) -> Option<&ErrorStateFilter> {
-        self.core.filter.as_ref()
+        self.core.phase.filter()
     }
 
     /// Feed one raw IMU sample. Refused samples leave everything unchanged and are counted.
@@ -602,21 +648,21 @@ impl Navigator {
     fn imu(&mut self, raw: &ImuSample) -> Result<(), InputError> {
         raw.validate()?;
         self.config.imu_limits.check(raw)?;
-        if let Some(previous_s) = self.core.state.last_imu_t_s {
+        if let Some(previous_s) = self.core.imu.last_t_s {
             if raw.t_s <= previous_s {
                 return Err(InputError::TimeNotIncreasing { t_s: raw.t_s, previous_s });
             }
         }
-        let recorded = self.core.filter.is_some() && !self.is_shadow;
+        let recorded = self.core.phase.filter().is_some() && !self.is_shadow;
         if recorded {
             self.record(Event::Imu(*raw));
         }
         let applied = self.apply_imu(raw);
-        if self.core.filter.as_ref().is_some_and(|f| !f.is_healthy()) {
+        if self.core.phase.filter().is_some_and(|f| !f.is_healthy()) {
             match recorded {
                 true => self.undo_event(self.history.len() - 1),
                 // The sample started the filter: alignment goes on.
-                false => self.drop_filter(),
+                false => self.drop_filter(Dropped::Diverging),
             }
             self.counters.diverging_refused += 1;
             return Err(InputError::WouldDiverge { t_s: raw.t_s });
@@ -625,17 +671,17 @@ impl Navigator {
     }
 
     fn apply_imu(&mut self, raw: &ImuSample) -> Result<(), InputError> {
-        let missing_s = self.core.state.last_imu_t_s.map_or(0.0, |last| raw.t_s - raw.dt_s - last);
-        self.core.state.last_imu_t_s = Some(raw.t_s);
-        self.core.state.samples += 1;
-        let still = self.detect_stillness(raw);
+        let missing_s = self.core.imu.last_t_s.map_or(0.0, |last| raw.t_s - raw.dt_s - last);
+        self.core.imu.last_t_s = Some(raw.t_s);
+        self.core.imu.samples += 1;
+        let still = self.detect_stillness(raw, self.core.alignment.position());
         let gap = self.config.imu_gap;
-        let is_gap = self.core.filter.is_some() && missing_s > gap.min_missing_samples * raw.dt_s;
+        let is_gap = self.core.phase.filter().is_some() && missing_s > gap.min_missing_samples * raw.dt_s;
         if is_gap && missing_s > gap.max_bridged_s {
             self.resume_after_gap(missing_s);
             self.counters.imu_gaps_realigned += 1;
         }
-        let Some(filter) = self.core.filter.as_mut() else {
+        let Some(filter) = self.core.phase.filter_mut() else {
             self.align(raw);
             return Ok(());
         };
@@ -649,9 +695,9 @@ impl Navigator {
         let limits = self.config.imu_limits;
         let clipped = limits.clipped(raw);
         if clipped.accel.iter().any(|&c| c) {
-            self.core.state.accel_clipped_t_s = Some(raw.t_s);
+            self.core.imu.accel_clipped_t_s = Some(raw.t_s);
         }
-        filter.set_accel_bias_learning(!self.core.state.accel_clipped_t_s.is_some_and(|t| raw.t_s - t < ACCEL_CLIP_HOLD_S));
+        filter.set_accel_bias_learning(!self.core.imu.accel_clipped_t_s.is_some_and(|t| raw.t_s - t < ACCEL_CLIP_HOLD_S));
         if let Some(w) = self.motion.as_mut() {
             w.push(&filter.nominal().correct(raw));
         }
@@ -669,12 +715,48 @@ impl Navigator {
                 self.counters.imu_clipped += 1;
             }
         }
-        self.aid_zero_velocity(&still);
-        self.aid_non_holonomic();
-        let core = &mut self.core;
-        let aided = core.state.last_gnss_fused_s.is_some_and(|t| raw.t_s - t <= self.config.coast_after_s);
-        core.state.mode = if aided { Mode::Navigating } else { Mode::Coasting };
+        let sample = self.core.imu.samples;
+        self.aid_zero_velocity(&still, sample, raw.t_s);
+        self.aid_non_holonomic(sample, raw.t_s);
+        let aided = self.core.gnss.last_fused_s().is_some_and(|t| raw.t_s - t <= self.config.coast_after_s);
+        self.transition(if aided { Transition::Aided } else { Transition::Coasting });
         Ok(())
+    }
+
+    /// Every change of phase (module docs of [`Phase`]), counted by its reason. A transition
+    /// to where the navigator already is changes nothing and is not counted.
+    fn transition(&mut self, to: Transition) {
+        let count = u64::from(!self.replaying);
+        let t = &mut self.counters.transitions;
+        match (&mut self.core.phase, to) {
+            (Phase::Waiting, Transition::Aligning) => {
+                self.core.phase = Phase::Aligning;
+                t.aligning += count;
+            }
+            (_, Transition::Started(filter, how)) => {
+                self.core.phase = Phase::Navigating { filter, aided: false };
+                match how {
+                    Start::AtRest => t.started_at_rest += count,
+                    Start::InMotion => t.started_in_motion += count,
+                }
+            }
+            (Phase::Navigating { aided, .. }, Transition::Aided) if !*aided => {
+                *aided = true;
+                t.aided += count;
+            }
+            (Phase::Navigating { aided, .. }, Transition::Coasting) if *aided => {
+                *aided = false;
+                t.coasting += count;
+            }
+            (Phase::Navigating { .. }, Transition::Dropped(why)) => {
+                self.core.phase = Phase::Aligning;
+                match why {
+                    Dropped::ImuGap => t.dropped_at_imu_gap += count,
+                    Dropped::Diverging => t.dropped_diverging += count,
+                }
+            }
+            _ => {}
+        }
     }
 }
 

@@ -5,7 +5,7 @@
 //! a reason (in [`super::aid::gnss`]). The buffer's filter copies are recycled: no allocation
 //! once warm.
 
-use super::{Core, Navigator};
+use super::{Core, Dropped, Navigator, Transition};
 use crate::gnss_fix::GnssFix;
 use crate::imu::ImuSample;
 
@@ -96,7 +96,7 @@ impl Navigator {
     /// ([`Self::drop_filter`]).
     pub(super) fn undo_event(&mut self, i: usize) {
         if !self.rewind_to(i) {
-            return self.drop_filter();
+            return self.drop_filter(Dropped::Diverging);
         }
         if let Some((Some(c), _)) = self.history.remove(i) {
             self.spare.push(c);
@@ -134,8 +134,8 @@ impl Navigator {
 
     /// Forget the filter and its history: alignment resumes (a heading from the course, or the
     /// configured one, restarts it).
-    pub(super) fn drop_filter(&mut self) {
-        self.core.filter = None;
+    pub(super) fn drop_filter(&mut self, why: Dropped) {
+        self.transition(Transition::Dropped(why));
         self.drop_forecast();
         for (snapshot, _) in self.history.drain(..) {
             if let Some(c) = snapshot {

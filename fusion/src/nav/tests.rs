@@ -8,7 +8,7 @@ use crate::eskf::MeasurementKind;
 use crate::gnss_fix::{FixType, GnssFix, ReportedAccuracy, Velocity};
 use crate::imu::model::ImuErrorModel;
 use crate::imu::spec::ImuSpec;
-use crate::earth::curvilinear_difference_n;
+use crate::earth::{curvilinear_difference_n, Geodetic};
 use crate::sim::{body_rates, Kinematics};
 
 fn config(heading: HeadingSource) -> NavigatorConfig {
@@ -407,4 +407,59 @@ fn gyrocompassing_finds_the_heading() {
     let sigma = s.sigma_att_rad.z.to_degrees();
     assert!((yaw - 63.0).abs() < 3.0 * sigma.max(0.01), "yaw {yaw}°, σ {sigma}°");
     assert!(sigma < 1.0, "σ {sigma}°");
+}
+
+/// The phases in order, each change counted once with its reason: waiting until the first
+/// sample, aligning over the 10 s rest, the filter started at rest (coasting: no fix yet),
+/// navigating from the first fix fused, coasting once none was for `coast_after_s`, and an IMU
+/// gap too long to bridge drops the filter back to aligning. The GNSS aid's status follows
+/// its fused fixes.
+#[test]
+fn the_phases_follow_each_other_and_every_change_is_counted() {
+    let mut nav = Navigator::new(config(HeadingSource::Fixed { yaw_deg: 0.0, sigma_deg: 1.0 }));
+    assert_eq!(nav.mode(), Mode::Waiting);
+    nav.push_imu(&at_rest(0.0, 1)).unwrap();
+    assert_eq!(nav.mode(), Mode::Aligning);
+    for k in 2..=1200 {
+        nav.push_imu(&at_rest(0.0, k)).unwrap();
+    }
+    assert_eq!(nav.mode(), Mode::Coasting, "started at rest after 10 s, no fix yet");
+    let fix = |t_s: f64| GnssFix {
+        t_s,
+        week: None,
+        position: Geodetic::from_deg(54.2, 37.6, 200.0),
+        sigma_pos_n_m: Vec3::repeat(1.0),
+        velocity: Some(Velocity { v_eb_n_m_per_s: Vec3::zeros(), sigma_n_m_per_s: Vec3::repeat(0.1), has_down: true }),
+        fix: FixType::Fix3d,
+        satellites: Some(12),
+        geoid_height_m: None,
+        height_datum: crate::gnss_fix::HeightDatum::Ellipsoid,
+        reported: ReportedAccuracy::default(),
+    };
+    let mut k = 1200;
+    for second in 0..3 {
+        for _ in 0..100 {
+            k += 1;
+            nav.push_imu(&at_rest(0.0, k)).unwrap();
+        }
+        nav.push_gnss(&fix(k as f64 * 0.01));
+        assert!(second > 0 || nav.aid_status().gnss_position.fused, "{:?}", nav.aid_status());
+    }
+    k += 1;
+    nav.push_imu(&at_rest(0.0, k)).unwrap();
+    assert_eq!(nav.mode(), Mode::Navigating);
+    for _ in 0..300 {
+        k += 1;
+        nav.push_imu(&at_rest(0.0, k)).unwrap();
+    }
+    assert_eq!(nav.mode(), Mode::Coasting, "no fix for 3 s");
+    let status = nav.aid_status().gnss_position;
+    assert_eq!((status.fused_count, status.refused_count), (3, 0), "{status:?}");
+    assert_eq!(status.last_fused_s, Some(1500.0 * 0.01));
+    // 30 s without a sample: beyond what is bridged.
+    nav.push_imu(&at_rest(0.0, k + 3000)).unwrap();
+    assert_eq!(nav.mode(), Mode::Aligning);
+    let t = nav.counters().transitions;
+    assert_eq!(t, TransitionCounts { aligning: 1, started_at_rest: 1, started_in_motion: 0, aided: 1, coasting: 1, dropped_at_imu_gap: 1, dropped_diverging: 0 }, "{t:?}");
+    assert_eq!(nav.counters().gnss_fused, status.fused_count);
 }

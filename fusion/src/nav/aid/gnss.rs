@@ -25,13 +25,47 @@ use crate::eskf::control::{check_quality, Diagnostic, Outcome, RejectReason};
 use crate::eskf::measurement::{GnssPosition, GnssVelocity, Linearized, MeasurementKind};
 use crate::eskf::state::{POS, VEL};
 use crate::gnss_fix::GnssFix;
+use crate::nav::aid::AidStatus;
 use crate::nav::rewind::Event;
 use crate::nav::Navigator;
 use crate::Vec3;
 
+/// GNSS's own record (in the navigator's rewound state): the last fix taken, the last fused,
+/// the run of gate refusals since, and the status of the latest position update.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub(in crate::nav) struct GnssAid {
+    last_t_s: Option<f64>,
+    last_fused_s: Option<f64>,
+    gated_since_s: Option<f64>,
+    /// The last two position fixes the gate refused in the current run of refusals, oldest
+    /// first.
+    last_gated: [Option<GatedFix>; 2],
+    status: AidStatus,
+}
+
+impl GnssAid {
+    /// The time of the last fix fused (or that started the filter).
+    pub(in crate::nav) fn last_fused_s(&self) -> Option<f64> {
+        self.last_fused_s
+    }
+
+    /// A fix taken by the alignment (its position, or the start of the filter when `started`).
+    pub(in crate::nav) fn taken_by_alignment(&mut self, t_s: f64, started: bool) {
+        self.last_t_s = Some(t_s);
+        if started {
+            self.last_fused_s = Some(t_s);
+        }
+    }
+
+    /// The latest position update's status.
+    pub(in crate::nav) fn status(&self) -> AidStatus {
+        self.status
+    }
+}
+
 /// A position fix the gate refused: what the next refusals are compared with (module docs).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub(in crate::nav) struct GatedFix {
+struct GatedFix {
     t_s: f64,
     /// Its innovation (m, NED).
     innovation: Vec3,
@@ -69,11 +103,11 @@ impl Navigator {
     pub fn push_gnss(&mut self, fix: &GnssFix) {
         let before = self.diagnostics.len();
         self.gnss(fix);
-        if self.core.filter.as_ref().is_some_and(|f| !f.is_healthy()) {
+        if self.core.phase.filter().is_some_and(|f| !f.is_healthy()) {
             // Taken back whole: the fix's history entry, or the filter it started.
             match self.history.iter().rposition(|(_, e)| matches!(e, Event::Gnss(f) if f.t_s == fix.t_s)) {
                 Some(i) => self.undo_event(i),
-                None => self.drop_filter(),
+                None => self.drop_filter(crate::nav::Dropped::Diverging),
             }
             self.diagnostics.truncate(before);
             self.counters.diverging_refused += 1;
@@ -106,10 +140,10 @@ impl Navigator {
         if let Err(reason) = check_quality(fix, &self.config.gnss) {
             return self.reject(fix.t_s, reason);
         }
-        if self.core.state.last_gnss_t_s.is_some_and(|t| fix.t_s <= t) {
+        if self.core.gnss.last_t_s.is_some_and(|t| fix.t_s <= t) {
             return self.reject(fix.t_s, RejectReason::OutOfOrder);
         }
-        if let Some(now) = self.core.state.last_imu_t_s {
+        if let Some(now) = self.core.imu.last_t_s {
             let lead_s = fix.t_s - now;
             self.clock.gnss_minus_imu_s = Some(lead_s);
             let refused = if lead_s > self.config.gnss.max_ahead_s {
@@ -125,7 +159,7 @@ impl Navigator {
             }
             self.clock.refused_in_a_row = 0;
         }
-        if self.core.filter.is_none() {
+        if self.core.phase.filter().is_none() {
             return self.align_with_fix(fix);
         }
         self.fuse_in_order(fix);
@@ -137,24 +171,25 @@ impl Navigator {
     pub(in crate::nav) fn fuse_gnss(&mut self, fix: &GnssFix) {
         let config = self.config;
         let core = &mut self.core;
-        core.state.last_gnss_t_s = Some(fix.t_s);
-        let filter = core.filter.as_mut().expect("checked by the caller");
+        core.gnss.last_t_s = Some(fix.t_s);
+        let filter = core.phase.filter_mut().expect("checked by the caller");
         let scale = config.gnss.sigma_scale;
         let dt = fix.t_s - filter.nominal().nav.t_s;
         let pos = position_measurement(&config, filter.nominal(), fix);
         let gate = self.gates[3];
         let stats = filter.update(&pos, Some(gate));
+        core.gnss.status.record(fix.t_s, &pos, stats.as_ref(), gate);
         let mut record = to_diagnostic(fix.t_s, &pos, stats.as_ref(), gate);
         match stats {
             Some(s) if s.applied => {
-                core.state.gated_since_s = None;
-                core.state.last_gated = [None; 2];
-                core.state.last_gnss_fused_s = Some(fix.t_s);
+                core.gnss.gated_since_s = None;
+                core.gnss.last_gated = [None; 2];
+                core.gnss.last_fused_s = Some(fix.t_s);
             }
             Some(_) => {
-                let since = *core.state.gated_since_s.get_or_insert(fix.t_s);
+                let since = *core.gnss.gated_since_s.get_or_insert(fix.t_s);
                 let gated = GatedFix { t_s: fix.t_s, innovation: pos.innovation, r_diag: pos.r.diagonal() };
-                let run = &mut core.state.last_gated;
+                let run = &mut core.gnss.last_gated;
                 let line = match *run {
                     [Some(a), Some(b)] => line_through(&[a, b, gated], gate),
                     _ => None,
@@ -184,9 +219,9 @@ impl Navigator {
                         resets.push((POS.start + i, (fix.sigma_pos_n_m[i] * scale).powi(2)));
                     }
                     filter.reset(nominal, &resets);
-                    core.state.gated_since_s = None;
-                    core.state.last_gated = [None; 2];
-                    core.state.last_gnss_fused_s = Some(fix.t_s);
+                    core.gnss.gated_since_s = None;
+                    core.gnss.last_gated = [None; 2];
+                    core.gnss.last_fused_s = Some(fix.t_s);
                     record.outcome = Outcome::Reset;
                     if line.is_some() {
                         self.counters.resets_on_agreeing_fixes += 1;

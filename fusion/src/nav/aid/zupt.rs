@@ -6,6 +6,7 @@
 use crate::earth::{Geodetic, LocalEarth};
 use crate::eskf::measurement::ZeroVelocity;
 use crate::imu::ImuSample;
+use crate::nav::aid::AidStatus;
 use crate::nav::Navigator;
 use crate::Vec3;
 
@@ -33,16 +34,38 @@ pub struct ZuptConfig {
     pub during_navigation: bool,
 }
 
+/// The zero-velocity aid's own record (in the navigator's rewound state): the stillness
+/// detector and the status of the latest update.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(in crate::nav) struct ZuptAid {
+    still: StillDetector,
+    status: AidStatus,
+}
+
+impl ZuptAid {
+    pub(in crate::nav) fn new() -> Self {
+        Self { still: StillDetector::new(), status: AidStatus::default() }
+    }
+
+    /// The latest update's status.
+    pub(in crate::nav) fn status(&self) -> AidStatus {
+        self.status
+    }
+}
+
 impl Navigator {
-    /// The zero-velocity update of one sample, if configured, navigating and still.
-    pub(in crate::nav) fn aid_zero_velocity(&mut self, still: &Stillness) {
+    /// The zero-velocity update of sample number `sample`, if configured, navigating and still.
+    pub(in crate::nav) fn aid_zero_velocity(&mut self, still: &Stillness, sample: u64, t_s: f64) {
         let Some(z) = self.config.zupt else { return };
         let core = &mut self.core;
-        let Some(filter) = core.filter.as_mut() else { return };
-        if z.during_navigation && still.is_still(&z) && core.state.samples.is_multiple_of(u64::from(z.every.max(1))) {
+        let Some(filter) = core.phase.filter_mut() else { return };
+        if z.during_navigation && still.is_still(&z) && sample.is_multiple_of(u64::from(z.every.max(1))) {
             let m = ZeroVelocity { sigma_m_per_s: z.sigma_m_per_s }.linearize(filter.nominal());
+            let gate = self.gates[3];
+            let stats = filter.update(&m, Some(gate));
+            core.zupt.status.record(t_s, &m, stats.as_ref(), gate);
             // Counted once: a rewind re-applies the updates of the samples it re-runs.
-            if filter.update(&m, Some(self.gates[3])).is_some_and(|s| s.applied) && !self.replaying {
+            if stats.is_some_and(|s| s.applied) && !self.replaying {
                 self.counters.zupts += 1;
             }
         }
@@ -138,21 +161,21 @@ impl StillDetector {
 impl Navigator {
     /// The detector's verdict on one sample; it runs only when zero-velocity updates are
     /// configured (otherwise every mean is infinite: never still).
-    pub(in crate::nav) fn detect_stillness(&mut self, raw: &ImuSample) -> Stillness {
+    pub(in crate::nav) fn detect_stillness(&mut self, raw: &ImuSample, position: Option<Geodetic>) -> Stillness {
         let core = &mut self.core;
         match self.config.zupt {
             Some(z) => {
-                let p = core.filter.as_ref().map(|f| f.nominal().nav.position).or(core.state.position).unwrap_or(Geodetic { lat_rad: 0.0, lon_rad: 0.0, h_m: 0.0 });
+                let p = core.phase.filter().map(|f| f.nominal().nav.position).or(position).unwrap_or(Geodetic { lat_rad: 0.0, lon_rad: 0.0, h_m: 0.0 });
                 let g = LocalEarth::at(p.lat_rad, p.h_m).g_n.z;
                 let f_b = raw.dv_b_m_per_s / raw.dt_s;
                 // a_n = C_nb f_b + g_n (Groves 2013 eq. 5.53 without the Coriolis terms, which
                 // are below 1 mm/s² at these speeds), with the estimated sensor errors removed and
                 // the attitude of the previous sample.
-                let accel_n = core.filter.as_ref().map_or_else(Vec3::zeros, |f| {
+                let accel_n = core.phase.filter().map_or_else(Vec3::zeros, |f| {
                     let n = f.nominal();
                     n.nav.q_nb * (n.correct(raw).dv_b_m_per_s / raw.dt_s) + Vec3::new(0.0, 0.0, g)
                 });
-                core.state.still.push(raw.dtheta_b_rad.norm() / raw.dt_s, f_b, g, accel_n, &z)
+                core.zupt.still.push(raw.dtheta_b_rad.norm() / raw.dt_s, f_b, g, accel_n, &z)
             }
             None => Stillness { rate: f64::INFINITY, accel: f64::INFINITY, accel_n: f64::INFINITY, f_b_change: f64::INFINITY, held: 0 },
         }
