@@ -428,7 +428,7 @@ impl Navigator {
     /// yaw is not a measurement independent of the filter (fused, the multirotor joined at
     /// 100 s, ICM-42688-P: position / velocity NEES 2.04 / 2.30 against 1.19 / 1.26).
     pub(in crate::nav) fn realign_unsure_yaw(&mut self, fix: &GnssFix) {
-        if self.replaying {
+        if self.replaying() {
             return;
         }
         let Some(f) = self.core.phase.filter() else { return };

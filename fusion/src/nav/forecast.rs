@@ -123,7 +123,7 @@ impl Navigator {
             match shadow.horizontal_forecast(fix) {
                 Some((nis, share)) if share >= PREDICTION_SHARE || age >= MAX_HORIZON_S => {
                     self.forecast.nis.push(nis);
-                    if !self.replaying {
+                    if !self.replaying() {
                         self.counters.forecasts += 1;
                     }
                     self.decide();
@@ -172,7 +172,7 @@ impl Navigator {
         let (gyro, accel) = super::range_bounded(&limits, dt, noise.gyro_white * density, noise.accel_white * density);
         filter.set_white_noise(gyro.sup(&datasheet.gyro_white), accel.sup(&datasheet.accel_white));
         self.forecast.psd_scale = after;
-        if after != before && !self.replaying {
+        if after != before && !self.replaying() {
             self.counters.white_noise_rescaled += 1;
         }
     }

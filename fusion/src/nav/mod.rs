@@ -24,7 +24,6 @@ use crate::eskf::ErrorStateFilter;
 use crate::imu::ImuSample;
 use crate::Vec3;
 use rewind::Event;
-use std::collections::VecDeque;
 
 pub mod aid;
 pub mod alignment;
@@ -511,14 +510,9 @@ pub struct NavCounters {
 pub struct Navigator {
     config: NavigatorConfig,
     core: Core,
-    /// Input events of the last `max_delay_s`, with the state before each one for every
-    /// [`rewind::SNAPSHOT_EVERY`]-th IMU sample and every fix.
-    history: VecDeque<(Option<Box<Core>>, Event)>,
-    recorded: u64,
-    #[allow(clippy::vec_box, reason = "cores move between history and pool as pointers")]
-    spare: Vec<Box<Core>>,
+    /// The history delayed fixes are fused back into ([`rewind`]).
+    rewind: rewind::History,
     diagnostics: Vec<Diagnostic>,
-    replaying: bool,
     counters: NavCounters,
     /// Chi-square gate thresholds by measurement dimension (0–3), computed once.
     gates: [f64; 4],
@@ -569,11 +563,8 @@ impl Navigator {
                 nhc: aid::nhc::NhcAid::default(),
             },
             config,
-            history: VecDeque::new(),
-            recorded: 0,
-            spare: Vec::new(),
+            rewind: rewind::History::default(),
             diagnostics: Vec::new(),
-            replaying: false,
             counters: NavCounters::default(),
             gates: [0, 1, 2, 3].map(|k| gate_threshold(config.gnss.gate_probability, k)),
             clock: ClockCheck::default(),
@@ -660,7 +651,7 @@ impl Navigator {
         let applied = self.apply_imu(raw);
         if self.core.phase.filter().is_some_and(|f| !f.is_healthy()) {
             match recorded {
-                true => self.undo_event(self.history.len() - 1),
+                true => self.undo_last_event(),
                 // The sample started the filter: alignment goes on.
                 false => self.drop_filter(Dropped::Diverging),
             }
@@ -671,6 +662,7 @@ impl Navigator {
     }
 
     fn apply_imu(&mut self, raw: &ImuSample) -> Result<(), InputError> {
+        let replaying = self.replaying();
         let missing_s = self.core.imu.last_t_s.map_or(0.0, |last| raw.t_s - raw.dt_s - last);
         self.core.imu.last_t_s = Some(raw.t_s);
         self.core.imu.samples += 1;
@@ -687,7 +679,7 @@ impl Navigator {
         };
         if is_gap {
             filter.bridge_gap(missing_s, gap.accel_sigma_m_per_s2, gap.rate_sigma_rad_per_s);
-            if !self.replaying {
+            if !replaying {
                 self.counters.imu_gaps += 1;
                 self.counters.imu_gap_ms += (missing_s * 1e3).round() as u64;
             }
@@ -701,7 +693,7 @@ impl Navigator {
         if let Some(w) = self.motion.as_mut() {
             w.push(&filter.nominal().correct(raw));
         }
-        if let (Some(g), false) = (self.yaw_gsf.as_mut(), self.replaying) {
+        if let (Some(g), false) = (self.yaw_gsf.as_mut(), replaying) {
             g.push(raw);
         }
         filter.propagate(raw)?;
@@ -711,7 +703,7 @@ impl Navigator {
             let excess = |axes: [bool; 3], range: f64| Vec3::from(axes.map(|c| if c { range * raw.dt_s } else { 0.0 }));
             filter.add_unmeasured_increment(ATT, &excess(clipped.gyro, limits.rate_range_rad_per_s));
             filter.add_unmeasured_increment(VEL, &excess(clipped.accel, limits.specific_force_range_m_per_s2));
-            if !self.replaying {
+            if !replaying {
                 self.counters.imu_clipped += 1;
             }
         }
@@ -726,7 +718,7 @@ impl Navigator {
     /// Every change of phase (module docs of [`Phase`]), counted by its reason. A transition
     /// to where the navigator already is changes nothing and is not counted.
     fn transition(&mut self, to: Transition) {
-        let count = u64::from(!self.replaying);
+        let count = u64::from(!self.replaying());
         let t = &mut self.counters.transitions;
         match (&mut self.core.phase, to) {
             (Phase::Waiting, Transition::Aligning) => {

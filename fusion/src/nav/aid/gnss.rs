@@ -26,7 +26,6 @@ use crate::eskf::measurement::{GnssPosition, GnssVelocity, Linearized, Measureme
 use crate::eskf::state::{POS, VEL};
 use crate::gnss_fix::GnssFix;
 use crate::nav::aid::AidStatus;
-use crate::nav::rewind::Event;
 use crate::nav::Navigator;
 use crate::Vec3;
 
@@ -105,9 +104,8 @@ impl Navigator {
         self.gnss(fix);
         if self.core.phase.filter().is_some_and(|f| !f.is_healthy()) {
             // Taken back whole: the fix's history entry, or the filter it started.
-            match self.history.iter().rposition(|(_, e)| matches!(e, Event::Gnss(f) if f.t_s == fix.t_s)) {
-                Some(i) => self.undo_event(i),
-                None => self.drop_filter(crate::nav::Dropped::Diverging),
+            if !self.undo_fix(fix.t_s) {
+                self.drop_filter(crate::nav::Dropped::Diverging);
             }
             self.diagnostics.truncate(before);
             self.counters.diverging_refused += 1;

@@ -57,6 +57,7 @@ impl Navigator {
     /// The zero-velocity update of sample number `sample`, if configured, navigating and still.
     pub(in crate::nav) fn aid_zero_velocity(&mut self, still: &Stillness, sample: u64, t_s: f64) {
         let Some(z) = self.config.zupt else { return };
+        let replaying = self.replaying();
         let core = &mut self.core;
         let Some(filter) = core.phase.filter_mut() else { return };
         if z.during_navigation && still.is_still(&z) && sample.is_multiple_of(u64::from(z.every.max(1))) {
@@ -65,7 +66,7 @@ impl Navigator {
             let stats = filter.update(&m, Some(gate));
             core.zupt.status.record(t_s, &m, stats.as_ref(), gate);
             // Counted once: a rewind re-applies the updates of the samples it re-runs.
-            if stats.is_some_and(|s| s.applied) && !self.replaying {
+            if stats.is_some_and(|s| s.applied) && !replaying {
                 self.counters.zupts += 1;
             }
         }
