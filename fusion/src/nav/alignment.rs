@@ -13,7 +13,7 @@
 //! again. A vehicle seen moving is aligned in motion instead ([`super::in_motion`]), whatever
 //! the heading source: the source's yaw, when it has one, is a prior there.
 
-use super::in_motion::{self, InMotionAttitude, MotionWindow};
+use super::in_motion::{self, gyro_sensing_sigma, InMotionAttitude};
 use super::{Dropped, Navigator, Start, Transition};
 use crate::attitude::{exp_rotation_vector, level_from_specific_force, Euler};
 use crate::earth::{displaced, Geodetic, LocalEarth, OMEGA_IE_RAD_PER_S};
@@ -27,7 +27,7 @@ use crate::gnss_fix::GnssFix;
 use crate::imu::ImuSample;
 use crate::strapdown::NavState;
 use crate::eskf::process::ProcessNoise;
-use crate::{Mat3, Vec3};
+use crate::Vec3;
 
 /// Where the initial heading comes from.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -172,54 +172,6 @@ fn levelling_tilt_jacobian(f_b: &Vec3, yaw_turn: f64) -> nalgebra::SMatrix<f64, 
     nalgebra::Matrix2::new(co, -s, s, co) * level
 }
 
-/// The covariance of an attitude found in motion (`a`) against a state of covariance `p`:
-/// the window integrated samples corrected with the state's sensor errors, so its attitude
-/// error is φ = J_g δb_g + J_a δa (+ the estimator's own noise: the velocities' and the yaw
-/// prior's, [`InMotionAttitude::p_att_measured`]), δb_g and δa the errors of the gyro bias and
-/// of the accelerometer's bias, scale and misalignment as `p` has them. Independent of those,
-/// the gyros' white noise over the window, and their scale and misalignment errors times the
-/// angle turned through (as the coarse attitude's in [`Navigator::start`]). Returns φ's
-/// covariance and its cross-covariance with every state of `p` (its attitude columns: with the
-/// attitude error `p` has, which the new one replaces).
-fn attitude_from_window(a: &InMotionAttitude, noise: &ProcessNoise, p: &Square) -> (Mat3, nalgebra::SMatrix<f64, 3, N>) {
-    let (j, own) = (window_jacobian(a), window_own_covariance(a, noise));
-    let cross = j * p;
-    (own + cross * j.transpose(), cross)
-}
-
-/// J = ∂φ/∂δx of a window's attitude error φ = J_g δb_g + J_a δa ([`attitude_from_window`]),
-/// on the gyro bias and the accelerometer's bias, scale and misalignment columns.
-fn window_jacobian(a: &InMotionAttitude) -> nalgebra::SMatrix<f64, 3, N> {
-    let blocks: [(std::ops::Range<usize>, Mat3); 5] = [
-        (BG, a.d_att_d_gyro_bias),
-        (BA, a.d_att_d_accel.fixed_columns::<3>(0).into()),
-        (SA, a.d_att_d_accel.fixed_columns::<3>(3).into()),
-        (MAU, a.d_att_d_accel.fixed_columns::<3>(6).into()),
-        (MAL, a.d_att_d_accel.fixed_columns::<3>(9).into()),
-    ];
-    let mut j = nalgebra::SMatrix::<f64, 3, N>::zeros();
-    for (block, m) in &blocks {
-        j.fixed_columns_mut::<3>(block.start).copy_from(m);
-    }
-    j
-}
-
-/// The part of a window's attitude covariance independent of the state: the estimator's own
-/// ([`InMotionAttitude::p_att_measured`]), the gyros' white noise over the window, and their
-/// scale and misalignment errors times the angle turned through ([`attitude_from_window`]).
-fn window_own_covariance(a: &InMotionAttitude, noise: &ProcessNoise) -> Mat3 {
-    let sensing = gyro_sensing_sigma(noise);
-    let white = noise.gyro_white.norm_squared() / 3.0 * a.imu_s;
-    a.p_att_measured + Mat3::identity() * ((sensing * a.turned_rad).powi(2) + white)
-}
-
-/// The σ of the gyros' scale and misalignment errors together, per unit of angle turned
-/// through, as the filter models them (only the states it has).
-fn gyro_sensing_sigma(noise: &ProcessNoise) -> f64 {
-    let scale = if noise.scale_states { noise.gyro_scale_sigma } else { 0.0 };
-    scale.hypot(if noise.misalignment_states { noise.gyro_misalignment_sigma } else { 0.0 })
-}
-
 /// The filter's initial covariance, diagonal: position, velocity, attitude and gyro bias as
 /// given, the other sensor errors at their datasheet σ (the scale and misalignment states
 /// where the filter has them).
@@ -264,12 +216,7 @@ impl Navigator {
     /// coarse attitude propagated until a heading is known; the filter starts once heading and
     /// position are.
     pub(super) fn align(&mut self, raw: &ImuSample) {
-        if let Some(w) = self.motion.as_mut() {
-            w.push(raw);
-        }
-        if let Some(g) = self.yaw_gsf.as_mut() {
-            g.push(raw);
-        }
+        self.yaw.push_imu(raw, || *raw, true);
         self.transition(Transition::Aligning);
         let core = &mut self.core;
         if !core.alignment.leveled {
@@ -325,7 +272,7 @@ impl Navigator {
     /// vehicle in steady straight motion looks still to the IMU's magnitude tests and levels
     /// right, but its slow turns and accelerations do not show against a MEMS gyro's bias
     /// bound or in |f| − g = a²/2g; the GNSS sees the motion itself.
-    fn moving(&self, fix: &GnssFix) -> bool {
+    pub(super) fn moving(&self, fix: &GnssFix) -> bool {
         let Some(v) = fix.velocity else { return false };
         let sigma = v.sigma_n_m_per_s * self.config.gnss.sigma_scale;
         let nis = (v.v_eb_n_m_per_s.x / sigma.x).powi(2) + (v.v_eb_n_m_per_s.y / sigma.y).powi(2);
@@ -416,104 +363,15 @@ impl Navigator {
         true
     }
 
-    /// After a fix is fused: a yaw whose σ has outgrown [`in_motion::REALIGN_ABOVE_RAD`] (the
-    /// gyro bias, not known in motion, walked it away while nothing observed it: straight and
-    /// steady) is found again by velocity matching, from samples corrected with the filter's
-    /// sensor errors, once that halves its σ, and fused as a measurement of the filter's yaw
-    /// ([`Self::window_yaw_measurement`], counted). Measured directly, the yaw is corrected
-    /// linearly at any size; the corrections a large yaw error would receive through the
-    /// velocity once a turn makes it observable are not linear in it, and would spread it into
-    /// every correlated state. A window whose yaw prior was the Gaussian sum of yaw EKFs
-    /// replaces the filter's yaw instead: the bank ran on the fixes the filter fused, so its
-    /// yaw is not a measurement independent of the filter (fused, the multirotor joined at
-    /// 100 s, ICM-42688-P: position / velocity NEES 2.04 / 2.30 against 1.19 / 1.26).
-    pub(in crate::nav) fn realign_unsure_yaw(&mut self, fix: &GnssFix) {
-        if self.replaying() {
-            return;
-        }
-        let Some(f) = self.core.phase.filter() else { return };
-        let sigma_yaw = f.sigma(ATT.start + 2);
-        if sigma_yaw <= in_motion::REALIGN_ABOVE_RAD {
-            self.motion = None;
-            self.yaw_gsf = None;
-            return;
-        }
-        self.feed_yaw_gsf(fix);
-        let Some(a) = self.motion_window_fix(fix, self.course(fix)) else { return };
-        if self.core.phase.filter().and_then(|f| self.window_against(&a, f.covariance(), sigma_yaw / 2.0)).is_none() {
-            return;
-        }
-        if a.prior_from_manoeuvres {
-            // The bank's yaw is made of the fixes the filter fused: it replaces the filter's.
-            let (j, own) = (window_jacobian(&a).row(2).into_owned(), window_own_covariance(&a, &self.in_motion_noise(&a)));
-            let f = self.core.phase.filter_mut().expect("checked above");
-            f.replace_yaw(Euler::from_q_nb(&a.q_nb).yaw_rad, &j, own[(2, 2)]);
-        } else {
-            let m = self.window_yaw_measurement(&a);
-            let f = self.core.phase.filter_mut().expect("checked above");
-            f.update(&m, None);
-        }
-        // The window that gave it is used up: the next opens at the next fix.
-        self.motion = None;
-        self.counters.yaw_realignments += 1;
-    }
-
-    /// The window's yaw as a measurement of the filter's (module docs of [`super::in_motion`]
-    /// for the window): y = ψ_window − ψ̂ = φ_D − J_ψ δx − n, with J_ψ the window's yaw row of
-    /// ∂φ/∂δx ([`window_jacobian`]: it integrated samples corrected with the filter's sensor
-    /// errors) and n its own noise, R = var n ([`window_own_covariance`]). Fused, not put in
-    /// place of the filter's yaw: the difference between the two is what the gyro bias did
-    /// since the last yaw the filter knew, and a replacement threw it away (ICM-42688-P joined
-    /// at 200 s, seed 21: a 0.29 °/s z-bias error held with σ 0.03 °/s through 7 replacements,
-    /// 44° of yaw error and 480 m in a 60 s outage). The yaw error is a rotation about n's down
-    /// axis, so the measurement is linear in it at any size.
-    fn window_yaw_measurement(&self, a: &InMotionAttitude) -> crate::eskf::measurement::Linearized<1> {
-        let f = self.core.phase.filter().expect("a filter to realign");
-        let noise = self.in_motion_noise(a);
-        let mut h: nalgebra::SMatrix<f64, 1, N> = -window_jacobian(a).row(2);
-        h[(0, ATT.start + 2)] += 1.0;
-        let innovation = crate::attitude::wrap_angle(Euler::from_q_nb(&a.q_nb).yaw_rad - Euler::from_q_nb(&f.nominal().nav.q_nb).yaw_rad);
-        crate::eskf::measurement::Linearized {
-            kind: crate::eskf::MeasurementKind::Heading,
-            innovation: nalgebra::SVector::<f64, 1>::new(innovation),
-            h,
-            r: nalgebra::SMatrix::<f64, 1, 1>::new(window_own_covariance(a, &noise)[(2, 2)]),
-        }
-    }
-
-    /// A fix for the bank of yaw EKFs ([`super::yaw_gsf`]), opened at the first fix with a
-    /// velocity before the filter starts when the heading source has no yaw to give on a
-    /// moving vehicle (`manoeuvres`, and a gyrocompass, which needs a rest), and kept after the
-    /// start while the filter's yaw σ is above 2° ([`Self::realign_unsure_yaw`] drops it then;
-    /// a filter started otherwise opens none). The GNSS course is awaited where it is the
-    /// source: its σ (≈ 1°) is far below the bank's when it starts (0.2 rad), and a filter
-    /// started at 0.2 rad spreads its first yaw corrections into the tilt (`gins sim` from
-    /// rest, ICM-42688-P: attitude NEES 4.36 against 1.41 when the bank pre-empted the course).
-    /// Its gyro bias σ is the in-motion alignment's: the sensor's turn-on σ.
-    fn feed_yaw_gsf(&mut self, fix: &GnssFix) {
-        let Some(v) = fix.velocity else { return };
-        if !matches!(self.config.alignment.heading, HeadingSource::Manoeuvres | HeadingSource::Gyrocompass) {
-            return;
-        }
-        if self.yaw_gsf.is_none() && self.core.phase.filter().is_some() {
-            return;
-        }
-        let (noise, sigma_bg, lever_arm) = (self.config.noise, self.gyro_bias_sigma_in_motion(), self.config.lever_arm_b_m);
-        let (sigma_v, h) = (self.matched_velocity_sigma(&v), self.fix_height(fix));
-        let gsf = self.yaw_gsf.get_or_insert_with(|| Box::new(super::yaw_gsf::YawGsf::new(&noise, sigma_bg, lever_arm)));
-        let earth = LocalEarth::at(fix.position.lat_rad, fix.position.h_m);
-        gsf.fix(fix.t_s, v.v_eb_n_m_per_s, sigma_v, h, &earth, fix.position);
-    }
-
     /// The gyro bias σ of a start in motion (rad/s): not known there, so the sensor's turn-on
     /// σ (the configured initial σ may be what a rest leaves of it).
-    fn gyro_bias_sigma_in_motion(&self) -> f64 {
+    pub(super) fn gyro_bias_sigma_in_motion(&self) -> f64 {
         self.config.imu_limits.gyro_turn_on_bias_sigma().unwrap_or(0.0).max(self.config.noise.gyro_bias_initial_sigma)
     }
 
     /// A fix's velocity σ as the in-motion estimators match it (m/s, scaled as the filter
     /// fuses it): infinite for a down component the source does not measure.
-    fn matched_velocity_sigma(&self, v: &crate::gnss_fix::Velocity) -> Vec3 {
+    pub(super) fn matched_velocity_sigma(&self, v: &crate::gnss_fix::Velocity) -> Vec3 {
         let mut sigma_v = v.sigma_n_m_per_s * self.config.gnss.sigma_scale;
         if !v.has_down {
             sigma_v.z = f64::INFINITY;
@@ -522,14 +380,8 @@ impl Navigator {
     }
 
     /// A fix's height and its σ (m, scaled as the filter fuses it).
-    fn fix_height(&self, fix: &GnssFix) -> (f64, f64) {
+    pub(super) fn fix_height(&self, fix: &GnssFix) -> (f64, f64) {
         (fix.position.h_m, fix.sigma_pos_n_m.z * self.config.gnss.sigma_scale)
-    }
-
-    /// The bank's yaw and σ (rad), when its σ is within `max_sigma` (rad).
-    fn yaw_from_manoeuvres(&self, max_sigma: f64) -> Option<(f64, f64)> {
-        let y = self.yaw_gsf.as_ref()?.yaw()?;
-        (y.sigma_rad <= max_sigma).then_some((y.yaw_rad, y.sigma_rad))
     }
 
     /// The GNSS course of a fix and its σ as a heading, when the heading source is the course
@@ -544,47 +396,6 @@ impl Navigator {
         }
     }
 
-    /// Feed a fix of a moving vehicle to the velocity-matching window ([`super::in_motion`]):
-    /// open it, add to it, or — complete — solve it and open the next one at this fix.
-    /// Returns the solved window's attitude. A fix of a vehicle not moving, or without
-    /// velocity, closes the window; a velocity without its down component is matched on the
-    /// horizontal alone.
-    fn motion_window_fix(&mut self, fix: &GnssFix, course: Option<(f64, f64)>) -> Option<InMotionAttitude> {
-        let Some(v) = fix.velocity.filter(|_| self.moving(fix)) else {
-            self.motion = None;
-            return None;
-        };
-        let (sigma_v, h) = (self.matched_velocity_sigma(&v), self.fix_height(fix));
-        let prior = match self.config.alignment.heading {
-            HeadingSource::Fixed { yaw_deg, sigma_deg } if self.core.phase.filter().is_none() => Some((yaw_deg.to_radians(), sigma_deg.to_radians())),
-            HeadingSource::GnssCourse { .. } => course,
-            _ => None,
-        };
-        // Without one, the manoeuvres' yaw, once the bank knows it well enough for the window:
-        // to start the filter, or to halve the σ of a yaw it has.
-        let max_sigma = self.core.phase.filter().map_or(in_motion::MAX_SIGMA_RAD, |f| 0.5 * f.sigma(ATT.start + 2));
-        let from_manoeuvres = prior.is_none().then(|| self.yaw_from_manoeuvres(max_sigma)).flatten();
-        let mut open = MotionWindow::new(fix.t_s, v.v_eb_n_m_per_s, sigma_v, h, prior.or(from_manoeuvres), self.config.lever_arm_b_m);
-        open.prior_from_manoeuvres = from_manoeuvres.is_some();
-        let mut w = self.motion.replace(open)?;
-        w.add_fix(fix.t_s, v.v_eb_n_m_per_s, sigma_v, h);
-        if !w.complete() {
-            self.motion = Some(w);
-            return None;
-        }
-        w.attitude(&LocalEarth::at(fix.position.lat_rad, fix.position.h_m).g_n)
-    }
-
-    /// A solved window's attitude covariance and cross-covariance against a state of
-    /// covariance `p` ([`attitude_from_window`]), when every axis's σ is within
-    /// [`in_motion::MAX_SIGMA_RAD`] and the yaw's within `max_yaw` (rad); `None` when the
-    /// window falls short (straight and steady without a yaw prior).
-    fn window_against(&self, a: &InMotionAttitude, p: &Square, max_yaw: f64) -> Option<(Mat3, nalgebra::SMatrix<f64, 3, N>)> {
-        let (p_att, cross) = attitude_from_window(a, &self.in_motion_noise(a), p);
-        let within = (0..3).all(|i| p_att[(i, i)].sqrt() <= in_motion::MAX_SIGMA_RAD) && p_att[(2, 2)].sqrt() <= max_yaw;
-        within.then_some((p_att, cross))
-    }
-
     /// Start the filter after an in-motion alignment, at attitude `q_nb` with covariance `p`
     /// and process noise `noise` ([`Self::in_motion_noise`]): position and velocity from the
     /// fix, the sensor errors at zero.
@@ -593,7 +404,7 @@ impl Navigator {
         let lever_n = q_nb.transform_vector(&self.config.lever_arm_b_m);
         let nav = NavState { t_s: t, position: displaced(&fix.position, &(v * (t - fix.t_s) - lever_n)), v_eb_n: v, q_nb: *q_nb };
         self.transition(Transition::Started(ErrorStateFilter::with_covariance(Nominal::new(nav), p, noise, self.config.covariance_every), Start::InMotion));
-        self.motion = None;
+        self.yaw.close_window();
     }
 
     /// Heading and its σ by gyrocompassing the rest period (Groves 2013 eq. 5.103).
@@ -626,7 +437,7 @@ impl Navigator {
     /// raised to what the window's samples show ([`in_motion::WhiteNoiseInMotion`]) when
     /// `white_noise_from_rest` (the same switch: measured white noise, here on the move), each
     /// bounded by the sensor's range as the rest's is, and scaled by the forecasts so far.
-    fn in_motion_noise(&self, a: &InMotionAttitude) -> ProcessNoise {
+    pub(super) fn in_motion_noise(&self, a: &InMotionAttitude) -> ProcessNoise {
         let measured = match (self.config.white_noise_from_rest, a.white_noise) {
             (true, Some((arw, vrw, dt))) => super::raise_white_noise(&self.config.noise, (arw, vrw), dt, &self.config.imu_limits),
             _ => self.config.noise,

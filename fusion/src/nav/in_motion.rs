@@ -35,7 +35,9 @@
 
 use crate::attitude::{exp_rotation_vector, log_rotation_vector, Euler};
 use crate::imu::ImuSample;
-use crate::eskf::state::Misalignment;
+use crate::eskf::dense::Square;
+use crate::eskf::process::ProcessNoise;
+use crate::eskf::state::{Misalignment, BA, BG, MAL, MAU, N, SA};
 use crate::{Mat3, Quat, Vec3};
 
 /// The accelerometer errors of the sensor model ([`crate::eskf::state`]) in the order of the
@@ -436,6 +438,54 @@ pub(super) fn match_rotation(pairs: &[(Vec3, Vec3, Vec3)], prior: YawPrior) -> O
         }
     }
     None
+}
+
+/// The covariance of an attitude found in motion (`a`) against a state of covariance `p`:
+/// the window integrated samples corrected with the state's sensor errors, so its attitude
+/// error is φ = J_g δb_g + J_a δa (+ the estimator's own noise: the velocities' and the yaw
+/// prior's, [`InMotionAttitude::p_att_measured`]), δb_g and δa the errors of the gyro bias and
+/// of the accelerometer's bias, scale and misalignment as `p` has them. Independent of those,
+/// the gyros' white noise over the window, and their scale and misalignment errors times the
+/// angle turned through (as the coarse attitude's in [`super::Navigator::start`]). Returns φ's
+/// covariance and its cross-covariance with every state of `p` (its attitude columns: with the
+/// attitude error `p` has, which the new one replaces).
+pub(super) fn attitude_from_window(a: &InMotionAttitude, noise: &ProcessNoise, p: &Square) -> (Mat3, nalgebra::SMatrix<f64, 3, N>) {
+    let (j, own) = (window_jacobian(a), window_own_covariance(a, noise));
+    let cross = j * p;
+    (own + cross * j.transpose(), cross)
+}
+
+/// J = ∂φ/∂δx of a window's attitude error φ = J_g δb_g + J_a δa ([`attitude_from_window`]),
+/// on the gyro bias and the accelerometer's bias, scale and misalignment columns.
+pub(super) fn window_jacobian(a: &InMotionAttitude) -> nalgebra::SMatrix<f64, 3, N> {
+    let blocks: [(std::ops::Range<usize>, Mat3); 5] = [
+        (BG, a.d_att_d_gyro_bias),
+        (BA, a.d_att_d_accel.fixed_columns::<3>(0).into()),
+        (SA, a.d_att_d_accel.fixed_columns::<3>(3).into()),
+        (MAU, a.d_att_d_accel.fixed_columns::<3>(6).into()),
+        (MAL, a.d_att_d_accel.fixed_columns::<3>(9).into()),
+    ];
+    let mut j = nalgebra::SMatrix::<f64, 3, N>::zeros();
+    for (block, m) in &blocks {
+        j.fixed_columns_mut::<3>(block.start).copy_from(m);
+    }
+    j
+}
+
+/// The part of a window's attitude covariance independent of the state: the estimator's own
+/// ([`InMotionAttitude::p_att_measured`]), the gyros' white noise over the window, and their
+/// scale and misalignment errors times the angle turned through ([`attitude_from_window`]).
+pub(super) fn window_own_covariance(a: &InMotionAttitude, noise: &ProcessNoise) -> Mat3 {
+    let sensing = gyro_sensing_sigma(noise);
+    let white = noise.gyro_white.norm_squared() / 3.0 * a.imu_s;
+    a.p_att_measured + Mat3::identity() * ((sensing * a.turned_rad).powi(2) + white)
+}
+
+/// The σ of the gyros' scale and misalignment errors together, per unit of angle turned
+/// through, as the filter models them (only the states it has).
+pub(super) fn gyro_sensing_sigma(noise: &ProcessNoise) -> f64 {
+    let scale = if noise.scale_states { noise.gyro_scale_sigma } else { 0.0 };
+    scale.hypot(if noise.misalignment_states { noise.gyro_misalignment_sigma } else { 0.0 })
 }
 
 #[cfg(test)]

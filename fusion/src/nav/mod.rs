@@ -13,8 +13,8 @@
 //!   there and rescale the white noise;
 //! - [`settings`]: the navigator's settings as a user writes them, and the defaults;
 //! - [`aid`]: each aid source — GNSS, zero-velocity updates (with the detector that says the
-//!   vehicle is at rest), the non-holonomic constraint — with its own state and the status of
-//!   its latest fusion: when to fuse, apart from how.
+//!   vehicle is at rest), the non-holonomic constraint, the yaw from the GNSS velocity — with
+//!   its own state and the status of its latest fusion: when to fuse, apart from how.
 
 use crate::error::InputError;
 use crate::eskf::control::{gate_threshold, Diagnostic, GnssControlConfig};
@@ -519,12 +519,9 @@ pub struct Navigator {
     /// How the fixes' clock compares with the IMU's (outside [`Core`]: a rewind does not
     /// take it back).
     clock: ClockCheck,
-    /// Before the filter starts, on a moving vehicle: the velocity-matching window
-    /// ([`in_motion`]; outside [`Core`]: nothing is rewound before the filter exists).
-    motion: Option<in_motion::MotionWindow>,
-    /// With no yaw from the heading source, before the filter starts and while its yaw σ is
-    /// above 2°: the bank of yaw EKFs ([`yaw_gsf`]; outside [`Core`] as `motion` is).
-    yaw_gsf: Option<Box<yaw_gsf::YawGsf>>,
+    /// The yaw from the GNSS velocity ([`aid::yaw`]; outside [`Core`]: nothing is rewound
+    /// before the filter exists, and after it the yaw aid runs only on fixes it fused).
+    yaw: aid::yaw::YawAid,
     /// The outage forecast check ([`forecast`]; outside [`Core`]: a rewind does not take back
     /// what the forecasts found).
     forecast: forecast::Forecast,
@@ -568,8 +565,7 @@ impl Navigator {
             counters: NavCounters::default(),
             gates: [0, 1, 2, 3].map(|k| gate_threshold(config.gnss.gate_probability, k)),
             clock: ClockCheck::default(),
-            motion: None,
-            yaw_gsf: None,
+            yaw: aid::yaw::YawAid::default(),
             forecast: forecast::Forecast::new(),
             is_shadow: false,
         }
@@ -690,12 +686,7 @@ impl Navigator {
             self.core.imu.accel_clipped_t_s = Some(raw.t_s);
         }
         filter.set_accel_bias_learning(!self.core.imu.accel_clipped_t_s.is_some_and(|t| raw.t_s - t < ACCEL_CLIP_HOLD_S));
-        if let Some(w) = self.motion.as_mut() {
-            w.push(&filter.nominal().correct(raw));
-        }
-        if let (Some(g), false) = (self.yaw_gsf.as_mut(), replaying) {
-            g.push(raw);
-        }
+        self.yaw.push_imu(raw, || filter.nominal().correct(raw), !replaying);
         filter.propagate(raw)?;
         if clipped.any() {
             // The true value lies beyond the range the axis reports, by an unknown amount:

@@ -6,9 +6,11 @@
 //! - [`gnss`]: GNSS position and velocity fixes.
 //! - [`zupt`]: zero-velocity updates at rest.
 //! - [`nhc`]: the non-holonomic constraint of ground vehicles.
+//! - [`yaw`]: the yaw from the GNSS velocity, by the bank of yaw EKFs and velocity matching.
 
 pub mod gnss;
 pub mod nhc;
+pub mod yaw;
 pub mod zupt;
 
 use crate::eskf::filter::UpdateStats;
