@@ -69,6 +69,8 @@ const CHECK_EVERY_S: f64 = 1.0;
 /// The running forecast and the evidence so far.
 #[derive(Debug, Default)]
 pub(super) struct Forecast {
+    /// This is a shadow's: it runs no forecast of its own.
+    of_shadow: bool,
     /// The shadow navigator, from the fused fix at `started_t_s`.
     shadow: Option<Box<Navigator>>,
     started_t_s: f64,
@@ -108,7 +110,7 @@ impl Navigator {
     /// dominates the fix's σ (module docs), decide on the forecasts so far, and start the
     /// next forecast from here.
     pub(super) fn forecast_fix(&mut self, fix: &GnssFix) {
-        if self.is_shadow || !self.config.white_noise_forecasts {
+        if self.forecast.of_shadow || !self.config.white_noise_forecasts {
             return;
         }
         let gap = fix.t_s - self.forecast.last_fix_t_s > FIX_GAP_S;
@@ -202,7 +204,8 @@ impl Navigator {
         if let Some(f) = shadow.core.phase.filter_mut() {
             f.set_covariance_every(config.covariance_every);
         }
-        shadow.is_shadow = true;
+        shadow.forecast.of_shadow = true;
+        shadow.rewind = super::rewind::History::none();
         shadow.clock = self.clock;
         self.forecast.shadow = Some(Box::new(shadow));
         (self.forecast.started_t_s, self.forecast.last_check_t_s) = (t_s, t_s);

@@ -525,8 +525,6 @@ pub struct Navigator {
     /// The outage forecast check ([`forecast`]; outside [`Core`]: a rewind does not take back
     /// what the forecasts found).
     forecast: forecast::Forecast,
-    /// This navigator is a forecast's shadow: it keeps no history and runs no forecast.
-    is_shadow: bool,
 }
 
 /// How the GNSS fixes' time stamps compare with the IMU's.
@@ -567,7 +565,6 @@ impl Navigator {
             clock: ClockCheck::default(),
             yaw: aid::yaw::YawAid::default(),
             forecast: forecast::Forecast::new(),
-            is_shadow: false,
         }
     }
 
@@ -640,7 +637,7 @@ impl Navigator {
                 return Err(InputError::TimeNotIncreasing { t_s: raw.t_s, previous_s });
             }
         }
-        let recorded = self.core.phase.filter().is_some() && !self.is_shadow;
+        let recorded = self.core.phase.filter().is_some() && self.rewind.keeps_events();
         if recorded {
             self.record(Event::Imu(*raw));
         }

@@ -33,14 +33,28 @@ impl Event {
 
 /// The history a rewind goes back through: the input events of the last `max_delay_s`, with
 /// the state before each one for every [`SNAPSHOT_EVERY`]-th IMU sample and every fix; the
-/// spare state copies, recycled; and whether a rewind is replaying events now.
+/// spare state copies, recycled; and whether a rewind is replaying events now. A forecast's
+/// shadow keeps none ([`History::none`]).
 #[derive(Debug, Default)]
 pub(super) struct History {
+    off: bool,
     events: VecDeque<(Option<Box<Core>>, Event)>,
     recorded: u64,
     #[allow(clippy::vec_box, reason = "cores move between history and pool as pointers")]
     spare: Vec<Box<Core>>,
     replaying: bool,
+}
+
+impl History {
+    /// A history that keeps nothing: a forecast's shadow takes no delayed fix.
+    pub(super) fn none() -> Self {
+        Self { off: true, ..Self::default() }
+    }
+
+    /// Whether events are kept (while a filter runs).
+    pub(super) fn keeps_events(&self) -> bool {
+        !self.off
+    }
 }
 
 impl Navigator {
