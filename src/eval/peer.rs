@@ -19,7 +19,7 @@ use crate::input::recording::Event;
 use crate::eval::score::{Scorer, SolutionSample, WindowScore};
 use anyhow::Context;
 use gins_fusion::earth::Geodetic;
-use gins_fusion::eskf::control::check_quality;
+use gins_fusion::nav::aid::gnss::check_quality;
 use gins_gnss::outage::Window;
 use std::io::{BufRead, Write};
 use std::path::{Path, PathBuf};

@@ -17,7 +17,8 @@
 //!   its own state and the status of its latest fusion: when to fuse, apart from how.
 
 use crate::error::InputError;
-use crate::eskf::control::{gate_threshold, Diagnostic, GnssControlConfig};
+use crate::eskf::control::{gate_threshold, Diagnostic};
+pub use aid::gnss::GnssControlConfig;
 use crate::eskf::process::ProcessNoise;
 use crate::eskf::state::{Nominal, ATT, POS, VEL};
 use crate::eskf::ErrorStateFilter;

@@ -5,7 +5,7 @@
 //! and converts to SI in one step (the ripgrep "low args → high args" pattern).
 
 use super::{AlignmentConfig, HeadingSource, ImuGapModel, NavigatorConfig, ZuptConfig};
-use crate::eskf::control::GnssControlConfig;
+use super::GnssControlConfig;
 use crate::eskf::process::{gauss_markov_psd, ProcessNoise};
 use crate::gnss_fix::FixType;
 use crate::imu::spec::ImuSpec;

@@ -3,7 +3,7 @@
 use super::aid::zupt::StillDetector;
 use super::*;
 use crate::attitude::Euler;
-use crate::eskf::control::{GnssControlConfig, Outcome, RejectReason};
+use crate::eskf::control::{Outcome, RejectReason};
 use crate::eskf::MeasurementKind;
 use crate::gnss_fix::{FixType, GnssFix, ReportedAccuracy, Velocity};
 use crate::imu::model::ImuErrorModel;

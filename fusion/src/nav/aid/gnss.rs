@@ -21,13 +21,71 @@
 //! two points always fits, and two outliers a fix apart would then be believed.
 
 use crate::earth::displaced;
-use crate::eskf::control::{check_quality, Diagnostic, Outcome, RejectReason};
+use crate::eskf::control::{Diagnostic, Outcome, RejectReason};
 use crate::eskf::measurement::{GnssPosition, GnssVelocity, Linearized, MeasurementKind};
 use crate::eskf::state::{POS, VEL};
-use crate::gnss_fix::GnssFix;
+use crate::gnss_fix::{FixType, GnssFix};
 use crate::nav::aid::AidStatus;
 use crate::nav::Navigator;
 use crate::Vec3;
+
+/// Configuration of GNSS fusion.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GnssControlConfig {
+    /// Worst fix type fused.
+    pub min_fix: FixType,
+    /// Fewest satellites fused (fixes that do not report a count pass).
+    pub min_satellites: u8,
+    /// Largest reported horizontal σ fused (m).
+    pub max_sigma_horizontal_m: f64,
+    /// Gate: fuse when the NIS is below the chi-square quantile of this probability; 1 turns
+    /// the gate off (every fix that passes the quality checks is fused).
+    pub gate_probability: f64,
+    /// After this long with every position fix gated out, reset position and velocity to GNSS (s).
+    pub reset_after_s: f64,
+    /// Fuse the fix's velocity too, when it has one.
+    pub fuse_velocity: bool,
+    /// Multiplies the fix's σ (receivers' figures are often optimistic; 1 = as reported).
+    pub sigma_scale: f64,
+    /// Oldest fix (time of validity behind the newest IMU sample) fused by rewinding (s).
+    pub max_delay_s: f64,
+    /// Newest fix (time of validity ahead of the newest IMU sample) fused (s): a fix may lead
+    /// the IMU stream by the queueing between two sources, not by more.
+    pub max_ahead_s: f64,
+}
+
+impl Default for GnssControlConfig {
+    fn default() -> Self {
+        Self {
+            min_fix: FixType::Fix3d,
+            min_satellites: 4,
+            max_sigma_horizontal_m: 50.0,
+            gate_probability: 0.9999,
+            reset_after_s: 10.0,
+            fuse_velocity: true,
+            sigma_scale: 1.0,
+            max_delay_s: 0.5,
+            max_ahead_s: 0.25,
+        }
+    }
+}
+
+/// Quality checks, in the order they are reported.
+pub fn check_quality(fix: &GnssFix, config: &GnssControlConfig) -> Result<(), RejectReason> {
+    fix.validate().map_err(|_| RejectReason::Invalid)?;
+    if fix.fix < config.min_fix {
+        return Err(RejectReason::FixType);
+    }
+    if fix.satellites.is_some_and(|n| n < config.min_satellites) {
+        return Err(RejectReason::Satellites);
+    }
+    if fix.sigma_horizontal_m() > config.max_sigma_horizontal_m {
+        return Err(RejectReason::ReportedAccuracy);
+    }
+    Ok(())
+}
+
 
 /// GNSS's own record (in the navigator's rewound state): the last fix taken, the last fused,
 /// the run of gate refusals since, and the status of the latest position update.
