@@ -9,11 +9,10 @@
 //! of the vector registers dirty. The rest of this crate is compiled for baseline x86-64, i.e.
 //! legacy-SSE encoded, and on Intel cores every SSE instruction after dirty AVX state pays a
 //! transition penalty (Intel 64 and IA-32 Optimization Reference Manual, "Mixing AVX code with
-//! SSE code"). Measured here: the whole `gins sim` pipeline ran 3.6× slower after faer's
-//! products (3.5 s against 0.97 s for three runs), libm's `sincos` and the simulator's scalar
-//! code included. [`mul`] therefore ends with `vzeroupper`, which is what compilers emit at the
-//! end of every AVX function; with it, faer costs the pipeline about 8 % against hand-written
-//! sparse loops (`gins sim --runs 3 --errors modelled`, 1.16 s against 1.08 s, best of 5).
+//! SSE code"): libm's `sincos` and the simulator's scalar code after faer's products included.
+//! [`mul`] therefore ends with `vzeroupper`, which is what compilers emit at the end of every
+//! AVX function. `cargo bench -p gins-fusion --bench dense` measures the scalar code after
+//! faer's kernels with and without it.
 
 use super::state::N;
 use faer::linalg::matmul::matmul;

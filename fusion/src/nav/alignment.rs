@@ -306,8 +306,8 @@ impl Navigator {
         // without either, the manoeuvres' yaw, once the linear filter can hold it: a levelled
         // start takes the yaw as independent of the tilt and the sensor errors (no window
         // gives their cross-covariances), and from the bank's 0.2 rad its first corrections
-        // spread into the tilt (`gins sim --scenario multirotor-inspection --errors modelled
-        // --outages none`, 10 runs: attitude NEES 2.32 from 0.2 rad, 1.59 from 2°).
+        // would spread into the tilt (the multirotor's attitude NEES against truth:
+        // docs/simulator.md).
         let from_manoeuvres = self.yaw_from_manoeuvres(in_motion::REALIGN_ABOVE_RAD);
         let heading = course.or(self.core.alignment.resume.map(|r| (r.yaw_rad, r.sigma_yaw_rad))).filter(|&(_, sigma)| sigma <= MAX_HEADING_SIGMA_RAD);
         let (heading, counted) = match heading {

@@ -62,12 +62,11 @@ pub const MAX_EPOCHS: usize = 20;
 pub const MAX_SIGMA_RAD: f64 = 0.2;
 
 /// A running filter's yaw σ above which velocity matching is asked for a better yaw (rad): 2°,
-/// so that at 3σ the term its linearization neglects (φ/2) stays within 5 %. Measured in
-/// simulation against truth (`gins sim --start-s 220`, the ICM-42688-P, whose 0.5 °/s
-/// turn-on bias walks the yaw in straight flight): the linear filter's yaw errors grown to
-/// 17–45° before a turn leave its tilt and accelerometer errors wrong with a small σ (the
-/// spurious information of an EKF linearized away from the truth along an unobservable
-/// direction: Huang, Mourikis & Roumeliotis 2010, IEEE T-RO 26(5)).
+/// so that at 3σ the term its linearization neglects (φ/2) stays within 5 %. A yaw error left
+/// to grow by tens of degrees (a consumer gyro's turn-on bias walks it in straight flight)
+/// leaves the filter's tilt and accelerometer errors wrong with a small σ once a turn makes it
+/// observable: the spurious information of an EKF linearized away from the truth along an
+/// unobservable direction (Huang, Mourikis & Roumeliotis 2010, IEEE T-RO 26(5)).
 pub const REALIGN_ABOVE_RAD: f64 = 0.035;
 
 /// The gyro bias perturbation of the Jacobians (rad/s): well inside the linear range over a

@@ -61,8 +61,7 @@ impl Navigator {
     /// velocity once a turn makes it observable are not linear in it, and would spread it into
     /// every correlated state. A window whose yaw prior was the Gaussian sum of yaw EKFs
     /// replaces the filter's yaw instead: the bank ran on the fixes the filter fused, so its
-    /// yaw is not a measurement independent of the filter (fused, the multirotor joined at
-    /// 100 s, ICM-42688-P: position / velocity NEES 2.04 / 2.30 against 1.19 / 1.26).
+    /// yaw is not a measurement independent of the filter: fused, it would count them twice.
     pub(in crate::nav) fn realign_unsure_yaw(&mut self, fix: &GnssFix) {
         if self.replaying() {
             return;
@@ -94,15 +93,14 @@ impl Navigator {
         self.counters.yaw_realignments += 1;
     }
 
-    /// The window's yaw as a measurement of the filter's (module docs of [`super::in_motion`]
+    /// The window's yaw as a measurement of the filter's (module docs of [`crate::nav::in_motion`]
     /// for the window): y = ψ_window − ψ̂ = φ_D − J_ψ δx − n, with J_ψ the window's yaw row of
     /// ∂φ/∂δx ([`window_jacobian`]: it integrated samples corrected with the filter's sensor
     /// errors) and n its own noise, R = var n ([`window_own_covariance`]). Fused, not put in
     /// place of the filter's yaw: the difference between the two is what the gyro bias did
-    /// since the last yaw the filter knew, and a replacement threw it away (ICM-42688-P joined
-    /// at 200 s, seed 21: a 0.29 °/s z-bias error held with σ 0.03 °/s through 7 replacements,
-    /// 44° of yaw error and 480 m in a 60 s outage). The yaw error is a rotation about n's down
-    /// axis, so the measurement is linear in it at any size.
+    /// since the last yaw the filter knew, and a replacement would throw it away, leaving a gyro
+    /// bias error held with a small σ. The yaw error is a rotation about n's down axis, so the
+    /// measurement is linear in it at any size.
     fn window_yaw_measurement(&self, a: &InMotionAttitude) -> crate::eskf::measurement::Linearized<1> {
         let f = self.core.phase.filter().expect("a filter to realign");
         let noise = self.in_motion_noise(a);
@@ -117,14 +115,13 @@ impl Navigator {
         }
     }
 
-    /// A fix for the bank of yaw EKFs ([`super::yaw_gsf`]), opened at the first fix with a
+    /// A fix for the bank of yaw EKFs ([`crate::nav::yaw_gsf`]), opened at the first fix with a
     /// velocity before the filter starts when the heading source has no yaw to give on a
     /// moving vehicle (`manoeuvres`, and a gyrocompass, which needs a rest), and kept after the
     /// start while the filter's yaw σ is above 2° ([`Self::realign_unsure_yaw`] drops it then;
     /// a filter started otherwise opens none). The GNSS course is awaited where it is the
     /// source: its σ (≈ 1°) is far below the bank's when it starts (0.2 rad), and a filter
-    /// started at 0.2 rad spreads its first yaw corrections into the tilt (`gins sim` from
-    /// rest, ICM-42688-P: attitude NEES 4.36 against 1.41 when the bank pre-empted the course).
+    /// started at 0.2 rad spreads its first yaw corrections into the tilt.
     /// Its gyro bias σ is the in-motion alignment's: the sensor's turn-on σ.
     pub(in crate::nav) fn feed_yaw_gsf(&mut self, fix: &GnssFix) {
         let Some(v) = fix.velocity else { return };
@@ -147,7 +144,7 @@ impl Navigator {
         (y.sigma_rad <= max_sigma).then_some((y.yaw_rad, y.sigma_rad))
     }
 
-    /// Feed a fix of a moving vehicle to the velocity-matching window ([`super::in_motion`]):
+    /// Feed a fix of a moving vehicle to the velocity-matching window ([`crate::nav::in_motion`]):
     /// open it, add to it, or — complete — solve it and open the next one at this fix.
     /// Returns the solved window's attitude. A fix of a vehicle not moving, or without
     /// velocity, closes the window; a velocity without its down component is matched on the

@@ -84,18 +84,16 @@ impl Navigator {
 ///
 /// A mean of a signed vector passes through zero when braking turns into accelerating: a car
 /// at a rolling stop. So rest is declared only once all three means have stayed below their
-/// thresholds for a whole window. Measured on the recorded drive (ground mode): without this
-/// hold, a ZUPT fired 0.5 s after a rolling stop, at 0.5–1.5 m/s, collapsed σ and gave a
-/// window 5.5 σ of error; with it, 60 s outages 22.5 → 19.0 m mean max.
+/// thresholds for a whole window: without this hold, a ZUPT fires just after a rolling stop,
+/// with the car still moving at a walking pace, and collapses σ around a wrong velocity.
 ///
 /// Leaving rest is seen in the body frame, where the filter cannot hide it: the specific force
 /// f_b of a vehicle at rest is constant, so a mean over a tenth of the window moving away from
 /// the window's mean (by more than the a_n threshold) is motion. The a_n test alone lagged a
-/// drive-off and could be fooled by its own updates: on the recorded drive (with the white
-/// noise modelled per axis) a car pulling away at 0.5 m/s² was held at zero velocity for 2 s,
-/// because each update tilted the estimated attitude to explain the acceleration away, which
-/// took a_n back under the threshold; the gate then refused the fixes that followed (a reset,
-/// 23 cm RMS with GNSS). At rest the fast mean stays within a few hundredths of the slow one:
+/// drive-off and can be fooled by its own updates: a car pulling away gently is held at zero
+/// velocity while each update tilts the estimated attitude to explain the acceleration away,
+/// which takes a_n back under the threshold, and the gate then refuses the fixes that follow.
+/// At rest the fast mean stays within a few hundredths of the slow one:
 /// the vibration's 0.08–0.14 m/s² per sample averages down over ten samples.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(in crate::nav) struct StillDetector {
