@@ -24,8 +24,22 @@ pub enum Command {
     /// Decode a receiver log (UBX, NMEA) or an RTKLIB .pos file and print its fixes.
     Gnss(cmd::gnss::Args),
     /// Outage-bridging experiment on a simulated scenario, over Monte Carlo runs.
+    ///
+    /// Scenario → truth → catalog IMU → simulated receiver with outages → the navigator, over
+    /// seeds. Per outage length: the mean and 95th percentile of the maximum horizontal and
+    /// vertical error and the predicted σ; the RMS with GNSS; NEES and NIS with their 95 %
+    /// chi-square bounds. `--out DIR` writes run0.csv, report.json and plots. Figures and
+    /// commands: docs/simulator.md.
     Sim(cmd::sim::Args),
     /// Recorded IMU + GNSS through the filter, outage bridging scored against RTK.
+    ///
+    /// A dataset (config/datasets/*.toml: the files, the IMU's units, layout, clock, mounting
+    /// and time offset, the outage schedule, the navigator's settings) is replayed once
+    /// without outages and once per outage length; each window is scored against the
+    /// reference epochs (by default the file's RTK-fixed ones): max and RMS horizontal error,
+    /// the σ predicted at each epoch, the largest error/σ, and the 10 s after it. How a replay
+    /// is scored, what each dataset setting rests on and the current figures: docs/datasets.md.
+    /// `--solution FILE` with `--outages none` is the throughput benchmark.
     Replay(cmd::replay::Args),
     /// What a recording is worth apart from the scoring: its IMU clock, its attitude drift.
     Dataset {
