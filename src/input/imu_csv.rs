@@ -24,6 +24,12 @@
 //! increasingly late or early; [`ImuCsvReader::with_clock_drift`] takes that rate error out
 //! (about the first row) before anything else sees the times, so the rates are integrated over
 //! the true intervals.
+//!
+//! The reader splits its rows itself rather than with the csv crate, whose single delimiter
+//! does not read the whitespace-padded layouts (KF-GINS increments files), and it reads the
+//! plain decimals IMU logs are written in by [`plain_decimal`] before falling back to
+//! `str::parse`: parsing is a share of a replay pass that this fast path measurably shortens,
+//! bit for bit the same numbers (tested below).
 
 use crate::input::sensor_clock::{Clocked, PolledClock};
 use crate::input::sensor_grid::{GridCounts, GridSample, SensorGrid};
