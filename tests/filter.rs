@@ -123,6 +123,22 @@ fn thirty_in_flight_joins_learn_the_gyro_bias_from_each_yaw_found_again() {
     assert_consistent("icm42688p joined at 200 s, 30 seeds", &report);
 }
 
+/// Each aid source's status tallies what the navigator counted: joined at 200 s (no latency,
+/// so no rewind takes an update back), every position update fused is in the GNSS aid's
+/// tally, and every yaw found again by velocity matching in the yaw aid's (the heading source
+/// is the course, so none came from the bank, which would replace the yaw instead).
+#[test]
+fn the_aid_sources_status_tallies_their_updates() {
+    let mut x = experiment(OUTAGES.to_vec());
+    x.start_s = 200.0;
+    let r = run_once(&x, 3).unwrap();
+    let (c, s) = (r.counters, r.aid_status);
+    assert!(c.gnss_fused > 1000 && c.yaw_realignments > 0, "{c:?}");
+    assert_eq!(s.gnss_position.fused_count, c.gnss_fused, "{s:?}");
+    assert_eq!(s.yaw.fused_count + s.yaw.refused_count, c.yaw_realignments, "{s:?}");
+    assert!(s.gnss_position.last_fused_s.is_some_and(|t| t > 600.0) && s.gnss_position.test_ratio < 1.0, "{s:?}");
+}
+
 /// A receiver 150 ms late: fused at the time of validity by rewinding, the errors stay within
 /// 10 % of the zero-latency case; stamped with the arrival time instead, they are measurably
 /// worse (at 18–22 m/s a 150 ms lag is a ~3 m along-track error).

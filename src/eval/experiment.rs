@@ -99,6 +99,8 @@ pub struct RunResult {
     pub position_innovations: InnovationSums,
     /// Counters of the navigator.
     pub counters: NavCounters,
+    /// Each aid source's latest fusion attempt and tallies, at the end of the run.
+    pub aid_status: gins_fusion::nav::aid::AidStatuses,
     /// Outliers the receiver injected.
     pub outliers_injected: u64,
     /// Outlier fixes the navigator rejected.
@@ -141,6 +143,7 @@ pub fn run_once(x: &Experiment, seed: u64) -> anyhow::Result<RunResult> {
             .collect(),
         position_innovations: InnovationSums::default(),
         counters: NavCounters::default(),
+        aid_status: Default::default(),
         outliers_injected: 0,
         outliers_rejected: 0,
         imu_samples: 0,
@@ -213,6 +216,7 @@ pub fn run_once(x: &Experiment, seed: u64) -> anyhow::Result<RunResult> {
         }
     }
     out.counters = nav.counters();
+    out.aid_status = nav.aid_status();
     out.outliers_injected = receiver.stats().outliers;
     out.imu_samples = k;
     Ok(out)

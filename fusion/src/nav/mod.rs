@@ -609,7 +609,7 @@ impl Navigator {
 
     /// The status of each aid source's latest fusion attempt ([`aid::AidStatus`]).
     pub fn aid_status(&self) -> aid::AidStatuses {
-        aid::AidStatuses { gnss_position: self.core.gnss.status(), zupt: self.core.zupt.status(), nhc: self.core.nhc.status() }
+        aid::AidStatuses { gnss_position: self.core.gnss.status(), zupt: self.core.zupt.status(), nhc: self.core.nhc.status(), yaw: self.yaw.status() }
     }
 
     /// The filter, once aligned (for covariance inspection).

@@ -71,4 +71,6 @@ pub struct AidStatuses {
     pub zupt: AidStatus,
     /// The non-holonomic constraint.
     pub nhc: AidStatus,
+    /// The yaw found again by velocity matching, fused as a measurement of an unsure yaw.
+    pub yaw: AidStatus,
 }

@@ -18,6 +18,7 @@ use crate::eskf::dense::Square;
 use crate::eskf::state::{ATT, N};
 use crate::gnss_fix::GnssFix;
 use crate::imu::ImuSample;
+use crate::nav::aid::AidStatus;
 use crate::nav::alignment::HeadingSource;
 use crate::nav::in_motion::{self, attitude_from_window, window_jacobian, window_own_covariance, InMotionAttitude, MotionWindow};
 use crate::nav::yaw_gsf::YawGsf;
@@ -25,14 +26,20 @@ use crate::nav::Navigator;
 use crate::Mat3;
 
 /// The yaw aid's own state: the open velocity-matching window and the bank of yaw EKFs, each
-/// while it is needed.
+/// while it is needed, and the status of the latest yaw measurement fused.
 #[derive(Debug, Default)]
 pub(in crate::nav) struct YawAid {
     window: Option<MotionWindow>,
     bank: Option<Box<YawGsf>>,
+    status: AidStatus,
 }
 
 impl YawAid {
+    /// The latest yaw measurement's status.
+    pub(in crate::nav) fn status(&self) -> AidStatus {
+        self.status
+    }
+
     /// Feed both estimators one IMU sample: the window the sample as `for_window` makes it
     /// (corrected with the filter's sensor errors once there is one), the bank the raw sample
     /// when `with_bank` (not while a rewind replays).
@@ -86,7 +93,9 @@ impl Navigator {
         } else {
             let m = self.window_yaw_measurement(&a);
             let f = self.core.phase.filter_mut().expect("checked above");
-            f.update(&m, None);
+            let stats = f.update(&m, None);
+            // Ungated: the window's yaw is asked for because the filter's is unsure.
+            self.yaw.status.record(fix.t_s, &m, stats.as_ref(), f64::INFINITY);
         }
         // The window that gave it is used up: the next opens at the next fix.
         self.yaw.window = None;
