@@ -198,14 +198,15 @@ async fn sim_states_match_the_truth_within_sigma_and_the_token_comes_and_goes() 
 /// about 16 s of input time after it starts (a user's first run navigates within seconds), and its states match the truth within their σ (at ten times real time here).
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn the_embedded_default_navigates_within_twenty_seconds() {
-    let port = free_tcp_port();
-    let mut cfg = DaemonConfig::load(None).unwrap();
-    cfg.zenoh.listen = Some(vec![format!("tcp/127.0.0.1:{port}")]);
-    cfg.publish.log_status = false;
-    cfg.sources[0].set_speed(gins::daemon::config::Speed::Factor(10.0));
-    cfg.duration_s = Some(40.0);
-    let (_, states) = run_collecting_states(cfg, port).await;
-    let first = states.iter().find(|s| s.mode == Mode::Navigating).expect("navigating");
+    let (_, states, first) = run_seeing_the_start(|port| {
+        let mut cfg = DaemonConfig::load(None).unwrap();
+        cfg.zenoh.listen = Some(vec![format!("tcp/127.0.0.1:{port}")]);
+        cfg.publish.log_status = false;
+        cfg.sources[0].set_speed(gins::daemon::config::Speed::Factor(10.0));
+        cfg.duration_s = Some(40.0);
+        cfg
+    })
+    .await;
     let joined_s = 51.0;
     assert!(first.t_s - joined_s < 20.0, "navigating {:.1} s after the start", first.t_s - joined_s);
     let truth = sim_truth(joined_s + 40.0);
@@ -229,19 +230,7 @@ async fn the_embedded_default_navigates_within_twenty_seconds() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn a_daemon_joined_to_a_multirotor_in_flight_finds_its_yaw() {
     let body = "[navigator]\nsensor = \"icm42688p\"\nvehicle = \"multirotor\"\n[[source]]\nkind = \"sim\"\nscenario = \"multirotor-inspection\"\nsensor = \"icm42688p\"\nseed = 5\nstart_s = 200.0\noutages = \"none\"\nspeed = 25.0\n";
-    // The run is deterministic, the subscriber's start is not: on a loaded machine it may
-    // come up after the navigator's start, which is then run again (three tries).
-    let mut tries = 0;
-    let (summary, messages, first) = loop {
-        let port = free_tcp_port();
-        let (summary, messages) = run_collecting_messages(config("multirotor", &listening(port), body), port).await;
-        match first_navigating(&messages) {
-            Some(first) => break (summary, messages, first),
-            None if tries < 2 => tries += 1,
-            None => panic!("three runs whose subscriber missed the navigator's start"),
-        }
-    };
-    let states: Vec<State> = messages.iter().filter_map(|m| m.solution().cloned()).collect();
+    let (summary, states, first) = run_seeing_the_start(|port| config("multirotor", &listening(port), body)).await;
     let nav = &summary.navigator;
     assert_eq!((nav.in_motion_alignments, nav.yaws_from_manoeuvres), (1, 1), "{nav:?}");
     assert!(first.t_s < 212.0, "navigating at {} s, joined at 200 s", first.t_s);
@@ -777,6 +766,20 @@ async fn run_collecting_messages(cfg: DaemonConfig, port: u16) -> (Summary, Vec<
     (summary, messages)
 }
 
+/// Run a daemon, on a fresh port each try, until its subscriber saw the navigator start
+/// ([`first_navigating`]): the run is deterministic, but on a loaded machine the subscriber
+/// may come up after the start. Three tries. The solution states, and the first navigating.
+async fn run_seeing_the_start(config: impl Fn(u16) -> DaemonConfig) -> (Summary, Vec<State>, State) {
+    for _ in 0..3 {
+        let port = free_tcp_port();
+        let (summary, messages) = run_collecting_messages(config(port), port).await;
+        if let Some(first) = first_navigating(&messages) {
+            return (summary, messages.iter().filter_map(|m| m.solution().cloned()).collect(), first);
+        }
+    }
+    panic!("three runs whose subscriber missed the navigator's start");
+}
+
 /// The first navigating state, when the message before it was received too (their sequence
 /// numbers are consecutive): then it is the daemon's first, not the first that a subscriber
 /// which came up late, or a publisher that dropped states, let through.
@@ -934,13 +937,10 @@ impl DriveScore {
 /// and fewer than 5 % of the fixes refused by the gate.
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn a_daemon_started_on_the_moving_drive_navigates_at_once_and_stays_honest() {
-    let port = free_tcp_port();
     let source = "imu_clock = \"sensor_grid\"\noutages = \"periodic:start=243413,every=90,for=30,until=243806\"\nstart_s = 243400.0\nspeed = 50.0\n";
-    let cfg = config_at("drive-moving", &listening(port), &drive_replay(DRIVE_UNTUNED, source), 20.0);
-    let (summary, states) = run_collecting_states(cfg, port).await;
+    let (summary, states, first) = run_seeing_the_start(|port| config_at("drive-moving", &listening(port), &drive_replay(DRIVE_UNTUNED, source), 20.0)).await;
     let nav = &summary.navigator;
     assert_eq!(nav.in_motion_alignments, 1, "{nav:?}");
-    let first = states.iter().find(|s| s.mode == Mode::Navigating).expect("navigating");
     assert!(first.t_s < 243_405.0, "navigating at {} s, started at 243400 s", first.t_s);
     let windows: Vec<(f64, f64)> = (0..5).map(|k| (243_413.0 + 90.0 * k as f64, 243_443.0 + 90.0 * k as f64)).collect();
     let d = DriveScore::of(&states, &windows);
