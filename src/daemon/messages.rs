@@ -301,7 +301,7 @@ impl From<ClockCheck> for ClockStatus {
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct NotPublished {
-    /// States superseded by a newer one before they were published.
+    /// States replaced by a newer one before they were published.
     pub states: u64,
     /// Innovation records dropped.
     pub innovations: u64,
