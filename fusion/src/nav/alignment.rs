@@ -14,7 +14,7 @@
 //! the heading source: the source's yaw, when it has one, is a prior there.
 
 use super::in_motion::{self, gyro_sensing_sigma, InMotionAttitude};
-use super::{Dropped, Navigator, Start, Transition};
+use super::{Dropped, Navigator, Phase, Start, Transition};
 use crate::attitude::{exp_rotation_vector, level_from_specific_force, Euler};
 use crate::earth::{displaced, Geodetic, LocalEarth, OMEGA_IE_RAD_PER_S};
 use crate::eskf::control::{Diagnostic, Outcome, RejectReason};
@@ -97,6 +97,8 @@ impl Rest {
 /// What is kept of a solution dropped at an IMU gap ([`Navigator::resume_after_gap`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(super) struct Resume {
+    /// The attitude when the data stopped.
+    pub q_nb: crate::Quat,
     /// Yaw (rad) and its σ, grown by the unseen rotation.
     pub yaw_rad: f64,
     pub sigma_yaw_rad: f64,
@@ -104,28 +106,77 @@ pub(super) struct Resume {
     pub sigma_tilt_rad: f64,
 }
 
+/// After levelling, while waiting for a heading: the attitude propagated by the gyros
+/// (bias-compensated by the mean rest rate) from the levelled roll and pitch with yaw 0, so
+/// that the vehicle's tilt when the heading arrives is known (a car may have driven up a hill
+/// meanwhile); the time it has been propagated, and the angle it has turned through (rad,
+/// Σ|Δθ|).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct Coarse {
+    q_nb: crate::Quat,
+    s: f64,
+    turned_rad: f64,
+}
+
+/// Where the aligning phase is ([`super::Phase::Aligning`]): each step with what only it has.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) enum AlignStep {
+    /// Averaging a rest (started again when the vehicle is seen moving, which is aligned in
+    /// motion meanwhile); after an IMU gap, with what the filter resumes from.
+    Levelling { resume: Option<Resume> },
+    /// The rest averaged: the coarse attitude carried (from the next sample on) until a heading
+    /// and a position are known; after an IMU gap, from the attitude when the data stopped.
+    Levelled { coarse: Option<Coarse>, resume: Option<Resume> },
+}
+
+impl AlignStep {
+    /// The first step.
+    pub(super) const START: Self = AlignStep::Levelling { resume: None };
+
+    fn leveled(&self) -> bool {
+        matches!(self, AlignStep::Levelled { .. })
+    }
+
+    fn resume(&self) -> Option<Resume> {
+        match self {
+            AlignStep::Levelling { resume } | AlignStep::Levelled { resume, .. } => *resume,
+        }
+    }
+
+    fn coarse(&self) -> Option<Coarse> {
+        match self {
+            AlignStep::Levelled { coarse, .. } => *coarse,
+            AlignStep::Levelling { .. } => None,
+        }
+    }
+
+    /// This step as the filter leaves it behind when it starts: what it resumed from is used.
+    pub(super) fn started(self) -> Self {
+        match self {
+            AlignStep::Levelling { .. } => AlignStep::Levelling { resume: None },
+            AlignStep::Levelled { coarse, .. } => AlignStep::Levelled { coarse, resume: None },
+        }
+    }
+
+    /// After an IMU gap too long to bridge: resume from `r`, the tilt (once levelled) carried
+    /// from the attitude when the data stopped.
+    fn resumed(self, r: Resume) -> Self {
+        match self {
+            AlignStep::Levelling { .. } => AlignStep::Levelling { resume: Some(r) },
+            AlignStep::Levelled { .. } => AlignStep::Levelled { coarse: Some(Coarse { q_nb: r.q_nb, s: 0.0, turned_rad: 0.0 }), resume: Some(r) },
+        }
+    }
+}
+
 /// The alignment's own record (in the navigator's rewound state): the rest, the start
-/// position, whether the vehicle was last seen moving, and once levelled the attitude the gyros
-/// carry until the filter starts; after an IMU gap, what the filter resumes from.
+/// position, and whether the vehicle was last seen moving.
 #[derive(Debug, Clone, Copy)]
 pub(super) struct Alignment {
     rest: Rest,
-    /// The rest has been averaged (alignment waits only for a position or heading).
-    leveled: bool,
     position: Option<Geodetic>,
     position_sigma_m: Vec3,
     /// The last fix's velocity was inconsistent with rest ([`Navigator::moving`]).
     last_fix_moving: bool,
-    /// After levelling, while waiting for a heading: the attitude propagated by the gyros
-    /// (bias-compensated by the mean rest rate) from the levelled roll and pitch with yaw 0,
-    /// so that the vehicle's tilt when the heading arrives is known (a car may have driven up
-    /// a hill meanwhile); the time it has been propagated, and the angle it has turned through
-    /// (rad, Σ|Δθ|).
-    coarse_q_nb: Option<crate::Quat>,
-    coarse_s: f64,
-    coarse_turned_rad: f64,
-    /// After an IMU gap too long to bridge: the attitude when the data stopped.
-    resume: Option<Resume>,
 }
 
 impl Alignment {
@@ -137,7 +188,7 @@ impl Alignment {
 
     /// Nothing averaged yet; the start position if the configuration knows it.
     pub(super) fn new(position: Option<Geodetic>) -> Self {
-        Self { rest: Rest::new(), leveled: false, position, position_sigma_m: Vec3::repeat(1.0), last_fix_moving: false, coarse_q_nb: None, coarse_s: 0.0, coarse_turned_rad: 0.0, resume: None }
+        Self { rest: Rest::new(), position, position_sigma_m: Vec3::repeat(1.0), last_fix_moving: false }
     }
 }
 
@@ -196,6 +247,14 @@ fn initial_covariance(noise: &ProcessNoise, pos: &Vec3, vel: &Vec3, att: &Vec3, 
 }
 
 impl Navigator {
+    /// The aligning phase's step (the first while waiting; as the filter left it while it runs).
+    fn step(&self) -> AlignStep {
+        match &self.core.phase {
+            Phase::Aligning(step) | Phase::Navigating { before: step, .. } => *step,
+            Phase::Waiting => AlignStep::START,
+        }
+    }
+
     /// Drop the solution at an IMU gap of `gap_s` too long to bridge: nothing of the position
     /// and velocity can be trusted, and the attitude only with its σ grown by the unseen
     /// rotation (σ_ω T). The rest-period sums (gyro bias, levelling) stay; the filter resumes at
@@ -206,10 +265,11 @@ impl Navigator {
         let q = f.nominal().nav.q_nb;
         let unseen = (self.config.imu_gap.rate_sigma_rad_per_s * gap_s).min(std::f64::consts::PI);
         let tilt = f.sigma(ATT.start).max(f.sigma(ATT.start + 1));
-        let resume = Resume { yaw_rad: Euler::from_q_nb(&q).yaw_rad, sigma_yaw_rad: f.sigma(ATT.start + 2).hypot(unseen).min(std::f64::consts::PI), sigma_tilt_rad: tilt.hypot(unseen) };
+        let resume = Resume { q_nb: q, yaw_rad: Euler::from_q_nb(&q).yaw_rad, sigma_yaw_rad: f.sigma(ATT.start + 2).hypot(unseen).min(std::f64::consts::PI), sigma_tilt_rad: tilt.hypot(unseen) };
         self.drop_filter(Dropped::ImuGap);
-        let a = &mut self.core.alignment;
-        (a.coarse_q_nb, a.coarse_s, a.coarse_turned_rad, a.resume) = (Some(q), 0.0, 0.0, Some(resume));
+        if let Phase::Aligning(step) = &mut self.core.phase {
+            *step = step.resumed(resume);
+        }
     }
 
     /// One sample before the filter starts: averaged while at rest, then (levelled) the
@@ -219,27 +279,34 @@ impl Navigator {
         self.yaw.push_imu(raw, || *raw, true);
         self.transition(Transition::Aligning);
         let core = &mut self.core;
-        if !core.alignment.leveled {
-            core.alignment.rest.push(raw);
-            // A rest the IMU cannot tell from steady motion (a GNSS outage in straight flight)
-            // is not levelled on while the last fix said the vehicle moves.
-            core.alignment.leveled = core.alignment.rest.s >= self.config.alignment.static_s && !core.alignment.last_fix_moving;
-        } else {
-            // Savage 1998 eq. 7.2.2.1-5 with the rest rate (bias + Earth rate) removed.
-            let (roll, pitch) = level_from_specific_force(&core.alignment.rest.dv);
-            let q = core.alignment.coarse_q_nb.get_or_insert_with(|| Euler { yaw_rad: 0.0, pitch_rad: pitch, roll_rad: roll }.to_q_nb());
-            let rest_rate = core.alignment.rest.dtheta / core.alignment.rest.s;
-            let turn = raw.dtheta_b_rad - rest_rate * raw.dt_s;
-            *q *= exp_rotation_vector(&turn);
-            core.alignment.coarse_s += raw.dt_s;
-            core.alignment.coarse_turned_rad += turn.norm();
+        let Phase::Aligning(step) = &mut core.phase else { return };
+        let rest = &mut core.alignment.rest;
+        match step {
+            AlignStep::Levelling { resume } => {
+                rest.push(raw);
+                // A rest the IMU cannot tell from steady motion (a GNSS outage in straight
+                // flight) is not levelled on while the last fix said the vehicle moves.
+                if rest.s >= self.config.alignment.static_s && !core.alignment.last_fix_moving {
+                    let resume = *resume;
+                    *step = AlignStep::Levelled { coarse: resume.map(|r| Coarse { q_nb: r.q_nb, s: 0.0, turned_rad: 0.0 }), resume };
+                }
+            }
+            AlignStep::Levelled { coarse, .. } => {
+                // Savage 1998 eq. 7.2.2.1-5 with the rest rate (bias + Earth rate) removed.
+                let (roll, pitch) = level_from_specific_force(&rest.dv);
+                let c = coarse.get_or_insert_with(|| Coarse { q_nb: Euler { yaw_rad: 0.0, pitch_rad: pitch, roll_rad: roll }.to_q_nb(), s: 0.0, turned_rad: 0.0 });
+                let turn = raw.dtheta_b_rad - rest.dtheta / rest.s * raw.dt_s;
+                c.q_nb *= exp_rotation_vector(&turn);
+                c.s += raw.dt_s;
+                c.turned_rad += turn.norm();
+            }
         }
-        let just_leveled = core.alignment.leveled && core.alignment.coarse_q_nb.is_none();
+        let just_leveled = matches!(step, AlignStep::Levelled { coarse: None, .. });
         if just_leveled && self.turned_during_rest() {
             return self.restart_levelling();
         }
         // After a gap the filter resumes at the next fix, which gives position and velocity.
-        if self.core.alignment.leveled && self.core.alignment.resume.is_none() {
+        if matches!(self.step(), AlignStep::Levelled { resume: None, .. }) {
             let known_heading = match self.config.alignment.heading {
                 HeadingSource::Fixed { yaw_deg, sigma_deg } => Some((yaw_deg.to_radians(), sigma_deg.to_radians())),
                 HeadingSource::Gyrocompass => Some(self.gyrocompass()),
@@ -281,8 +348,10 @@ impl Navigator {
 
     /// Forget the levelling sums (the vehicle was not at rest), counted.
     fn restart_levelling(&mut self) {
-        let a = &mut self.core.alignment;
-        (a.rest, a.leveled) = (Rest::new(), false);
+        self.core.alignment.rest = Rest::new();
+        if let Phase::Aligning(step) = &mut self.core.phase {
+            *step = AlignStep::Levelling { resume: step.resume() };
+        }
         self.counters.levelling_restarts += 1;
     }
 
@@ -291,7 +360,7 @@ impl Navigator {
     pub(super) fn align_with_fix(&mut self, fix: &GnssFix) {
         let moving = self.moving(fix);
         self.core.alignment.last_fix_moving = moving;
-        if !self.core.alignment.leveled && self.core.alignment.rest.s > 0.0 && moving {
+        if !self.step().leveled() && self.core.alignment.rest.s > 0.0 && moving {
             self.restart_levelling();
         }
         self.core.alignment.position = Some(fix.position);
@@ -299,7 +368,7 @@ impl Navigator {
         self.core.gnss.taken_by_alignment(fix.t_s, false);
         let course = self.course(fix);
         self.feed_yaw_gsf(fix);
-        if !self.core.alignment.leveled && self.core.alignment.resume.is_none() && self.align_in_motion(fix, course) {
+        if self.step() == AlignStep::START && self.align_in_motion(fix, course) {
             return;
         }
         // After a gap: the course when there is one, else the last heading with its grown σ;
@@ -309,12 +378,12 @@ impl Navigator {
         // would spread into the tilt (the multirotor's attitude NEES against truth:
         // docs/simulator.md).
         let from_manoeuvres = self.yaw_from_manoeuvres(in_motion::REALIGN_ABOVE_RAD);
-        let heading = course.or(self.core.alignment.resume.map(|r| (r.yaw_rad, r.sigma_yaw_rad))).filter(|&(_, sigma)| sigma <= MAX_HEADING_SIGMA_RAD);
+        let heading = course.or(self.step().resume().map(|r| (r.yaw_rad, r.sigma_yaw_rad))).filter(|&(_, sigma)| sigma <= MAX_HEADING_SIGMA_RAD);
         let (heading, counted) = match heading {
             Some(h) => (Some(h), false),
             None => (from_manoeuvres, from_manoeuvres.is_some()),
         };
-        if let (true, Some(v), Some((course, sigma_course))) = (self.core.alignment.leveled, fix.velocity, heading) {
+        if let (true, Some(v), Some((course, sigma_course))) = (self.step().leveled(), fix.velocity, heading) {
             let scale = self.config.gnss.sigma_scale;
             let t = self.core.imu.last_t_s.unwrap_or(fix.t_s);
             let position = displaced(&fix.position, &(v.v_eb_n_m_per_s * (t - fix.t_s)));
@@ -462,10 +531,13 @@ impl Navigator {
     pub(super) fn start(&mut self, position: Geodetic, sigma_pos: Vec3, velocity: Vec3, sigma_vel: Vec3, yaw: f64, sigma_yaw: f64, t_s: f64) {
         let averaging = self.rest_rate_error();
         let noise = self.process_noise();
+        let step = self.step();
+        let coarse = step.coarse();
+        let (coarse_s, coarse_turned_rad) = coarse.map_or((0.0, 0.0), |c| (c.s, c.turned_rad));
         let core = &mut self.core;
         // Roll and pitch: levelled at rest, or as propagated since then (3-2-1 pitch and roll do
         // not depend on yaw, so the arbitrary yaw of the propagation drops out).
-        let (roll, pitch) = match core.alignment.coarse_q_nb {
+        let (roll, pitch) = match coarse.map(|c| c.q_nb) {
             Some(q) => {
                 let e = Euler::from_q_nb(&q);
                 (e.roll_rad, e.pitch_rad)
@@ -490,8 +562,8 @@ impl Navigator {
         // and misalignment errors times the angle turned through.
         let (white_h, bias_h) = (noise.gyro_white.x.max(noise.gyro_white.y), gyro_bias_sigma.x.max(gyro_bias_sigma.y));
         let sensing = gyro_sensing_sigma(&noise);
-        let propagated = (white_h.powi(2) * core.alignment.coarse_s + (bias_h * core.alignment.coarse_s).powi(2) + (sensing * core.alignment.coarse_turned_rad).powi(2)).sqrt();
-        let resumed = core.alignment.resume.take().map_or(0.0, |r| r.sigma_tilt_rad);
+        let propagated = (white_h.powi(2) * coarse_s + (bias_h * coarse_s).powi(2) + (sensing * coarse_turned_rad).powi(2)).sqrt();
+        let resumed = step.resume().map_or(0.0, |r| r.sigma_tilt_rad);
         let tilt = (noise.accel_bias_initial_sigma / earth.g_n.z).max(1e-4).hypot(propagated).hypot(resumed);
         let mut nominal = Nominal::new(nav);
         nominal.gyro_bias_rad_per_s = mean_rate_b - c_bn * earth.omega_ie_n();
@@ -499,7 +571,7 @@ impl Navigator {
         if resumed == 0.0 {
             // The levelled tilt and the accelerometer errors, correlated as the levelling made
             // them (`levelling_tilt_jacobian`); the gyro-propagated part stays independent.
-            let yaw_turn = yaw - core.alignment.coarse_q_nb.map_or(0.0, |q| Euler::from_q_nb(&q).yaw_rad);
+            let yaw_turn = yaw - coarse.map_or(0.0, |c| Euler::from_q_nb(&c.q_nb).yaw_rad);
             let a = levelling_tilt_jacobian(&(core.alignment.rest.dv / core.alignment.rest.s), yaw_turn);
             let cross = a * p;
             let tilt_block = cross * a.transpose() + nalgebra::Matrix2::identity() * (1e-8 + propagated * propagated);

@@ -286,11 +286,12 @@ enum Phase {
     /// No IMU sample yet.
     Waiting,
     /// Before the filter starts: levelling at rest, or aligning in motion, and waiting for a
-    /// position and a heading ([`alignment`]).
-    Aligning,
+    /// position and a heading ([`alignment`]), at the step it has reached.
+    Aligning(alignment::AlignStep),
     /// The filter runs; `aided` while a fix was fused within `coast_after_s` (the published
-    /// mode `navigating`, else `coasting`).
-    Navigating { filter: ErrorStateFilter, aided: bool },
+    /// mode `navigating`, else `coasting`); `before`, the alignment's step it started from,
+    /// which a dropped filter returns to.
+    Navigating { filter: ErrorStateFilter, aided: bool, before: alignment::AlignStep },
 }
 
 impl Phase {
@@ -312,7 +313,7 @@ impl Phase {
     fn mode(&self) -> Mode {
         match self {
             Phase::Waiting => Mode::Waiting,
-            Phase::Aligning => Mode::Aligning,
+            Phase::Aligning(_) => Mode::Aligning,
             Phase::Navigating { aided: true, .. } => Mode::Navigating,
             Phase::Navigating { aided: false, .. } => Mode::Coasting,
         }
@@ -410,9 +411,9 @@ impl Core {
     /// place).
     fn restore_from(&mut self, other: &Core) {
         match (&mut self.phase, &other.phase) {
-            (Phase::Navigating { filter: mine, aided: a }, Phase::Navigating { filter: theirs, aided: b }) => {
+            (Phase::Navigating { filter: mine, aided: a, before: x }, Phase::Navigating { filter: theirs, aided: b, before: y }) => {
                 mine.restore_from(theirs);
-                *a = *b;
+                (*a, *x) = (*b, *y);
             }
             (mine, theirs) => *mine = theirs.clone(),
         }
@@ -711,11 +712,15 @@ impl Navigator {
         let t = &mut self.counters.transitions;
         match (&mut self.core.phase, to) {
             (Phase::Waiting, Transition::Aligning) => {
-                self.core.phase = Phase::Aligning;
+                self.core.phase = Phase::Aligning(alignment::AlignStep::START);
                 t.aligning += count;
             }
-            (_, Transition::Started(filter, how)) => {
-                self.core.phase = Phase::Navigating { filter, aided: false };
+            (phase, Transition::Started(filter, how)) => {
+                let before = match phase {
+                    Phase::Aligning(step) => step.started(),
+                    _ => alignment::AlignStep::START,
+                };
+                self.core.phase = Phase::Navigating { filter, aided: false, before };
                 match how {
                     Start::AtRest => t.started_at_rest += count,
                     Start::InMotion => t.started_in_motion += count,
@@ -729,8 +734,8 @@ impl Navigator {
                 *aided = false;
                 t.coasting += count;
             }
-            (Phase::Navigating { .. }, Transition::Dropped(why)) => {
-                self.core.phase = Phase::Aligning;
+            (Phase::Navigating { before, .. }, Transition::Dropped(why)) => {
+                self.core.phase = Phase::Aligning(*before);
                 match why {
                     Dropped::ImuGap => t.dropped_at_imu_gap += count,
                     Dropped::Diverging => t.dropped_diverging += count,
