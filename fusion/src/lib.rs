@@ -47,10 +47,11 @@
 //! - [`gnss_fix`] the GNSS fix the filter fuses (produced by gins-gnss).
 //! - [`eskf`] the error-state Kalman filter: the algebra (state layout, propagation, measurement
 //!   models, update, gating).
-//! - [`nav`] the navigator around it, one file per job: the mode machine, alignment, the
-//!   stillness detector, the rewind buffer for delayed fixes, the settings schema and its
-//!   defaults, and the aiding of each source (GNSS, ZUPT, NHC) — when to fuse, apart from how.
-//! - [`stats`] normal and chi-square quantiles.
+//! - [`nav`] the navigator around it, one file per job: the phase machine, alignment, the
+//!   rewind buffer for delayed fixes, the outage forecasts, the settings schema and its
+//!   defaults, and each aid source (GNSS, ZUPT with its stillness detector, NHC, the yaw from
+//!   GNSS velocity) with its own state and status — when to fuse, apart from how.
+//! - [`stats`] normal and chi-square quantiles, and the error of a correlated series' mean.
 //!
 //! ## References
 //! - Groves, P. D. *Principles of GNSS, Inertial, and Multisensor Integrated Navigation
