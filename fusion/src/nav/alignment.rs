@@ -118,6 +118,13 @@ pub(super) struct Coarse {
     turned_rad: f64,
 }
 
+impl Coarse {
+    /// Carried from `q_nb`, from now on.
+    fn at(q_nb: crate::Quat) -> Self {
+        Self { q_nb, s: 0.0, turned_rad: 0.0 }
+    }
+}
+
 /// Where the aligning phase is ([`super::Phase::Aligning`]): each step with what only it has.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(super) enum AlignStep {
@@ -163,7 +170,7 @@ impl AlignStep {
     fn resumed(self, r: Resume) -> Self {
         match self {
             AlignStep::Levelling { .. } => AlignStep::Levelling { resume: Some(r) },
-            AlignStep::Levelled { .. } => AlignStep::Levelled { coarse: Some(Coarse { q_nb: r.q_nb, s: 0.0, turned_rad: 0.0 }), resume: Some(r) },
+            AlignStep::Levelled { .. } => AlignStep::Levelled { coarse: Some(Coarse::at(r.q_nb)), resume: Some(r) },
         }
     }
 }
@@ -288,13 +295,13 @@ impl Navigator {
                 // flight) is not levelled on while the last fix said the vehicle moves.
                 if rest.s >= self.config.alignment.static_s && !core.alignment.last_fix_moving {
                     let resume = *resume;
-                    *step = AlignStep::Levelled { coarse: resume.map(|r| Coarse { q_nb: r.q_nb, s: 0.0, turned_rad: 0.0 }), resume };
+                    *step = AlignStep::Levelled { coarse: resume.map(|r| Coarse::at(r.q_nb)), resume };
                 }
             }
             AlignStep::Levelled { coarse, .. } => {
                 // Savage 1998 eq. 7.2.2.1-5 with the rest rate (bias + Earth rate) removed.
                 let (roll, pitch) = level_from_specific_force(&rest.dv);
-                let c = coarse.get_or_insert_with(|| Coarse { q_nb: Euler { yaw_rad: 0.0, pitch_rad: pitch, roll_rad: roll }.to_q_nb(), s: 0.0, turned_rad: 0.0 });
+                let c = coarse.get_or_insert_with(|| Coarse::at(Euler { yaw_rad: 0.0, pitch_rad: pitch, roll_rad: roll }.to_q_nb()));
                 let turn = raw.dtheta_b_rad - rest.dtheta / rest.s * raw.dt_s;
                 c.q_nb *= exp_rotation_vector(&turn);
                 c.s += raw.dt_s;

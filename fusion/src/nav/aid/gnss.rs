@@ -25,7 +25,7 @@ use crate::eskf::control::{Diagnostic, Outcome, RejectReason};
 use crate::eskf::measurement::{GnssPosition, GnssVelocity, Linearized, MeasurementKind};
 use crate::eskf::state::{POS, VEL};
 use crate::gnss_fix::{FixType, GnssFix};
-use crate::nav::aid::AidStatus;
+use crate::nav::aid::{diagnostic, AidStatus};
 use crate::nav::Navigator;
 use crate::Vec3;
 
@@ -234,8 +234,8 @@ impl Navigator {
         let pos = position_measurement(&config, filter.nominal(), fix);
         let gate = self.gates[3];
         let stats = filter.update(&pos, Some(gate));
-        core.gnss.status.record(fix.t_s, &pos, stats.as_ref(), gate);
-        let mut record = to_diagnostic(fix.t_s, &pos, stats.as_ref(), gate);
+        let mut record = diagnostic(fix.t_s, &pos, stats.as_ref(), gate);
+        core.gnss.status.record(&record);
         match stats {
             Some(s) if s.applied => {
                 core.gnss.gated_since_s = None;
@@ -298,12 +298,12 @@ impl Navigator {
             let m = model.linearize(filter.nominal(), &omega);
             let gate = self.gates[3];
             let s = filter.update(&m, Some(gate));
-            self.diagnostics.push(to_diagnostic(fix.t_s, &m, s.as_ref(), gate));
+            self.diagnostics.push(diagnostic(fix.t_s, &m, s.as_ref(), gate));
         } else {
             let m = model.linearize_horizontal(filter.nominal(), &omega);
             let gate = self.gates[2];
             let s = filter.update(&m, Some(gate));
-            self.diagnostics.push(to_diagnostic(fix.t_s, &m, s.as_ref(), gate));
+            self.diagnostics.push(diagnostic(fix.t_s, &m, s.as_ref(), gate));
         }
     }
 }
@@ -319,25 +319,4 @@ pub(in crate::nav) fn position_measurement(config: &crate::nav::NavigatorConfig,
         pos.h[(i, VEL.start + i)] += dt;
     }
     pos
-}
-
-fn to_diagnostic<const M: usize>(
-    t_s: f64,
-    m: &Linearized<M>,
-    stats: Option<&crate::eskf::filter::UpdateStats<M>>,
-    gate: f64,
-) -> Diagnostic {
-    let mut innovation = [f64::NAN; 3];
-    let mut sigma = [f64::NAN; 3];
-    for i in 0..M {
-        innovation[i] = m.innovation[i];
-        sigma[i] = stats.map_or(f64::NAN, |s| s.innovation_sigma[i]);
-    }
-    let (nis, outcome) = match stats {
-        Some(s) if s.applied => (s.nis, Outcome::Fused),
-        Some(s) => (s.nis, Outcome::Rejected(RejectReason::Gate)),
-        None => (f64::NAN, Outcome::Rejected(RejectReason::Singular)),
-    };
-    let ln_det_s = stats.map_or(f64::NAN, |s| s.ln_det_s);
-    Diagnostic { t_s, kind: m.kind, dims: M, innovation, innovation_sigma: sigma, nis, ln_det_s, test_ratio: nis / gate, outcome }
 }

@@ -13,6 +13,7 @@ pub mod nhc;
 pub mod yaw;
 pub mod zupt;
 
+use crate::eskf::control::{Diagnostic, Outcome, RejectReason};
 use crate::eskf::filter::UpdateStats;
 use crate::eskf::measurement::Linearized;
 
@@ -40,26 +41,40 @@ pub struct AidStatus {
 }
 
 impl AidStatus {
-    /// Record one attempt at `t_s`: the measurement, the update's statistics (`None`: not
-    /// applied, singular) and the gate's threshold.
-    pub(in crate::nav) fn record<const M: usize>(&mut self, t_s: f64, m: &Linearized<M>, stats: Option<&UpdateStats<M>>, gate: f64) {
-        let fused = stats.is_some_and(|s| s.applied);
-        let (mut innovation, mut sigma) = ([f64::NAN; 3], [f64::NAN; 3]);
-        for i in 0..M.min(3) {
-            innovation[i] = m.innovation[i];
-            sigma[i] = stats.map_or(f64::NAN, |s| s.innovation_sigma[i]);
-        }
-        self.t_s = Some(t_s);
-        (self.innovation, self.innovation_sigma) = (innovation, sigma);
-        self.test_ratio = stats.map_or(f64::NAN, |s| s.nis / gate);
-        self.fused = fused;
+    /// Record one attempt, as its diagnostic says it went.
+    pub(in crate::nav) fn record(&mut self, d: &Diagnostic) {
+        let fused = d.outcome == Outcome::Fused;
+        (self.t_s, self.innovation, self.innovation_sigma, self.test_ratio, self.fused) = (Some(d.t_s), d.innovation, d.innovation_sigma, d.test_ratio, fused);
         if fused {
-            self.last_fused_s = Some(t_s);
+            self.last_fused_s = Some(d.t_s);
             self.fused_count += 1;
         } else {
             self.refused_count += 1;
         }
     }
+}
+
+/// The diagnostic record of one update attempt at `t_s`: the measurement, the update's
+/// statistics (`None`: not applied, S singular) and the gate's threshold.
+pub(in crate::nav) fn diagnostic<const M: usize>(
+    t_s: f64,
+    m: &Linearized<M>,
+    stats: Option<&UpdateStats<M>>,
+    gate: f64,
+) -> Diagnostic {
+    let mut innovation = [f64::NAN; 3];
+    let mut sigma = [f64::NAN; 3];
+    for i in 0..M {
+        innovation[i] = m.innovation[i];
+        sigma[i] = stats.map_or(f64::NAN, |s| s.innovation_sigma[i]);
+    }
+    let (nis, outcome) = match stats {
+        Some(s) if s.applied => (s.nis, Outcome::Fused),
+        Some(s) => (s.nis, Outcome::Rejected(RejectReason::Gate)),
+        None => (f64::NAN, Outcome::Rejected(RejectReason::Singular)),
+    };
+    let ln_det_s = stats.map_or(f64::NAN, |s| s.ln_det_s);
+    Diagnostic { t_s, kind: m.kind, dims: M, innovation, innovation_sigma: sigma, nis, ln_det_s, test_ratio: nis / gate, outcome }
 }
 
 /// The status of every aid source ([`crate::nav::Navigator::aid_status`]).

@@ -3,7 +3,7 @@
 //! (Groves 2013 §15.4.1 on the misalignment the constraint must allow for).
 
 use crate::eskf::measurement::NonHolonomic;
-use crate::nav::aid::AidStatus;
+use crate::nav::aid::{diagnostic, AidStatus};
 use crate::nav::Navigator;
 
 /// The constraint's own record (in the navigator's rewound state): the status of its latest
@@ -33,7 +33,7 @@ impl Navigator {
             let m = NonHolonomic { sigma_m_per_s: sigma.hypot(misaligned) }.linearize(filter.nominal());
             let gate = self.gates[2];
             let stats = filter.update(&m, Some(gate));
-            core.nhc.status.record(t_s, &m, stats.as_ref(), gate);
+            core.nhc.status.record(&diagnostic(t_s, &m, stats.as_ref(), gate));
         }
     }
 }

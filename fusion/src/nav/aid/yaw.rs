@@ -18,7 +18,7 @@ use crate::eskf::dense::Square;
 use crate::eskf::state::{ATT, N};
 use crate::gnss_fix::GnssFix;
 use crate::imu::ImuSample;
-use crate::nav::aid::AidStatus;
+use crate::nav::aid::{diagnostic, AidStatus};
 use crate::nav::alignment::HeadingSource;
 use crate::nav::in_motion::{self, attitude_from_window, window_jacobian, window_own_covariance, InMotionAttitude, MotionWindow};
 use crate::nav::yaw_gsf::YawGsf;
@@ -95,7 +95,7 @@ impl Navigator {
             let f = self.core.phase.filter_mut().expect("checked above");
             let stats = f.update(&m, None);
             // Ungated: the window's yaw is asked for because the filter's is unsure.
-            self.yaw.status.record(fix.t_s, &m, stats.as_ref(), f64::INFINITY);
+            self.yaw.status.record(&diagnostic(fix.t_s, &m, stats.as_ref(), f64::INFINITY));
         }
         // The window that gave it is used up: the next opens at the next fix.
         self.yaw.window = None;

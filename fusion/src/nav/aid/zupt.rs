@@ -6,7 +6,7 @@
 use crate::earth::{Geodetic, LocalEarth};
 use crate::eskf::measurement::ZeroVelocity;
 use crate::imu::ImuSample;
-use crate::nav::aid::AidStatus;
+use crate::nav::aid::{diagnostic, AidStatus};
 use crate::nav::Navigator;
 use crate::Vec3;
 
@@ -64,7 +64,7 @@ impl Navigator {
             let m = ZeroVelocity { sigma_m_per_s: z.sigma_m_per_s }.linearize(filter.nominal());
             let gate = self.gates[3];
             let stats = filter.update(&m, Some(gate));
-            core.zupt.status.record(t_s, &m, stats.as_ref(), gate);
+            core.zupt.status.record(&diagnostic(t_s, &m, stats.as_ref(), gate));
             // Counted once: a rewind re-applies the updates of the samples it re-runs.
             if stats.is_some_and(|s| s.applied) && !replaying {
                 self.counters.zupts += 1;
