@@ -20,7 +20,7 @@ import time
 
 import zenoh
 
-SCHEMAS = ("gins.state/2", "gins.status/1")
+SCHEMAS = ("gins.state/3", "gins.status/2")
 
 
 def num(message: dict, key: str, spec: str) -> str:
@@ -30,7 +30,7 @@ def num(message: dict, key: str, spec: str) -> str:
 
 
 def describe(key: str, m: dict) -> str:
-    if m["schema"] == "gins.status/1":
+    if m["schema"] == "gins.status/2":
         clock = m.get("clock", {})
         mismatch = "  CLOCK MISMATCH (gnss - imu = {} s)".format(num(clock, "gnss_minus_imu_s", ".3f")) if clock.get("mismatch") else ""
         return (

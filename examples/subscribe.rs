@@ -17,8 +17,8 @@ fn num(v: &Value, digits: usize) -> String {
 
 fn describe(m: &Value) -> Option<String> {
     match m["schema"].as_str()? {
-        "gins.state/2" if m["has_solution"].as_bool() == Some(false) => Some(format!("t {} s  {}  no solution yet", num(&m["t_s"], 3), m["mode"].as_str()?)),
-        "gins.state/2" => Some(format!(
+        "gins.state/3" if m["has_solution"].as_bool() == Some(false) => Some(format!("t {} s  {}  no solution yet", num(&m["t_s"], 3), m["mode"].as_str()?)),
+        "gins.state/3" => Some(format!(
             "t {} s  {}  {} {} {} m ({})  gnss age {} s",
             num(&m["t_s"], 3),
             m["mode"].as_str()?,
@@ -28,7 +28,7 @@ fn describe(m: &Value) -> Option<String> {
             m["height_datum"].as_str().unwrap_or("ellipsoid"),
             num(&m["gnss_age_s"], 1),
         )),
-        "gins.status/1" => Some(format!(
+        "gins.status/2" => Some(format!(
             "t {} s  {}  solution {}  sigma_h {} m{}",
             num(&m["t_s"], 3),
             m["mode"].as_str()?,
@@ -80,12 +80,12 @@ mod tests {
     /// schema does not.
     #[test]
     fn every_message_of_the_schema_prints_and_absent_fields_show_as_dashes() {
-        let state = serde_json::json!({"schema": "gins.state/2", "t_s": 1.5, "mode": "coasting", "has_solution": true, "lat_deg": 47.4, "lon_deg": 8.5, "h_m": 430.0, "height_datum": "mean_sea_level"});
+        let state = serde_json::json!({"schema": "gins.state/3", "t_s": 1.5, "mode": "coasting", "has_solution": true, "lat_deg": 47.4, "lon_deg": 8.5, "h_m": 430.0, "height_datum": "mean_sea_level"});
         assert_eq!(describe(&state).unwrap(), "t 1.500 s  coasting  47.4000000 8.5000000 430.00 m (mean_sea_level)  gnss age - s");
-        let status = serde_json::json!({"schema": "gins.status/1", "mode": "aligning", "has_solution": false, "clock": {"gnss_minus_imu_s": 1.7e9, "refused_in_a_row": 9, "mismatch": true}});
+        let status = serde_json::json!({"schema": "gins.status/2", "mode": "aligning", "has_solution": false, "clock": {"gnss_minus_imu_s": 1.7e9, "refused_in_a_row": 9, "mismatch": true}});
         let line = describe(&status).unwrap();
         assert!(line.starts_with("t - s  aligning  solution false  sigma_h - m  CLOCK MISMATCH"), "{line}");
-        let early = serde_json::json!({"schema": "gins.state/2", "seq": 0, "publish_unix_s": 1.0, "mode": "waiting", "has_solution": false});
+        let early = serde_json::json!({"schema": "gins.state/3", "seq": 0, "publish_unix_s": 1.0, "mode": "waiting", "has_solution": false});
         assert_eq!(describe(&early).unwrap(), "t - s  waiting  no solution yet");
         assert!(describe(&serde_json::json!({"schema": "gins.innovation/1"})).is_none());
     }

@@ -677,3 +677,90 @@ fn ground_mode_on_the_drive_bridges_better_than_general() {
     assert!(inside as f64 >= 0.9 * windows as f64, "{inside} of {windows} windows inside 3σ");
     assert!(ground.iter().zip(&general).all(|(a, b)| a < b), "{ground:?} vs {general:?}");
 }
+
+/// The drive's `sensor_to_body` as its rows, and the same turned by `yaw_deg`, `pitch_deg`
+/// (C_bs ← R_z(ψ) R_y(θ) C_bs: the body the mount is measured to, turned), written into a copy
+/// of the dataset file (paths made absolute) in `dir`.
+fn drive_with_mount_turned(dir: &std::path::Path, yaw_deg: f64, pitch_deg: f64) -> std::path::PathBuf {
+    let root = env!("CARGO_MANIFEST_DIR");
+    let base = std::fs::read_to_string(format!("{root}/config/datasets/rtklib-drive.toml")).unwrap();
+    let (start, end) = (base.find("sensor_to_body = [[").unwrap(), base.find("]]\n").unwrap() + 2);
+    let parsed: toml::Table = toml::from_str(&base[start..end]).unwrap();
+    let rows: Vec<Vec<f64>> = parsed["sensor_to_body"].as_array().unwrap().iter().map(|r| r.as_array().unwrap().iter().map(|x| x.as_float().unwrap()).collect()).collect();
+    let c_bs = gins_fusion::Mat3::from_fn(|i, j| rows[i][j]);
+    let turn = gins_fusion::attitude::Euler::from_deg(yaw_deg, pitch_deg, 0.0).to_c_nb();
+    let turned = turn * c_bs;
+    let text = format!("sensor_to_body = [{}]", (0..3).map(|i| format!("[{:.12}, {:.12}, {:.12}]", turned[(i, 0)], turned[(i, 1)], turned[(i, 2)])).collect::<Vec<_>>().join(", "));
+    let config = dir.join(format!("drive-mount-{yaw_deg}-{pitch_deg}.toml"));
+    std::fs::write(&config, format!("{}{}{}", &base[..start], text, &base[end..]).replace("\"data/", &format!("\"{root}/data/"))).unwrap();
+    config
+}
+
+/// A replay's JSON report.
+fn replay_json(config: &std::path::Path, args: &[&str]) -> serde_json::Value {
+    let out = Command::new(env!("CARGO_BIN_EXE_gins")).current_dir(env!("CARGO_MANIFEST_DIR")).args(["replay", "--json", "--config"]).arg(config).args(args).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
+/// A mount measured no better than a few degrees: the drive's `sensor_to_body` turned by
+/// (yaw +3°, pitch +2°) and by (−3°, −2°), in ground mode. The filter estimates the mounting
+/// the non-holonomic constraint sees (`gins_fusion::nav::installation`): by the end of the
+/// drive its pitch and yaw differ from the unturned run's by the turn, within 0.5°; every
+/// window is inside 3σ; each outage length's mean max error is within 25 % of the unturned
+/// run's. Taken as white noise at every sample, as before, the (+3°, +2°) mount left 2 of 6
+/// windows outside 3σ at 10 s.
+#[test]
+fn a_mount_turned_by_degrees_is_learnt_and_ground_mode_stays_honest() {
+    let dir = scratch_dir("mount");
+    let figures = |v: &serde_json::Value| {
+        let outages = v["outages"].as_array().unwrap();
+        let inside: u64 = outages.iter().map(|o| o["inside_3_sigma"].as_u64().unwrap()).sum();
+        let windows: usize = outages.iter().map(|o| o["windows"].as_array().unwrap().len()).sum();
+        let means: Vec<f64> = outages.iter().map(|o| o["mean_max_horizontal_m"].as_f64().unwrap()).collect();
+        let m = &v["pass_without_outages"]["installation"]["mounting_deg"];
+        (means, inside, windows, [m[1].as_f64().unwrap(), m[2].as_f64().unwrap()])
+    };
+    let (plain, _, _, plain_mount) = figures(&replay_json(&drive_with_mount_turned(&dir, 0.0, 0.0), &["--mode", "ground"]));
+    for (yaw, pitch) in [(3.0, 2.0), (-3.0, -2.0)] {
+        let (means, inside, windows, mount) = figures(&replay_json(&drive_with_mount_turned(&dir, yaw, pitch), &["--mode", "ground"]));
+        println!("turned by yaw {yaw}°, pitch {pitch}°: {means:?} m ({plain:?} unturned), {inside}/{windows} inside 3σ, mounting pitch/yaw {mount:?}° ({plain_mount:?}° unturned)");
+        assert_eq!(inside as usize, windows, "turned by ({yaw}, {pitch})");
+        assert!(means.iter().zip(&plain).all(|(a, b)| *a <= 1.25 * b), "{means:?} against {plain:?}");
+        assert!((mount[0] - plain_mount[0] - pitch).abs() < 0.5 && (mount[1] - plain_mount[1] - yaw).abs() < 0.5, "{mount:?} against {plain_mount:?}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// GNSS stamps late or early by a tenth of a second (the IMU's offset moved by ∓0.1 s), the
+/// receiver's σ as reported (`sigma_scale = 1`): the filter's time-tag state (`gins_fusion::nav::installation`) finds the shift on top of the
+/// recording's own offset, within 20 ms, from the drive's accelerations and turns, and every
+/// window stays inside 3σ. Taken as zero, as before, a 0.1 s shift left the 60 s windows
+/// outside 3σ with the receiver's σ as reported.
+#[test]
+fn shifted_gnss_stamps_are_found_by_the_time_tag_state() {
+    let root = env!("CARGO_MANIFEST_DIR");
+    let dir = scratch_dir("time-tag");
+    let base = std::fs::read_to_string(format!("{root}/config/datasets/rtklib-drive.toml")).unwrap();
+    assert!(base.contains("imu_time_offset_s = -0.111\n") && base.contains("sigma_scale = 3\n"));
+    let run = |shift_s: f64| {
+        let config = dir.join(format!("drive-shift-{shift_s}.toml"));
+        let text = base.replace("imu_time_offset_s = -0.111\n", &format!("imu_time_offset_s = {}\n", -0.111 - shift_s)).replace("sigma_scale = 3\n", "sigma_scale = 1\n").replace("\"data/", &format!("\"{root}/data/"));
+        std::fs::write(&config, text).unwrap();
+        let v = replay_json(&config, &[]);
+        let outages = v["outages"].as_array().unwrap();
+        let inside: u64 = outages.iter().map(|o| o["inside_3_sigma"].as_u64().unwrap()).sum();
+        let windows: usize = outages.iter().map(|o| o["windows"].as_array().unwrap().len()).sum();
+        let i = &v["pass_without_outages"]["installation"];
+        (i["gnss_time_offset_s"].as_f64().unwrap(), i["gnss_time_offset_sigma_s"].as_f64().unwrap(), inside as usize, windows)
+    };
+    let (own, own_sigma, inside, windows) = run(0.0);
+    assert!(own.abs() < 0.05 && own_sigma < 0.01 && inside == windows, "the recording's own offset {own} ± {own_sigma} s, {inside}/{windows}");
+    for shift in [-0.1, 0.1] {
+        let (tau, sigma, inside, windows) = run(shift);
+        println!("stamps shifted by {shift} s: time tag {tau:.4} ± {sigma:.4} s (unshifted {own:.4}), {inside}/{windows} inside 3σ");
+        assert!((tau - own - shift).abs() < 0.02, "shifted by {shift}: found {tau} against {own} unshifted");
+        assert_eq!(inside, windows, "shifted by {shift}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -168,7 +168,7 @@ async fn sim_states_match_the_truth_within_sigma_and_the_token_comes_and_goes() 
     // Mid-run, the queryable answers with the latest state.
     tokio::time::sleep(Duration::from_secs(4)).await;
     let queried = query_state(&session, &keys).await.expect("the queryable answers with a solution");
-    assert_eq!(queried.schema, "gins.state/2");
+    assert_eq!(queried.schema, "gins.state/3");
     assert!(queried.seq > 0 && queried.t_s > 60.0, "{queried:?}");
 
     let summary = daemon.await.unwrap().unwrap();
@@ -520,8 +520,11 @@ async fn a_pymavlink_sender_drives_the_mavlink_source() {
     for k in 0..3 {
         assert!(e[k].abs() < 3.0 * last.sigma_pos_n_m[k], "axis {k}: error {:.3} m, σ {:.3} m", e[k], last.sigma_pos_n_m[k]);
     }
-    // σ from h_acc = 1 m (0.71 m per axis), averaged over the fixes: well under it.
-    assert!(last.sigma_pos_n_m[0] < 0.71, "{last:?}");
+    // h_acc = 1 m is 0.71 m per axis, of which a 3D fix's wander takes 0.35 (half of it: the
+    // class's 1 m is more than the receiver says; `gins_fusion::nav::installation`): over 20 s
+    // of a wander correlated over 60 s the white part averages out, the wander does not.
+    let wander = 0.5 * 1.0 / 2f64.sqrt();
+    assert!(last.sigma_pos_n_m[0] < 0.71 && last.sigma_pos_n_m[0] > 0.8 * wander, "{last:?}");
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
@@ -585,7 +588,7 @@ async fn the_python_subscriber_decodes_the_state() {
     let lines: Vec<serde_json::Value> = String::from_utf8_lossy(&out.stdout).lines().map(|l| serde_json::from_str(l).unwrap()).collect();
     assert_eq!(lines.len(), 5);
     for v in &lines {
-        assert_eq!(v["schema"], "gins.state/2");
+        assert_eq!(v["schema"], "gins.state/3");
         assert_eq!(v["key"], "gins/py/state");
         assert_eq!(v["encoding"], "application/json");
         // Python decoded the same numbers the daemon published: a state of this scenario, and
@@ -891,6 +894,9 @@ struct DriveScore {
 }
 
 impl DriveScore {
+    /// The states scored against the RTK epochs on the receiver's clock: an epoch stamped t
+    /// was valid at t − τ, τ the time tag the navigator estimates (each state's), so a state
+    /// is scored where it puts the antenna then, p − v τ.
     fn of(states: &[State], windows: &[(f64, f64)]) -> Self {
         let bytes = std::fs::read(format!("{DRIVE}/gnss_1934_sf.pos")).unwrap();
         let (fixes, _, _) = gins_gnss::reader::read_all(&bytes, gins_gnss::reader::Format::Pos);
@@ -903,15 +909,19 @@ impl DriveScore {
             .filter(|s| s.mode != Mode::Aligning)
             .filter_map(|s| {
                 let i = rtk.partition_point(|f| f.t_s <= s.t_s);
-                let (a, b) = (rtk.get(i.checked_sub(1)?)?, rtk.get(i)?);
-                if b.t_s - a.t_s > 0.3 {
+                let (a, b, c) = (rtk.get(i.checked_sub(1)?)?, rtk.get(i)?, rtk.get(i + 1)?);
+                if c.t_s - a.t_s > 0.6 {
                     return None;
                 }
-                let w = (s.t_s - a.t_s) / (b.t_s - a.t_s);
-                let lerp = |x: f64, y: f64| x + w * (y - x);
-                let truth = Geodetic { lat_rad: lerp(a.position.lat_rad, b.position.lat_rad), lon_rad: lerp(a.position.lon_rad, b.position.lon_rad), h_m: lerp(a.position.h_m, b.position.h_m) };
+                // Quadratic (three-epoch Lagrange) interpolation: a chord between two epochs
+                // 0.25 s apart is off by a·Δt²/8, 2 cm in the drive's 3 m/s² turns; the
+                // parabola's error is of the jerk, below a millimetre.
+                let (ta, tb, tc, t) = (a.t_s, b.t_s, c.t_s, s.t_s);
+                let (wa, wb, wc) = ((t - tb) * (t - tc) / ((ta - tb) * (ta - tc)), (t - ta) * (t - tc) / ((tb - ta) * (tb - tc)), (t - ta) * (t - tb) / ((tc - ta) * (tc - tb)));
+                let mix = |x: fn(&GnssFix) -> f64| wa * x(a) + wb * x(b) + wc * x(c);
+                let truth = Geodetic { lat_rad: mix(|f| f.position.lat_rad), lon_rad: mix(|f| f.position.lon_rad), h_m: mix(|f| f.position.h_m) };
                 let q_nb = gins_fusion::attitude::Euler::from_deg(s.yaw_deg, s.pitch_deg, s.roll_deg).to_q_nb();
-                let antenna = gins_fusion::earth::displaced(&Geodetic::from_deg(s.lat_deg, s.lon_deg, s.h_m), &(q_nb * lever_b));
+                let antenna = gins_fusion::earth::displaced(&Geodetic::from_deg(s.lat_deg, s.lon_deg, s.h_m), &(q_nb * lever_b - Vec3::from(s.v_n_m_per_s) * s.gnss_time_offset_s));
                 let e = curvilinear_difference_n(&antenna, &truth).xy().norm();
                 let sigma = s.sigma_pos_n_m[0].hypot(s.sigma_pos_n_m[1]).hypot(a.sigma_horizontal_m());
                 Some((s.t_s, e, sigma, s.gnss_age_s))

@@ -145,7 +145,7 @@ fn flight(autopilot: Autopilot, fault: Fault, more: &str) -> Flight {
     let trajectory = scenario.trajectory().unwrap();
     let spec = gins::config::load_catalog(None).unwrap().resolve("icm42688p").unwrap();
     let mut unit = ImuErrorModel::new(&spec, 11);
-    let mut receiver = SimReceiver::new(SimReceiverConfig::white(5.0), 12, 0.0, trajectory.duration_s).unwrap();
+    let mut receiver = SimReceiver::new(SimReceiverConfig::typical(5.0), 12, 0.0, trajectory.duration_s).unwrap();
     let mut truth = Vec::new();
     let mut messages = Vec::new();
     let mut injected = false;
@@ -443,23 +443,21 @@ async fn gps_on_another_clock_is_refused_and_reported_as_a_clock_mismatch() {
     assert!(r.states.is_empty(), "{} states", r.states.len());
 }
 
-/// PX4's GPS stamps are the reception time: without `gnss_latency_s` the filter fuses each
-/// fix 0.1 s late (1 m at 10 m/s, against σ of a few decimetres); the tests above run with it.
-/// Here the residual is measured against the run with the latency taken off.
+/// PX4's GPS stamps are the reception time, 0.1 s after the fix's validity. With
+/// `gnss_latency_s = 0.1` the stamps are taken back to validity; without it, the navigator's
+/// time-tag state finds the lag itself (`gins_fusion::nav::installation`): its estimate within
+/// 20 ms of 0.1 s (within 20 ms of 0 with the setting), and the solution no worse than 1.5×
+/// the one with the setting.
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
-async fn px4_latency_setting_takes_the_lag_off() {
+async fn px4_latency_is_found_by_the_time_tag_or_taken_off_by_the_setting() {
     let rms = |r: &Run| {
         let errs: Vec<f64> = r.states.iter().filter(|s| s.mode == Mode::Navigating && Run::flight_t(s) > 25.0).map(|s| r.error(s).0).collect();
         (errs.iter().map(|e| e * e).sum::<f64>() / errs.len() as f64).sqrt()
     };
     let with = run(Autopilot::Px4, Fault::None, PX4).await;
     let without = run(Autopilot::Px4, Fault::None, "").await;
-    let sigma_h: Vec<f64> = with.states.iter().filter(|s| Run::flight_t(s) > 25.0).map(|s| s.sigma_pos_n_m[0].hypot(s.sigma_pos_n_m[1])).collect();
-    eprintln!(
-        "horizontal RMS after 25 s: {:.3} m with gnss_latency_s = 0.1, {:.3} m without; mean σ_h {:.3} m",
-        rms(&with),
-        rms(&without),
-        sigma_h.iter().sum::<f64>() / sigma_h.len() as f64
-    );
-    assert!(rms(&without) > 2.0 * rms(&with), "without {:.2} m, with {:.2} m", rms(&without), rms(&with));
+    let tau = |r: &Run| r.summary.final_status.installation.expect("navigating").gnss_time_offset_s;
+    eprintln!("horizontal RMS after 25 s: {:.3} m with gnss_latency_s = 0.1, {:.3} m without; time tag {:.3} s with, {:.3} s without", rms(&with), rms(&without), tau(&with), tau(&without));
+    assert!((tau(&without) - 0.1).abs() < 0.02 && tau(&with).abs() < 0.02, "time tag {} s without the setting, {} s with", tau(&without), tau(&with));
+    assert!(rms(&without) < 1.5 * rms(&with), "without {:.2} m, with {:.2} m", rms(&without), rms(&with));
 }

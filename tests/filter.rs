@@ -1,8 +1,10 @@
 //! The ESKF proven on simulated experiments: consistency over Monte Carlo runs,
 //! delayed fixes, outliers and reacquisition. Fixed seeds; every bound is stated where it is
 //! checked. The sensor is the consumer ICM-42688-P with the errors the filter models (biases,
-//! instability, white noise, scale factors), the receiver 5 Hz with white noise — a filter's
-//! consistency is a statement about its own model.
+//! instability, white noise, scale factors), the receiver 5 Hz with white noise and a metre of
+//! Gauss–Markov wander over a minute, as a single-point receiver errs and as the filter models
+//! a 3D fix (`gins_fusion::nav::installation`) — a filter's consistency is a statement about
+//! its own model.
 
 use gins::config::{load_catalog, load_scenario};
 use gins::eval::experiment::{monte_carlo, modelled_errors_only, run_once, summarize, Experiment};
@@ -13,7 +15,7 @@ use gins_gnss::sim::SimReceiverConfig;
 fn experiment(outages: Vec<(f64, f64)>) -> Experiment {
     let scenario = load_scenario("uav-survey").unwrap();
     let sensor = modelled_errors_only(&load_catalog(None).unwrap().resolve("icm42688p").unwrap());
-    let mut receiver = SimReceiverConfig::white(5.0);
+    let mut receiver = SimReceiverConfig::typical(5.0);
     receiver.outages = OutageSchedule::Windows {
         windows: outages.into_iter().map(|(start_s, duration_s)| Window { start_s, duration_s }).collect(),
     };
@@ -41,9 +43,14 @@ fn thirty_runs_are_consistent() {
     let x = experiment(OUTAGES.to_vec());
     let (report, _) = monte_carlo(&x, 30, 1000, |_, _| {}).unwrap();
     assert_consistent("icm42688p, modelled errors", &report);
-    // The NIS interval for ~115 000 updates is ±0.5 %: a tolerance of 2 % covers the
-    // correlation between successive innovations, which the chi-square interval ignores.
-    assert!((report.consistency.nis - 1.0).abs() < 0.02, "NIS {}", report.consistency.nis);
+    // The receiver reports √(1.5² + 1²) = 1.80 m per axis; the navigator takes at most half of
+    // it as wander (0.90 m, against the truth's 1 m) and the rest, 1.56 m, as white noise,
+    // against the truth's 1.5 m (`gins_fusion::nav::installation`). The fix-to-fix innovation
+    // is mostly the white part, so the NIS per dof is near 1.5² / 1.56² = 0.926. The interval
+    // for ~115 000 updates is ±0.5 %: a tolerance of 2 % covers the correlation between
+    // successive innovations, which the chi-square interval ignores.
+    let expected = 1.5f64.powi(2) / (1.8f64.powi(2) - 0.9f64.powi(2));
+    assert!((report.consistency.nis - expected).abs() < 0.02, "NIS {} against {expected}", report.consistency.nis);
     for o in &report.outages {
         assert_eq!(o.windows, 30);
     }
@@ -140,8 +147,9 @@ fn the_aid_sources_status_tallies_their_updates() {
 }
 
 /// A receiver 150 ms late: fused at the time of validity by rewinding, the errors stay within
-/// 10 % of the zero-latency case; stamped with the arrival time instead, they are measurably
-/// worse (at 18–22 m/s a 150 ms lag is a ~3 m along-track error).
+/// 10 % of the zero-latency case; stamped with the arrival time instead (at 18–22 m/s a 150 ms
+/// lag is a ~3 m along-track error), the time-tag state finds the lag from the survey's turns
+/// and climbs (`gins_fusion::nav::installation`), and they stay within 10 % as well.
 #[test]
 fn delayed_fixes_are_fused_at_their_time_of_validity() {
     let runs = 4;
@@ -165,7 +173,7 @@ fn delayed_fixes_are_fused_at_their_time_of_validity() {
     for (a, b) in out0.iter().zip(&out1) {
         assert!((b / a - 1.0).abs() < 0.10, "outage error {b} vs {a}");
     }
-    assert!(rms2 > 1.5 * rms1, "fusing at arrival must be worse: {rms2} vs {rms1}");
+    assert!((rms2 / rms1 - 1.0).abs() < 0.10, "stamped at arrival, the time tag is found: {rms2} vs {rms1}");
 }
 
 /// 1 % of the fixes jump by 50 m: at least 95 % of them are rejected and the error
@@ -245,11 +253,14 @@ fn an_overconfident_filter_is_not_locked_out_after_an_outage() {
 /// measures it (`white_noise_from_rest` off): a sensor whose white noise is ten times its
 /// datasheet's (a vibration the rest did not show), the filter on the datasheet. Without the
 /// forecasts the 30 s outage ends far outside 3σ; with them the white noise is raised before
-/// it, and the outage ends inside 3σ_h. The same seed both times.
+/// it, and the outage ends inside 3σ_h. The same seed both times. The receiver is white and
+/// the filter told so (no wander): the white noise is the only thing under-modelled.
 #[test]
 fn the_outage_forecasts_raise_an_under_modelled_white_noise() {
     let end_ratio = |forecasts: bool| {
         let mut x = experiment(vec![(392.0, 30.0)]);
+        x.receiver = SimReceiverConfig { outages: x.receiver.outages.clone(), ..SimReceiverConfig::white(5.0) };
+        x.navigator.installation.gnss_error = Some(gins_fusion::nav::installation::GnssErrorModel { sigma_m: 0.0, vertical_sigma_m: Some(0.0), correlation_s: 60.0 });
         x.sensor.gyro.noise_density *= 10.0;
         x.sensor.accel.noise_density *= 10.0;
         x.navigator.white_noise_from_rest = false;

@@ -51,7 +51,7 @@ fn gnss_position_update(bencher: Bencher) {
     let mut f = filter(1);
     let position = f.nominal().nav.position;
     bencher.bench_local(|| {
-        let m = GnssPosition { position, sigma_n_m: Vec3::repeat(1.5), lever_b_m: Vec3::new(0.1, 0.0, -0.2) }.linearize(f.nominal());
+        let m = GnssPosition { position, sigma_n_m: Vec3::repeat(1.5), lever_b_m: Vec3::new(0.1, 0.0, -0.2), accel_n_m_per_s2: Vec3::zeros() }.linearize(f.nominal());
         black_box(black_box(&mut f).update(&m, Some(1e9)));
     });
 }

@@ -135,6 +135,16 @@ pub fn exp_rotation_vector(phi: &Vec3) -> Quat {
     Quat::new_unchecked(Quaternion::new(w, s * phi.x, s * phi.y, s * phi.z))
 }
 
+/// The right Jacobian of SO(3) at φ: exp(φ + δ) ≈ exp(φ) exp(J_r(φ) δ), with
+/// J_r = I − (1 − cos θ)/θ² [φ×] + (θ − sin θ)/θ³ [φ×]² (θ = |φ|); below θ = 1e-4 its series to
+/// second order, I − ½[φ×] + ⅙[φ×]² (Solà 2017 eq. 143; Barfoot 2017 eq. 7.77a).
+pub fn right_jacobian(phi: &Vec3) -> Mat3 {
+    let theta = phi.norm();
+    let k = skew(phi);
+    let (a, b) = if theta < 1e-4 { (0.5, 1.0 / 6.0) } else { ((1.0 - theta.cos()) / (theta * theta), (theta - theta.sin()) / theta.powi(3)) };
+    Mat3::identity() - k * a + k * k * b
+}
+
 /// The rotation vector of a quaternion (log map), with |φ| ∈ [0, π]; inverse of
 /// [`exp_rotation_vector`].
 pub fn log_rotation_vector(q: &Quat) -> Vec3 {

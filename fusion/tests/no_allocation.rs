@@ -56,7 +56,7 @@ fn strapdown_sensor_model_and_filter_do_not_allocate_per_sample() {
     for (k, e) in epochs.iter().enumerate().skip(2) {
         filter.propagate(&e.imu).unwrap();
         if k % 40 == 0 {
-            let fix = GnssPosition { position: e.state.position, sigma_n_m: Vec3::repeat(0.5), lever_b_m: Vec3::zeros() };
+            let fix = GnssPosition { position: e.state.position, sigma_n_m: Vec3::repeat(0.5), lever_b_m: Vec3::zeros(), accel_n_m_per_s2: Vec3::zeros() };
             filter.update(&fix.linearize(filter.nominal()), Some(1e3)).unwrap();
         }
     }

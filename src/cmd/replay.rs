@@ -185,6 +185,9 @@ pub struct PassFigures {
     pub gnss_mean_log_likelihood: f64,
     /// The white noise the filter ran with (the levelling rest's where above the configured).
     pub white_noise: Option<crate::daemon::messages::WhiteNoise>,
+    /// The installation as estimated at the end of the pass: mounting (°), the constraint's
+    /// point (m), the GNSS time tag (s) and the receiver's wander (m), each with its σ.
+    pub installation: Option<gins_fusion::nav::installation::InstallationEstimate>,
     /// The navigator's counters (resets, alignments in motion, attitudes found again …).
     pub navigator: gins_fusion::nav::NavCounters,
 }
@@ -205,6 +208,7 @@ impl PassFigures {
             gnss_mean_nis: clean.gnss_innovations.mean_nis(),
             gnss_mean_log_likelihood: clean.gnss_innovations.mean_log_likelihood(),
             white_noise: clean.white_noise,
+            installation: clean.installation,
         }
     }
 }
@@ -389,6 +393,17 @@ fn print_report(d: &Dataset, report: &ReplayReport, clean: &crate::eval::replay:
         let axes = |v: &[f64; 3]| v.iter().map(|x| format!("{x:.3}")).collect::<Vec<_>>().join(" / ");
         println!("white noise in use (body x / y / z; the levelling rest's where above the configured): ARW {} °/√h, VRW {} m/s/√h", axes(&w.arw_deg_per_sqrt_h), axes(&w.vrw_m_per_s_per_sqrt_h));
     }
+    if let Some(i) = &single.installation {
+        let pm = |v: &[f64; 3], s: &[f64; 3], d: usize| (0..3).map(|k| format!("{:.d$} ± {:.d$}", v[k], s[k])).collect::<Vec<_>>().join(" / ");
+        println!(
+            "installation at the end: mounting (roll / pitch / yaw) {} °, constraint point {} m, GNSS time tag {:.3} ± {:.3} s, wander {} m",
+            pm(&i.mounting_deg, &i.mounting_sigma_deg, 2),
+            pm(&i.nhc_point_b_m, &i.nhc_point_sigma_m, 2),
+            i.gnss_time_offset_s,
+            i.gnss_time_offset_sigma_s,
+            pm(&i.gnss_wander_n_m, &i.gnss_wander_sigma_n_m, 3)
+        );
+    }
     let a = &report.alignment;
     match (a.navigating_after_s, a.attitude_sigma_deg) {
         (Some(after), Some(sigma)) => println!("alignment: {}; navigating {after:.1} s after the start, attitude σ {sigma:.2}°", a.mode_used),
@@ -435,6 +450,10 @@ fn print_report(d: &Dataset, report: &ReplayReport, clean: &crate::eval::replay:
         "Pass without outages: {} GNSS fixes fused, {} rejected{reasons}, {} resets, {} zero-velocity updates, {} outage forecasts ({} rescaled the white noise); {} IMU rows refused, {} dropped as repeats, {} unread samples restored in {} zones ({} zones left as read)",
         c.gnss_fused, c.gnss_rejected, c.resets, c.zupts, c.forecasts, c.white_noise_rescaled, clean.imu_refused, clean.imu_repeated, clean.imu_restored.restored, clean.imu_restored.zones_restored, clean.imu_restored.zones_left
     );
+    let nhc = clean.aid_status.nhc;
+    if nhc.fused_count > 0 {
+        println!("Non-holonomic constraint: {} updates fused, {} refused, mean NIS {:.2} (2 when its σ and the filter's are right)", nhc.fused_count, nhc.refused_count, nhc.fused_nis_sum / nhc.fused_count as f64);
+    }
     let innovations = clean.gnss_innovations;
     println!(
         "Fused GNSS positions: mean NIS {:.2} (3 when their σ and the filter's are right), innovations' log-likelihood {:.3} per fix",

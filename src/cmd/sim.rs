@@ -43,7 +43,7 @@ pub struct Args {
     #[arg(long, default_value_t = 0.0)]
     pub latency: f64,
     /// Receiver noise.
-    #[arg(long, value_enum, default_value_t = Receiver::White)]
+    #[arg(long, value_enum, default_value_t = Receiver::Correlated)]
     pub receiver: Receiver,
     /// Sensor errors simulated.
     #[arg(long, value_enum, default_value_t = Errors::All)]
@@ -71,9 +71,11 @@ pub struct Args {
 /// The receiver noise of `gins sim --receiver`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum Receiver {
-    /// What the filter models: the consistency experiment.
+    /// White noise only, of the same total σ: what a filter told `gnss_error = { sigma_m = 0,
+    /// correlation_s = 1 }` models (the navigator otherwise expects a 3D fix to wander).
     White,
-    /// White plus 1 m Gauss–Markov wander with τ = 60 s, like a real receiver.
+    /// White plus 1 m Gauss–Markov wander with τ = 60 s, as a single-point receiver errs and as
+    /// the navigator models a 3D fix.
     Correlated,
 }
 

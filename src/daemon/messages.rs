@@ -18,9 +18,9 @@ use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
 /// Schema of [`State`].
-pub const STATE_SCHEMA: &str = "gins.state/2";
+pub const STATE_SCHEMA: &str = "gins.state/3";
 /// Schema of [`Status`].
-pub const STATUS_SCHEMA: &str = "gins.status/1";
+pub const STATUS_SCHEMA: &str = "gins.status/2";
 /// Schema of [`Innovation`].
 pub const INNOVATION_SCHEMA: &str = "gins.innovation/1";
 /// Schema of [`ImuIn`].
@@ -73,6 +73,10 @@ pub struct State {
     pub gyro_bias_deg_per_h: [f64; 3],
     /// Estimated accelerometer bias, body axes (mg).
     pub accel_bias_mg: [f64; 3],
+    /// The GNSS time tag the navigator estimates (s): a fix stamped t was the antenna at
+    /// t − τ. A consumer comparing this state with the same receiver's fixes compares
+    /// p − v τ with the fix stamped at `t_s`.
+    pub gnss_time_offset_s: f64,
     /// Time since the last fused GNSS fix (s); absent before the first.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub gnss_age_s: Option<f64>,
@@ -85,7 +89,7 @@ impl State {
     /// Whether every number is finite (a state that is not is never published: the solver
     /// withholds and counts it).
     pub fn is_finite(&self) -> bool {
-        let scalars = [self.t_s, self.lat_deg, self.lon_deg, self.h_m, self.yaw_deg, self.pitch_deg, self.roll_deg, self.gnss_age_s.unwrap_or(0.0)];
+        let scalars = [self.t_s, self.lat_deg, self.lon_deg, self.h_m, self.yaw_deg, self.pitch_deg, self.roll_deg, self.gnss_time_offset_s, self.gnss_age_s.unwrap_or(0.0)];
         let arrays = [self.v_n_m_per_s, self.sigma_pos_n_m, self.sigma_vel_n_m_per_s, self.sigma_att_deg, self.gyro_bias_deg_per_h, self.accel_bias_mg];
         scalars.iter().chain(arrays.iter().flatten()).all(|v| v.is_finite())
     }
@@ -114,6 +118,7 @@ impl State {
             sigma_att_deg: arr(s.sigma_att_rad.map(f64::to_degrees)),
             gyro_bias_deg_per_h: arr(s.nominal.gyro_bias_rad_per_s.map(|w| w.to_degrees() * 3600.0)),
             accel_bias_mg: arr(s.nominal.accel_bias_m_per_s2.map(|a| a / gins_fusion::units::G0 * 1e3)),
+            gnss_time_offset_s: s.nominal.installation.gnss_time_offset_s,
             gnss_age_s,
             height_datum,
         }
@@ -249,6 +254,11 @@ pub struct Status {
     /// the levelling rest's where larger (`white_noise_from_rest`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub white_noise: Option<WhiteNoise>,
+    /// The installation as the filter estimates it, once it has started: the mounting (°),
+    /// the non-holonomic constraint's point (m), the GNSS time tag (s) and the receiver's
+    /// wander (m), each with its σ (`gins_fusion::nav::installation`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub installation: Option<gins_fusion::nav::installation::InstallationEstimate>,
     /// The outage forecasts' observed over predicted variance, over the last block of up to
     /// five (1 when σ held over the span of an outage; above 1, the filter would have been
     /// overconfident); absent before the first block.

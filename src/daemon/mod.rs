@@ -240,6 +240,7 @@ pub async fn run(config: DaemonConfig, shutdown: impl Future<Output = ()>) -> an
             clock: solver.clock().into(),
             non_finite_states_withheld: solver.non_finite_withheld(),
             white_noise: solver.white_noise(),
+            installation: solver.installation(),
             forecast_variance_ratio: solver.forecast_variance_ratio(),
         }
     };

@@ -199,6 +199,11 @@ impl Solver {
         self.nav.filter().map(|f| crate::daemon::messages::WhiteNoise::of(f.noise()))
     }
 
+    /// The installation as the filter estimates it, once it has started.
+    pub fn installation(&self) -> Option<gins_fusion::nav::installation::InstallationEstimate> {
+        self.nav.filter().map(gins_fusion::nav::installation::InstallationEstimate::of)
+    }
+
     /// The outage forecasts' last observed/predicted variance ([`Navigator::forecast_variance_ratio`]).
     pub fn forecast_variance_ratio(&self) -> Option<f64> {
         self.nav.forecast_variance_ratio()

@@ -100,6 +100,10 @@ pub struct Pass {
     /// The white noise the filter ran with at the end: the configured figure, or the levelling
     /// rest's where larger.
     pub white_noise: Option<crate::daemon::messages::WhiteNoise>,
+    /// The installation as the filter estimated it at the end ([`gins_fusion::nav::installation`]).
+    pub installation: Option<gins_fusion::nav::installation::InstallationEstimate>,
+    /// Each aid source's status at the end (tallies and Σ NIS of its fused updates).
+    pub aid_status: gins_fusion::nav::aid::AidStatuses,
 }
 
 /// Replay the data once with `windows` withheld.
@@ -184,7 +188,12 @@ pub fn pass(
         }
         let n = &filter.nominal().nav;
         let sigma_h = filter.sigma(POS.start).hypot(filter.sigma(POS.start + 1));
-        let here = SolutionSample { t_s: n.t_s, position: n.position, q_nb: n.q_nb, sigma_horizontal_m: sigma_h };
+        // The reference is the receiver's, on its clock: an epoch stamped t was valid at
+        // t − τ, so the solution is scored where it puts the antenna at that time, p − v τ
+        // (τ the filter's estimate of the time tag: `gins_fusion::nav::installation`).
+        let tau = filter.nominal().installation.gnss_time_offset_s;
+        let position = gins_fusion::earth::displaced(&n.position, &(-n.v_eb_n * tau));
+        let here = SolutionSample { t_s: n.t_s, position, q_nb: n.q_nb, sigma_horizontal_m: sigma_h };
         // The reference epochs before this sample, in the order the recording's merge gives
         // the fixes ([`crate::input::recording`]).
         while let Some(r) = reference.next_before(here.t_s)? {
@@ -221,6 +230,8 @@ pub fn pass(
         trace,
         navigating_from,
         white_noise: navigator.filter().map(|f| crate::daemon::messages::WhiteNoise::of(f.noise())),
+        installation: navigator.filter().map(gins_fusion::nav::installation::InstallationEstimate::of),
+        aid_status: navigator.aid_status(),
     })
 }
 

@@ -122,14 +122,14 @@ fn gyro_rotation_variance_b(p: &Square) -> Vec3 {
 /// The gyro triad's rotation against the body, ρ (body axes, rad): the consider parameter of
 /// the module docs.
 #[derive(Debug, Clone, Copy, PartialEq)]
-struct Mounting {
+struct TriadRotation {
     /// Σ_ρ, diagonal (rad²).
     var_b: Vec3,
     /// C = Cov(δx, ρ).
     cross: SMatrix<f64, N, 3>,
 }
 
-impl Mounting {
+impl TriadRotation {
     /// ρ's prior from `p0`'s misalignment pairs, and its covariance with the triad's attitude
     /// when `p0`'s attitude block is the body's (module docs); `p0`'s attitude block becomes
     /// the triad's.
@@ -182,6 +182,11 @@ fn constrain_gyro_misalignment(p: &mut Square, cross: &mut SMatrix<f64, N, 3>, n
     }
 }
 
+/// The time constant of the acceleration the GNSS time tag's velocity term uses (s): a tenth
+/// of a second averages a car's or a multirotor's vibration (tens of Hz) out and follows its
+/// manoeuvres (a second or more).
+pub const ACCELERATION_SMOOTHING_S: f64 = 0.1;
+
 /// What the fusion math found for one measurement.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct UpdateStats<const M: usize> {
@@ -205,7 +210,7 @@ pub struct ErrorStateFilter {
     strapdown: Strapdown,
     p: Box<Square>,
     /// The gyro triad's rotation against the body (module docs).
-    mounting: Mounting,
+    triad: TriadRotation,
     noise: ProcessNoise,
     covariance_every: u32,
     recent: Recent,
@@ -225,6 +230,9 @@ struct Recent {
     /// The corrected angular rate and specific force of the last sample (rad/s, m/s², body).
     omega_ib_b: Vec3,
     f_ib_b: Vec3,
+    /// The vehicle's acceleration (NED, m/s²): the velocity's change per sample, smoothed over
+    /// [`ACCELERATION_SMOOTHING_S`] (a single sample's carries the vibration).
+    a_n: Vec3,
     /// Negative variances that rounding left on P's diagonal and that were set to zero.
     clamped_variances: u64,
     /// Updates leave the accelerometer bias alone (while the accelerometers clip:
@@ -253,13 +261,13 @@ impl ErrorStateFilter {
     /// body, and their mean the estimated symmetric part (module docs).
     pub fn with_covariance(mut nominal: Nominal, p0: Square, noise: ProcessNoise, covariance_every: u32) -> Self {
         let mut p = Box::new(p0);
-        let mut mounting = Mounting::from_initial(&mut p, nominal.nav.q_nb.to_rotation_matrix().matrix());
-        constrain_gyro_misalignment(&mut p, &mut mounting.cross, &mut nominal);
+        let mut triad = TriadRotation::from_initial(&mut p, nominal.nav.q_nb.to_rotation_matrix().matrix());
+        constrain_gyro_misalignment(&mut p, &mut triad.cross, &mut nominal);
         Self {
             strapdown: Strapdown::new(nominal.nav, StrapdownConfig::default()),
             nominal,
             p,
-            mounting,
+            triad,
             noise,
             covariance_every: covariance_every.max(1),
             recent: Recent::default(),
@@ -289,14 +297,14 @@ impl ErrorStateFilter {
     pub fn attitude_covariance_n(&self) -> crate::Mat3 {
         let c = self.nominal.nav.q_nb.to_rotation_matrix();
         let c = c.matrix();
-        let cross_n = self.mounting.cross.fixed_rows::<3>(ATT.start) * c.transpose();
-        self.p.fixed_view::<3, 3>(ATT.start, ATT.start) + c * crate::Mat3::from_diagonal(&self.mounting.var_b) * c.transpose() + cross_n + cross_n.transpose()
+        let cross_n = self.triad.cross.fixed_rows::<3>(ATT.start) * c.transpose();
+        self.p.fixed_view::<3, 3>(ATT.start, ATT.start) + c * crate::Mat3::from_diagonal(&self.triad.var_b) * c.transpose() + cross_n + cross_n.transpose()
     }
 
     /// Σ_ρ (diagonal, body axes) and C = Cov(δx, ρ) (module docs), for the tests.
     #[cfg(test)]
-    pub(super) fn mounting_parts(&self) -> (Vec3, SMatrix<f64, N, 3>) {
-        (self.mounting.var_b, self.mounting.cross)
+    pub(super) fn triad_parts(&self) -> (Vec3, SMatrix<f64, N, 3>) {
+        (self.triad.var_b, self.triad.cross)
     }
 
     /// σ of the body's attitude error about n's axes (rad): √diag of
@@ -313,6 +321,11 @@ impl ErrorStateFilter {
     /// The corrected specific force of the last sample (m/s², body).
     pub fn f_ib_b(&self) -> Vec3 {
         self.recent.f_ib_b
+    }
+
+    /// The vehicle's acceleration, smoothed over [`ACCELERATION_SMOOTHING_S`] (NED, m/s²).
+    pub fn acceleration_n(&self) -> Vec3 {
+        self.recent.a_n
     }
 
     /// Negative variances set to zero so far (a healthy filter has none: each is rounding
@@ -335,11 +348,13 @@ impl ErrorStateFilter {
         let values = p.lat_rad + p.lon_rad + p.h_m + n.nav.v_eb_n.sum() + q.coords.sum();
         let (mg, ma) = (&n.gyro_misalignment, &n.accel_misalignment);
         let sensor = n.gyro_bias_rad_per_s.sum() + n.accel_bias_m_per_s2.sum() + n.gyro_scale.sum() + n.accel_scale.sum() + mg.upper.sum() + mg.lower.sum() + ma.upper.sum() + ma.lower.sum();
-        let pending = r.pending_dt_s + r.pending_dtheta.sum() + r.pending_dv.sum() + r.omega_ib_b.sum() + r.f_ib_b.sum();
+        let i = &n.installation;
+        let installation = i.gnss_bias_n_m.sum() + i.q_bv.coords.sum() + i.motion_rad.sum() + i.nhc_point_b_m.sum() + i.gnss_time_offset_s;
+        let pending = r.pending_dt_s + r.pending_dtheta.sum() + r.pending_dv.sum() + r.omega_ib_b.sum() + r.f_ib_b.sum() + r.a_n.sum();
         let diagonal = self.p.diagonal();
         let attitude = (ATT.start..ATT.end).map(|i| diagonal[i]).fold(0.0, f64::max);
         // P's diagonal is not negative by construction (`symmetrize` after every change).
-        (values + sensor + pending + diagonal.sum()).is_finite() && (q.norm_squared() - 1.0).abs() < 2e-6 && attitude <= std::f64::consts::PI.powi(2)
+        (values + sensor + installation + pending + diagonal.sum()).is_finite() && (q.norm_squared() - 1.0).abs() < 2e-6 && attitude <= std::f64::consts::PI.powi(2)
     }
 
     /// The process model in use.
@@ -354,6 +369,19 @@ impl ErrorStateFilter {
         (self.noise.gyro_white, self.noise.accel_white) = (gyro_white, accel_white);
     }
 
+    /// Model the GNSS position wander ([`super::state::GB`]) from now on as a Gauss–Markov
+    /// process of stationary σ `sigma_n_m` per NED axis and correlation time `tau_s`: the
+    /// wander of fixes of another type (an RTK fix after a single-point one) is another
+    /// process, so the block restarts at zero with that σ, uncorrelated with the rest.
+    pub fn set_gnss_wander(&mut self, sigma_n_m: Vec3, tau_s: f64) {
+        self.flush_covariance();
+        (self.noise.gnss_wander_sigma_n_m, self.noise.gnss_wander_tau_s) = (sigma_n_m, tau_s);
+        let mut nominal = self.nominal;
+        nominal.installation.gnss_bias_n_m = Vec3::zeros();
+        let gb = super::state::GB;
+        self.reset(nominal, &[(gb.start, sigma_n_m.x.powi(2)), (gb.start + 1, sigma_n_m.y.powi(2)), (gb.start + 2, sigma_n_m.z.powi(2))]);
+    }
+
     /// Propagate the covariance every `samples` IMU samples from now on (pending samples are
     /// propagated first).
     pub fn set_covariance_every(&mut self, samples: u32) {
@@ -366,7 +394,7 @@ impl ErrorStateFilter {
         self.nominal = other.nominal;
         self.strapdown = other.strapdown.clone();
         *self.p = *other.p;
-        self.mounting = other.mounting;
+        self.triad = other.triad;
         self.recent = other.recent;
     }
 
@@ -375,6 +403,8 @@ impl ErrorStateFilter {
     pub fn propagate(&mut self, raw: &ImuSample) -> Result<(), InputError> {
         let corrected = self.nominal.correct(raw);
         let nav = *self.strapdown.step(&corrected)?;
+        let alpha = (corrected.dt_s / ACCELERATION_SMOOTHING_S).min(1.0);
+        self.recent.a_n += ((nav.v_eb_n - self.nominal.nav.v_eb_n) / corrected.dt_s - self.recent.a_n) * alpha;
         self.nominal.nav = nav;
         self.recent.omega_ib_b = corrected.dtheta_b_rad / corrected.dt_s;
         self.recent.f_ib_b = corrected.dv_b_m_per_s / corrected.dt_s;
@@ -405,17 +435,21 @@ impl ErrorStateFilter {
             gyro_sensing_inverse: self.nominal.gyro_sensing_inverse(),
             accel_sensing_inverse: self.nominal.accel_sensing_inverse(),
         };
+        // The Gauss–Markov states' nominal values decay as their errors do (F's −1/τ).
+        let i = &mut self.nominal.installation;
+        i.gnss_bias_n_m *= (-dt / self.noise.gnss_wander_tau_s).exp();
+        i.motion_rad *= (-dt / self.noise.vehicle_motion_tau_s).exp();
         let w = &mut *self.scratch;
         system_matrix(&lp, &self.noise, &mut w.f);
         discretize(&w.f, &self.noise.density_blocks(&lp.c_nb), dt, &mut w.phi, &mut w.qd);
         mul(&mut w.tmp, &w.phi, &self.p, false);
         mul(&mut self.p, &w.tmp, &w.phi, true);
         *self.p += w.qd;
-        self.mounting.cross = w.phi * self.mounting.cross;
-        constrain_gyro_misalignment(&mut self.p, &mut self.mounting.cross, &mut self.nominal);
+        self.triad.cross = w.phi * self.triad.cross;
+        constrain_gyro_misalignment(&mut self.p, &mut self.triad.cross, &mut self.nominal);
         self.symmetrize();
-        let Recent { omega_ib_b, f_ib_b, clamped_variances, accel_bias_frozen, .. } = self.recent;
-        self.recent = Recent { omega_ib_b, f_ib_b, clamped_variances, accel_bias_frozen, ..Recent::default() };
+        let Recent { omega_ib_b, f_ib_b, a_n, clamped_variances, accel_bias_frozen, .. } = self.recent;
+        self.recent = Recent { omega_ib_b, f_ib_b, a_n, clamped_variances, accel_bias_frozen, ..Recent::default() };
     }
 
     fn symmetrize(&mut self) {
@@ -483,8 +517,8 @@ impl ErrorStateFilter {
         }
         for k in 0..3 {
             for i in 0..3 {
-                let v = self.mounting.cross[(VEL.start + i, k)];
-                self.mounting.cross[(POS.start + i, k)] += t * v;
+                let v = self.triad.cross[(VEL.start + i, k)];
+                self.triad.cross[(POS.start + i, k)] += t * v;
             }
         }
         let qa = accel_sigma_m_per_s2.powi(2);
@@ -512,9 +546,9 @@ impl ErrorStateFilter {
     pub fn evaluate<const M: usize>(&mut self, m: &Linearized<M>) -> Option<(SMatrix<f64, N, M>, SMatrix<f64, M, M>, SMatrix<f64, M, M>, UpdateStats<M>)> {
         self.flush_covariance();
         let h_rho = self.h_rho(m);
-        let pht = p_ht(&self.p, &m.h) + self.mounting.cross * h_rho.transpose();
-        let hc = m.h * self.mounting.cross;
-        let s = m.h * pht + h_rho * (hc.transpose() + crate::Mat3::from_diagonal(&self.mounting.var_b) * h_rho.transpose()) + m.r;
+        let pht = p_ht(&self.p, &m.h) + self.triad.cross * h_rho.transpose();
+        let hc = m.h * self.triad.cross;
+        let s = m.h * pht + h_rho * (hc.transpose() + crate::Mat3::from_diagonal(&self.triad.var_b) * h_rho.transpose()) + m.r;
         let s_inv = s.try_inverse()?;
         let nis = (m.innovation.transpose() * s_inv * m.innovation)[(0, 0)];
         if !nis.is_finite() {
@@ -551,14 +585,14 @@ impl ErrorStateFilter {
         joseph_expanded(&mut self.p, &k, &pht, &s);
         self.symmetrize();
         // C ← (I − K H) C − K H_ρ Σ_ρ: ρ's own row of K is zero (considered, not estimated).
-        let correction = m.h * self.mounting.cross + self.h_rho(m) * crate::Mat3::from_diagonal(&self.mounting.var_b);
-        self.mounting.cross -= k * correction;
+        let correction = m.h * self.triad.cross + self.h_rho(m) * crate::Mat3::from_diagonal(&self.triad.var_b);
+        self.triad.cross -= k * correction;
         self.nominal.inject(&dx);
         let dphi = super::state::block(&dx, ATT);
         reset_attitude_origin(&mut self.p, &dphi);
-        let rows: SMatrix<f64, 3, 3> = attitude_reset_jacobian(&dphi) * self.mounting.cross.fixed_rows::<3>(ATT.start);
-        self.mounting.cross.fixed_rows_mut::<3>(ATT.start).copy_from(&rows);
-        constrain_gyro_misalignment(&mut self.p, &mut self.mounting.cross, &mut self.nominal);
+        let rows: SMatrix<f64, 3, 3> = attitude_reset_jacobian(&dphi) * self.triad.cross.fixed_rows::<3>(ATT.start);
+        self.triad.cross.fixed_rows_mut::<3>(ATT.start).copy_from(&rows);
+        constrain_gyro_misalignment(&mut self.p, &mut self.triad.cross, &mut self.nominal);
         self.strapdown.set_state(self.nominal.nav);
         stats.applied = true;
         Some(stats)
@@ -580,17 +614,66 @@ impl ErrorStateFilter {
         self.strapdown.set_state(self.nominal.nav);
         let i = ATT.start + 2;
         let c2 = self.nominal.nav.q_nb.to_rotation_matrix().matrix().row(2).into_owned();
-        let sigma = crate::Mat3::from_diagonal(&self.mounting.var_b);
-        let jc = j * self.mounting.cross;
-        let row = j * *self.p - c2 * self.mounting.cross.transpose();
+        let sigma = crate::Mat3::from_diagonal(&self.triad.var_b);
+        let jc = j * self.triad.cross;
+        let row = j * *self.p - c2 * self.triad.cross.transpose();
         let var = (j * *self.p * j.transpose())[(0, 0)] + r - 2.0 * (c2 * jc.transpose())[(0, 0)] + (c2 * sigma * c2.transpose())[(0, 0)];
         for k in 0..N {
             self.p[(i, k)] = row[k];
             self.p[(k, i)] = row[k];
         }
         self.p[(i, i)] = var;
-        self.mounting.cross.set_row(i, &(jc - c2 * sigma));
-        constrain_gyro_misalignment(&mut self.p, &mut self.mounting.cross, &mut self.nominal);
+        self.triad.cross.set_row(i, &(jc - c2 * sigma));
+        constrain_gyro_misalignment(&mut self.p, &mut self.triad.cross, &mut self.nominal);
+    }
+
+    /// The position was just taken from a fix at velocity `v_n` (a start or a reset), the fix
+    /// z = p + b + w with white noise of σ `white_sigma_n_m` and a wander b of stationary σ
+    /// `wander_sigma_n_m` and correlation time `wander_tau_s` ([`Self::set_gnss_wander`]).
+    /// Taking p̂ = z, b̂ = 0 leaves δp = −b − w and δb = b: P_pp = Σ_b + R, P_pb = −Σ_b,
+    /// P_bb = Σ_b, the position's other correlations gone (the next fix's innovation is then
+    /// w' − w, of variance 2R, as it is). The fix is the antenna at t − τ, so the position errs
+    /// by v δτ as well, δp ← δp + v δτ: P ← T P Tᵀ with T = I + v e_τᵀ on the position rows
+    /// (the same for the triad's consider rows C).
+    pub fn position_taken_from_fix(&mut self, v_n: &Vec3, white_sigma_n_m: &Vec3, wander_sigma_n_m: &Vec3, wander_tau_s: f64) {
+        self.flush_covariance();
+        (self.noise.gnss_wander_sigma_n_m, self.noise.gnss_wander_tau_s) = (*wander_sigma_n_m, wander_tau_s);
+        self.nominal.installation.gnss_bias_n_m = Vec3::zeros();
+        let gb = super::state::GB;
+        let p = &mut *self.p;
+        for k in 0..3 {
+            let (i, b) = (POS.start + k, gb.start + k);
+            for j in 0..N {
+                for r in [i, b] {
+                    p[(r, j)] = 0.0;
+                    p[(j, r)] = 0.0;
+                }
+            }
+            self.triad.cross.row_mut(i).fill(0.0);
+            self.triad.cross.row_mut(b).fill(0.0);
+            let (wander, white) = (wander_sigma_n_m[k].powi(2), white_sigma_n_m[k].powi(2));
+            (p[(i, i)], p[(i, b)], p[(b, i)], p[(b, b)]) = (wander + white, -wander, -wander, wander);
+        }
+        let t = super::state::DT.start;
+        for j in 0..N {
+            let pt = p[(t, j)];
+            for k in 0..3 {
+                p[(POS.start + k, j)] += v_n[k] * pt;
+            }
+        }
+        for i in 0..N {
+            let pt = p[(i, t)];
+            for k in 0..3 {
+                p[(i, POS.start + k)] += v_n[k] * pt;
+            }
+        }
+        for c in 0..3 {
+            let ct = self.triad.cross[(t, c)];
+            for k in 0..3 {
+                self.triad.cross[(POS.start + k, c)] += v_n[k] * ct;
+            }
+        }
+        self.symmetrize();
     }
 
     /// Replace blocks of the nominal state and their covariance (a controlled reset): the
@@ -605,8 +688,8 @@ impl ErrorStateFilter {
                 self.p[(j, i)] = 0.0;
             }
             self.p[(i, i)] = var;
-            self.mounting.cross.row_mut(i).fill(0.0);
+            self.triad.cross.row_mut(i).fill(0.0);
         }
-        constrain_gyro_misalignment(&mut self.p, &mut self.mounting.cross, &mut self.nominal);
+        constrain_gyro_misalignment(&mut self.p, &mut self.triad.cross, &mut self.nominal);
     }
 }

@@ -14,6 +14,7 @@
 //! φ̇  = −A_in δr − B_en δv − [ω_in×] φ
 //!        − c_nb D_g (δb_g + diag(ω_b) δs_g + J_U(ω_b) δm_g,U + J_L(ω_b) δm_g,L)
 //! δḃ = −δb/τ_b + w_b,   δṡ = −δs/τ_s + w_s,   δṁ_g = −δm_g/τ_s + w_m,   δṁ_a = 0
+//! δḃ_r = −δb_r/τ_r + w_r,   δμ̇ = 0,   δμ̇_d = −δμ_d/τ_d + w_d,   δl̇_v = 0,   δτ̇ = 0
 //! ```
 //!
 //! where A_Ω = ∂(2ω_ie + ω_en)/∂r, A_in = ∂(ω_ie + ω_en)/∂r, B_en = ∂ω_en/∂v, G_h the normal
@@ -28,7 +29,7 @@
 //! c_nb diag(σ²) c_nbᵀ (Groves eq. 14.80; isotropic σ gives σ² I whatever the attitude), and
 //! the bias and scale-factor blocks are diagonal.
 
-use super::state::{Misalignment, ATT, BA, BG, MAL, MAU, MGL, MGU, N, POS, SA, SG, VEL};
+use super::state::{Misalignment, ATT, BA, BG, DT, GB, MAL, MAU, MDY, MGL, MGU, N, POS, SA, SG, VEL};
 use crate::attitude::skew;
 use crate::earth::LocalEarth;
 use crate::earth::OMEGA_IE_RAD_PER_S;
@@ -83,6 +84,16 @@ pub struct ProcessNoise {
     /// Whether the misalignment states are estimated (else they stay zero): with the
     /// scale-factor states, for a part whose datasheet gives a misalignment.
     pub misalignment_states: bool,
+    /// The GNSS position wander's stationary σ per NED axis (m) and correlation time (s): a
+    /// first-order Gauss–Markov process, set from the fused fixes' type
+    /// (`crate::nav::aid::gnss::GnssErrorModel`).
+    pub gnss_wander_sigma_n_m: Vec3,
+    pub gnss_wander_tau_s: f64,
+    /// The body's motion on a ground vehicle's wheels (suspension pitch and roll, sideslip): a
+    /// first-order Gauss–Markov process per axis of stationary σ (rad) and correlation time
+    /// (s) (`crate::nav::installation`); σ 0 where the constraint does not apply.
+    pub vehicle_motion_sigma_rad: f64,
+    pub vehicle_motion_tau_s: f64,
 }
 
 /// The filter's default bias correlation time (s): long against any outage.
@@ -119,11 +130,15 @@ impl ProcessNoise {
             gyro_misalignment_sigma: g.misalignment_sigma,
             accel_misalignment_sigma: a.misalignment_sigma,
             misalignment_states: scale_states && (g.misalignment_sigma > 0.0 || a.misalignment_sigma > 0.0),
+            gnss_wander_sigma_n_m: Vec3::zeros(),
+            gnss_wander_tau_s: DEFAULT_BIAS_TAU_S,
+            vehicle_motion_sigma_rad: 0.0,
+            vehicle_motion_tau_s: DEFAULT_BIAS_TAU_S,
         }
     }
 
-    /// Q_c at attitude `c_nb`: its seven 3×3 diagonal blocks in the order of
-    /// [`super::state::BLOCKS`] (units²/s; module docs).
+    /// Q_c at attitude `c_nb`: its 3×3 diagonal blocks in the order of
+    /// [`super::state::BLOCKS`] (units²/s; module docs); the one-state [`DT`] has none.
     pub fn density_blocks(&self, c_nb: &Mat3) -> [Mat3; BLOCK_COUNT] {
         let rotated = |sigma_b: &Vec3| c_nb * Mat3::from_diagonal(&sigma_b.component_mul(sigma_b)) * c_nb.transpose();
         let mut q = [Mat3::zeros(); BLOCK_COUNT];
@@ -140,12 +155,15 @@ impl ProcessNoise {
                 q[b.start / 3] = Mat3::from_diagonal_element(gauss_markov_psd(sigma, self.scale_tau_s));
             }
         }
+        q[GB.start / 3] = Mat3::from_diagonal(&self.gnss_wander_sigma_n_m.map(|s| gauss_markov_psd(s, self.gnss_wander_tau_s)));
+        q[MDY.start / 3] = Mat3::from_diagonal_element(gauss_markov_psd(self.vehicle_motion_sigma_rad, self.vehicle_motion_tau_s));
         q
     }
 }
 
-/// The number of 3-state blocks of the error state.
-pub const BLOCK_COUNT: usize = N / 3;
+/// The number of 3-state blocks of the error state: all but the last, the one-state [`DT`].
+pub const BLOCK_COUNT: usize = DT.start / 3;
+const _: () = assert!(DT.start % 3 == 0 && DT.end == N);
 
 /// Where the error dynamics are linearized: the nominal navigation state and the corrected
 /// IMU rates over the interval.
@@ -239,6 +257,8 @@ pub fn system_matrix(lp: &LinearizationPoint, noise: &ProcessNoise, f: &mut Squa
             decay(f, b, noise.scale_tau_s);
         }
     }
+    decay(f, GB, noise.gnss_wander_tau_s);
+    decay(f, MDY, noise.vehicle_motion_tau_s);
 }
 
 /// Φ = I + F Δt (into `phi`) and Q_d = Q_c Δt + ½(F Q_c + Q_c Fᵀ) Δt² (into `qd`), with Q_c

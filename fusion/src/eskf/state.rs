@@ -12,6 +12,21 @@
 //! | [`SA`] | δs_a | accelerometer scale-factor error | ratio |
 //! | [`MGU`], [`MGL`] | δm_g | gyro misalignment, upper (xy, xz, yz) and lower (yx, zx, zy) off-diagonal elements | rad |
 //! | [`MAU`], [`MAL`] | δm_a | accelerometer misalignment, the same elements | rad |
+//! | [`GB`] | δb_r | the GNSS position error's slow part (the receiver's wander), NED | m |
+//! | [`MNT`] | δμ | the vehicle's axes against the body's (the IMU's mounting): c_bv,true = ĉ_bv exp([δμ×]) | rad |
+//! | [`MDY`] | δμ_d | the body's motion on the vehicle's wheels (suspension pitch and roll, sideslip), the same way | rad |
+//! | [`NHL`] | δl_v | the point of the vehicle that does not slip (the rear axle), from the IMU, body frame | m |
+//! | [`DT`] | δτ | the GNSS fixes' time-tag error: a fix stamped t is valid at t − τ | s |
+//!
+//! The last five are the installation and the vehicle: what a user measures badly or not at
+//! all. The receiver's wander is a first-order Gauss–Markov process whose σ and correlation
+//! time come from the fix type (state augmentation for time-correlated measurement noise: Bryson &
+//! Henrikson 1968; Groves 2013 §3.4.3 and §14.3.1.2), and so is the body's motion on its wheels,
+//! over a manoeuvre's seconds; the mounting, the constraint's point and the time tag are random
+//! constants (no process noise), learnt where the motion makes them
+//! observable and kept at their prior σ where it does not. The time tag is temporal
+//! calibration in the manner of Li & Mourikis (IJRR 2014), for GNSS: a fix sees the antenna
+//! at t − τ, p(t) − v τ, and its velocity v(t) − a τ.
 //!
 //! Sign: true = nominal + error for everything but the attitude, whose error rotates the
 //! nominal into the truth. The sensor model behind the bias, scale and misalignment states is
@@ -30,7 +45,7 @@ use crate::{Mat3, Quat, Vec3};
 use std::ops::Range;
 
 /// Dimension of the error state.
-pub const N: usize = 33;
+pub const N: usize = 46;
 /// Position error block.
 pub const POS: Range<usize> = 0..3;
 /// Velocity error block.
@@ -53,9 +68,19 @@ pub const MGL: Range<usize> = 24..27;
 pub const MAU: Range<usize> = 27..30;
 /// Accelerometer misalignment, lower off-diagonal elements.
 pub const MAL: Range<usize> = 30..33;
+/// The GNSS position error's slow part (NED, m).
+pub const GB: Range<usize> = 33..36;
+/// The vehicle's axes against the body's (rad).
+pub const MNT: Range<usize> = 36..39;
+/// The body's motion on the vehicle's wheels (rad).
+pub const MDY: Range<usize> = 39..42;
+/// The non-holonomic constraint's point from the IMU (body, m).
+pub const NHL: Range<usize> = 42..45;
+/// The GNSS time-tag error (s): one state.
+pub const DT: Range<usize> = 45..46;
 
 /// Every block with its name, for diagnostics and tests.
-pub const BLOCKS: [(&str, Range<usize>); 11] = [
+pub const BLOCKS: [(&str, Range<usize>); 16] = [
     ("pos", POS),
     ("vel", VEL),
     ("att", ATT),
@@ -67,6 +92,11 @@ pub const BLOCKS: [(&str, Range<usize>); 11] = [
     ("mgl", MGL),
     ("mau", MAU),
     ("mal", MAL),
+    ("gb", GB),
+    ("mnt", MNT),
+    ("mdy", MDY),
+    ("nhl", NHL),
+    ("dt", DT),
 ];
 
 /// The off-diagonal misalignment of a triad: M with zero diagonal, its six elements as the
@@ -119,6 +149,31 @@ pub struct Nominal {
     pub gyro_misalignment: Misalignment,
     /// Accelerometer misalignment estimate.
     pub accel_misalignment: Misalignment,
+    /// The installation's estimates ([`Installation`]).
+    pub installation: Installation,
+}
+
+/// The installation's nominal values: what the blocks [`GB`], [`MNT`], [`NHL`] and [`DT`] are
+/// the errors of.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Installation {
+    /// The GNSS position error's slow part, NED (m): a fix is the antenna's position plus it.
+    pub gnss_bias_n_m: Vec3,
+    /// The vehicle frame's attitude in the body frame, c_bv: the IMU's mounting.
+    pub q_bv: Quat,
+    /// The body's motion on the wheels, a small rotation of the vehicle frame after c_bv
+    /// (rad): the constraint's axes are c_bv exp([μ_d×]).
+    pub motion_rad: Vec3,
+    /// The point of the vehicle that does not slip, from the IMU, body frame (m).
+    pub nhc_point_b_m: Vec3,
+    /// The GNSS time-tag error τ (s): a fix stamped t is valid at t − τ.
+    pub gnss_time_offset_s: f64,
+}
+
+impl Default for Installation {
+    fn default() -> Self {
+        Self { gnss_bias_n_m: Vec3::zeros(), q_bv: Quat::identity(), motion_rad: Vec3::zeros(), nhc_point_b_m: Vec3::zeros(), gnss_time_offset_s: 0.0 }
+    }
 }
 
 impl Nominal {
@@ -132,6 +187,7 @@ impl Nominal {
             accel_scale: Vec3::zeros(),
             gyro_misalignment: Misalignment::default(),
             accel_misalignment: Misalignment::default(),
+            installation: Installation::default(),
         }
     }
 
@@ -170,6 +226,12 @@ impl Nominal {
         self.gyro_misalignment.lower += block(dx, MGL);
         self.accel_misalignment.upper += block(dx, MAU);
         self.accel_misalignment.lower += block(dx, MAL);
+        let i = &mut self.installation;
+        i.gnss_bias_n_m += block(dx, GB);
+        i.q_bv = Quat::new_normalize((i.q_bv * exp_rotation_vector(&block(dx, MNT))).into_inner());
+        i.motion_rad += block(dx, MDY);
+        i.nhc_point_b_m += block(dx, NHL);
+        i.gnss_time_offset_s += dx[DT.start];
     }
 
     /// The error that takes `self` to `truth` (the ⊖ of the layout): truth ⊖ self.
@@ -187,7 +249,19 @@ impl Nominal {
         set(MGL, truth.gyro_misalignment.lower - self.gyro_misalignment.lower);
         set(MAU, truth.accel_misalignment.upper - self.accel_misalignment.upper);
         set(MAL, truth.accel_misalignment.lower - self.accel_misalignment.lower);
+        let (t, e) = (&truth.installation, &self.installation);
+        set(GB, t.gnss_bias_n_m - e.gnss_bias_n_m);
+        set(MNT, log_rotation_vector(&(e.q_bv.inverse() * t.q_bv)));
+        set(MDY, t.motion_rad - e.motion_rad);
+        set(NHL, t.nhc_point_b_m - e.nhc_point_b_m);
+        dx[DT.start] = t.gnss_time_offset_s - e.gnss_time_offset_s;
         dx
+    }
+
+    /// The constraint's axes in the body frame: the mounting and the body's motion on its
+    /// wheels, c_bv exp([μ_d×]).
+    pub fn q_b_constraint(&self) -> Quat {
+        self.installation.q_bv * exp_rotation_vector(&self.installation.motion_rad)
     }
 
     /// The position of a point at `lever_b_m` from the IMU (body frame), e.g. the antenna.
@@ -217,6 +291,7 @@ mod tests {
 
     #[test]
     fn blocks_tile_the_state() {
+        assert_eq!(BLOCKS.iter().map(|(_, b)| b.len()).sum::<usize>(), N);
         let mut covered = [false; N];
         for (_, b) in BLOCKS {
             for i in b {
@@ -237,6 +312,8 @@ mod tests {
         });
         nominal.gyro_scale = Vec3::new(1e-3, 0.0, -2e-3);
         nominal.accel_misalignment.lower = Vec3::new(3e-3, 0.0, -1e-3);
+        nominal.installation.q_bv = crate::attitude::Euler::from_deg(2.0, -1.0, 0.5).to_q_nb();
+        nominal.installation.gnss_time_offset_s = 0.1;
         let dx = ErrorVector::from_fn(|i, _| (i as f64 + 1.0) * 1e-3 * if i % 2 == 0 { 1.0 } else { -1.0 });
         let mut truth = nominal;
         truth.inject(&dx);
@@ -254,6 +331,7 @@ mod tests {
             accel_scale: Vec3::new(-0.02, 0.0, 0.01),
             gyro_misalignment: Misalignment { upper: Vec3::new(0.01, -0.005, 0.002), lower: Vec3::new(-0.003, 0.008, 0.004) },
             accel_misalignment: Misalignment { upper: Vec3::new(-0.002, 0.006, 0.001), lower: Vec3::new(0.009, -0.004, 0.003) },
+            installation: Installation::default(),
         };
         let omega = Vec3::new(0.5, -0.2, 1.0);
         let f = Vec3::new(1.0, 2.0, -9.8);

@@ -25,6 +25,13 @@ fn maneuvering_nominal() -> Nominal {
         accel_scale: Vec3::new(-1e-3, 2e-3, 5e-4),
         gyro_misalignment: Misalignment { upper: Vec3::new(2e-3, -1e-3, 3e-3), lower: Vec3::new(-2e-3, 1e-3, 4e-3) },
         accel_misalignment: Misalignment { upper: Vec3::new(-3e-3, 2e-3, 1e-3), lower: Vec3::new(1e-3, -4e-3, 2e-3) },
+        installation: super::state::Installation {
+            gnss_bias_n_m: Vec3::new(0.4, -0.3, 0.8),
+            q_bv: Euler::from_deg(3.0, -2.0, 1.0).to_q_nb(),
+            motion_rad: Vec3::new(0.01, -0.02, 0.015),
+            nhc_point_b_m: Vec3::new(-1.5, 0.1, 0.4),
+            gnss_time_offset_s: 0.08,
+        },
     }
 }
 
@@ -34,6 +41,8 @@ fn noise() -> ProcessNoise {
     n.gyro_bias_tau_s = 300.0;
     n.accel_bias_tau_s = 300.0;
     n.scale_tau_s = 500.0;
+    (n.gnss_wander_sigma_n_m, n.gnss_wander_tau_s) = (Vec3::new(1.0, 1.0, 2.0), 60.0);
+    (n.vehicle_motion_sigma_rad, n.vehicle_motion_tau_s) = (0.02, 2.0);
     n
 }
 
@@ -52,6 +61,11 @@ fn step(x: &Nominal, raw: &ImuSample, n: &ProcessNoise) -> Nominal {
         accel_scale: x.accel_scale * decay(n.scale_tau_s),
         gyro_misalignment: Misalignment { upper: x.gyro_misalignment.upper * decay(n.scale_tau_s), lower: x.gyro_misalignment.lower * decay(n.scale_tau_s) },
         accel_misalignment: x.accel_misalignment,
+        installation: super::state::Installation {
+            gnss_bias_n_m: x.installation.gnss_bias_n_m * decay(n.gnss_wander_tau_s),
+            motion_rad: x.installation.motion_rad * decay(n.vehicle_motion_tau_s),
+            ..x.installation
+        },
     }
 }
 
@@ -128,12 +142,13 @@ fn measurement_jacobians_match_numerical_differentiation() {
     let x = maneuvering_nominal();
     let lever = Vec3::new(0.5, -0.3, -0.8);
     let omega = Vec3::new(0.3, -0.2, 0.5);
-    let pos = GnssPosition { position: x.position_at(&lever), sigma_n_m: Vec3::repeat(1.0), lever_b_m: lever };
+    let pos = GnssPosition { position: x.position_at(&lever), sigma_n_m: Vec3::repeat(1.0), lever_b_m: lever, accel_n_m_per_s2: Vec3::new(1.5, -0.7, 0.3) };
     let vel = GnssVelocity { v_n_m_per_s: Vec3::zeros(), sigma_n_m_per_s: Vec3::repeat(0.1), lever_b_m: lever };
     let h_pos = pos.linearize(&x).h;
-    let h_vel = vel.linearize(&x, &omega).h;
+    let a_n = Vec3::new(1.5, -0.7, 0.3);
+    let h_vel = vel.linearize(&x, &omega, &a_n).h;
     let h_zupt = ZeroVelocity { sigma_m_per_s: 0.01 }.linearize(&x).h;
-    let h_nhc = NonHolonomic { sigma_m_per_s: 0.1 }.linearize(&x).h;
+    let h_nhc = NonHolonomic { sigma_m_per_s: 0.1 }.linearize(&x, &omega).h;
     for j in 0..N {
         // Large enough that the geodetic round trip does not round away the perturbation.
         let eps = match j {
@@ -143,8 +158,10 @@ fn measurement_jacobians_match_numerical_differentiation() {
             _ => 1e-4,
         };
         let gyro_sensing = |s: &Nominal| s.gyro_sensing_inverse().try_inverse().unwrap();
-        // Positions pass through latitude/longitude, resolved to ≈ 1e-9 m by f64.
-        let pos_tol = 1e-7 + 2e-9 / eps;
+        // Positions pass through latitude/longitude, resolved to ≈ 1e-9 m by f64; the predicted
+        // fix is displaced by the wander less v τ (≈ 3 m here), whose curvilinear frame turns
+        // by |d|/R ≈ 5e-7 per metre of position.
+        let pos_tol = 1e-6 + 2e-9 / eps;
         let perturbed = |sign: f64| {
             let mut dx = ErrorVector::zeros();
             dx[j] = sign * eps;
@@ -160,9 +177,9 @@ fn measurement_jacobians_match_numerical_differentiation() {
             let raw = gyro_sensing(&x) * omega + x.gyro_bias_rad_per_s;
             s.gyro_sensing_inverse() * (raw - s.gyro_bias_rad_per_s)
         };
-        let dv = (vel.predict(&xp, &omega_of(&xp)) - vel.predict(&xm, &omega_of(&xm))) / (2.0 * eps);
+        let dv = (vel.predict(&xp, &omega_of(&xp), &a_n) - vel.predict(&xm, &omega_of(&xm), &a_n)) / (2.0 * eps);
         let dz = (xp.nav.v_eb_n - xm.nav.v_eb_n) / (2.0 * eps);
-        let db = (NonHolonomic::predict(&xp) - NonHolonomic::predict(&xm)) / (2.0 * eps);
+        let db = (NonHolonomic::predict(&xp, &omega_of(&xp)) - NonHolonomic::predict(&xm, &omega_of(&xm))) / (2.0 * eps);
         for i in 0..3 {
             assert!((dp[i] - h_pos[(i, j)]).abs() < pos_tol, "position H[{i}][{j}]: {} vs {}", dp[i], h_pos[(i, j)]);
             assert!((dv[i] - h_vel[(i, j)]).abs() < 1e-6, "velocity H[{i}][{j}]: {} vs {}", dv[i], h_vel[(i, j)]);
@@ -190,7 +207,8 @@ fn covariance_helpers_match_the_textbook_forms() {
     mul(&mut c, &a, &b, true);
     assert!((c - a * b.transpose()).norm() < 1e-9);
 
-    let x = maneuvering_nominal();
+    // No installation offsets: the innovation is the lever arm's, which the attitude explains.
+    let x = Nominal { installation: super::state::Installation::default(), ..maneuvering_nominal() };
     // The gyro misalignment pairs fully correlated: no rotation of the triad against the body
     // (Σ_ρ = 0), so the plain Joseph form is the textbook's; the consider form has its own test.
     let mut p0 = Square::from_diagonal(&super::state::ErrorVector::from_fn(|i, _| 0.01 + i as f64 * 1e-3));
@@ -200,8 +218,8 @@ fn covariance_helpers_match_the_textbook_forms() {
         (p0[(l, l)], p0[(u, l)], p0[(l, u)]) = (v, v, v);
     }
     let mut f = ErrorStateFilter::with_covariance(x, p0, noise(), 1);
-    assert_eq!(f.mounting_parts().0, Vec3::zeros());
-    let m = GnssPosition { position: x.position_at(&Vec3::zeros()), sigma_n_m: Vec3::new(1.0, 2.0, 3.0), lever_b_m: Vec3::new(0.3, 0.1, -0.5) }.linearize(&x);
+    assert_eq!(f.triad_parts().0, Vec3::zeros());
+    let m = GnssPosition { position: x.position_at(&Vec3::zeros()), sigma_n_m: Vec3::new(1.0, 2.0, 3.0), lever_b_m: Vec3::new(0.3, 0.1, -0.5), accel_n_m_per_s2: Vec3::zeros() }.linearize(&x);
     let p = *f.covariance();
     let s = m.h * p * m.h.transpose() + m.r;
     let k = p * m.h.transpose() * s.try_inverse().unwrap();
@@ -211,7 +229,8 @@ fn covariance_helpers_match_the_textbook_forms() {
     let dphi = super::state::block(&(k * m.innovation), super::state::ATT);
     let mut g = Square::identity();
     g.fixed_view_mut::<3, 3>(super::state::ATT.start, super::state::ATT.start).copy_from(&super::filter::attitude_reset_jacobian(&dphi));
-    assert!(dphi.norm() > 1e-3, "the update corrects the attitude: {dphi}");
+    // G − I of 1e-4 moves P by ≈ 1e-6, far above the 1e-12 the comparison resolves.
+    assert!(dphi.norm() > 1e-4, "the update corrects the attitude: {dphi}");
     let textbook = g * joseph * g.transpose();
     let stats = f.update(&m, None).unwrap();
     assert!((f.covariance() - textbook).norm() < 1e-12, "{}", (f.covariance() - textbook).norm());
@@ -233,9 +252,9 @@ fn the_triad_rotation_is_updated_as_a_schmidt_consider_parameter() {
     let x = maneuvering_nominal();
     let p0: [f64; N] = std::array::from_fn(|i| 0.01 + i as f64 * 1e-3);
     let mut f = ErrorStateFilter::new(x, &p0, noise(), 1);
-    let (var_rho, c) = f.mounting_parts();
+    let (var_rho, c) = f.triad_parts();
     assert!(var_rho.min() > 0.0, "a triad rotation to consider: {var_rho}");
-    let m = GnssPosition { position: x.position_at(&Vec3::zeros()), sigma_n_m: Vec3::new(1.0, 2.0, 3.0), lever_b_m: Vec3::new(0.3, 0.1, -0.5) }.linearize(&x);
+    let m = GnssPosition { position: x.position_at(&Vec3::zeros()), sigma_n_m: Vec3::new(1.0, 2.0, 3.0), lever_b_m: Vec3::new(0.3, 0.1, -0.5), accel_n_m_per_s2: Vec3::zeros() }.linearize(&x);
     let c_nb = *x.nav.q_nb.to_rotation_matrix().matrix();
     let h_rho = m.h.fixed_columns::<3>(ATT.start) * c_nb;
     assert!(h_rho.norm() > 1e-3, "the lever arm makes the position see the attitude");
@@ -261,7 +280,7 @@ fn the_triad_rotation_is_updated_as_a_schmidt_consider_parameter() {
     g.view_mut((ATT.start, ATT.start), (3, 3)).copy_from(&super::filter::attitude_reset_jacobian(&dphi));
     textbook = &g * textbook * g.transpose();
     f.update(&m, None).unwrap();
-    let (var_after, c_after) = f.mounting_parts();
+    let (var_after, c_after) = f.triad_parts();
     let p_err = (DMatrix::from_fn(N, N, |i, j| f.covariance()[(i, j)]) - textbook.view((0, 0), (N, N))).norm();
     let c_err = (DMatrix::from_fn(N, 3, |i, j| c_after[(i, j)]) - textbook.view((0, N), (N, 3))).norm();
     assert!(p_err < 1e-12 && c_err < 1e-12, "P off by {p_err}, C by {c_err}");

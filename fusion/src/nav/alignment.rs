@@ -14,6 +14,7 @@
 //! the heading source: the source's yaw, when it has one, is a prior there.
 
 use super::in_motion::{self, gyro_sensing_sigma, InMotionAttitude};
+use super::installation::InstallationConfig;
 use super::{Dropped, Navigator, Phase, Start, Transition};
 use crate::attitude::{exp_rotation_vector, level_from_specific_force, Euler};
 use crate::earth::{displaced, Geodetic, LocalEarth, OMEGA_IE_RAD_PER_S};
@@ -182,6 +183,8 @@ pub(super) struct Alignment {
     rest: Rest,
     position: Option<Geodetic>,
     position_sigma_m: Vec3,
+    /// The type of the fix the position came from (`None`: configured).
+    position_fix: Option<crate::gnss_fix::FixType>,
     /// The last fix's velocity was inconsistent with rest ([`Navigator::moving`]).
     last_fix_moving: bool,
 }
@@ -195,7 +198,7 @@ impl Alignment {
 
     /// Nothing averaged yet; the start position if the configuration knows it.
     pub(super) fn new(position: Option<Geodetic>) -> Self {
-        Self { rest: Rest::new(), position, position_sigma_m: Vec3::repeat(1.0), last_fix_moving: false }
+        Self { rest: Rest::new(), position, position_sigma_m: Vec3::repeat(1.0), position_fix: None, last_fix_moving: false }
     }
 }
 
@@ -232,9 +235,10 @@ fn levelling_tilt_jacobian(f_b: &Vec3, yaw_turn: f64) -> nalgebra::SMatrix<f64, 
 
 /// The filter's initial covariance, diagonal: position, velocity, attitude and gyro bias as
 /// given, the other sensor errors at their datasheet σ (the scale and misalignment states
-/// where the filter has them).
-fn initial_covariance(noise: &ProcessNoise, pos: &Vec3, vel: &Vec3, att: &Vec3, gyro_bias: &Vec3) -> Square {
+/// where the filter has them), the installation at its prior.
+fn initial_covariance(noise: &ProcessNoise, installation: &InstallationConfig, pos: &Vec3, vel: &Vec3, att: &Vec3, gyro_bias: &Vec3) -> Square {
     let mut p0 = [0.0; N];
+    installation.prior(&mut p0, noise.vehicle_motion_sigma_rad);
     let mut set = |b: std::ops::Range<usize>, v: &Vec3| b.zip(v.iter()).for_each(|(i, s)| p0[i] = s * s);
     set(POS, pos);
     set(VEL, vel);
@@ -372,6 +376,7 @@ impl Navigator {
         }
         self.core.alignment.position = Some(fix.position);
         self.core.alignment.position_sigma_m = fix.sigma_pos_n_m * self.config.gnss.sigma_scale;
+        self.core.alignment.position_fix = Some(fix.fix);
         self.core.gnss.taken_by_alignment(fix.t_s, false);
         let course = self.course(fix);
         self.feed_yaw_gsf(fix);
@@ -413,7 +418,7 @@ impl Navigator {
         let noise = self.config.noise;
         let sigma_v = fix.velocity.map_or_else(Vec3::zeros, |v| v.sigma_n_m_per_s) * self.config.gnss.sigma_scale;
         let sigma_bg = self.gyro_bias_sigma_in_motion();
-        let p0 = initial_covariance(&noise, &(fix.sigma_pos_n_m * self.config.gnss.sigma_scale), &sigma_v, &Vec3::zeros(), &Vec3::repeat(sigma_bg));
+        let p0 = initial_covariance(&noise, &self.config.installation, &(fix.sigma_pos_n_m * self.config.gnss.sigma_scale), &sigma_v, &Vec3::zeros(), &Vec3::repeat(sigma_bg));
         let Some(a) = self.motion_window_fix(fix, course) else { return false };
         let Some((p_att, mut cross)) = self.window_against(&a, &p0, in_motion::MAX_SIGMA_RAD) else { return false };
         cross.fixed_columns_mut::<3>(ATT.start).copy_from(&p_att);
@@ -479,7 +484,11 @@ impl Navigator {
         let t = self.core.imu.last_t_s.unwrap_or(fix.t_s);
         let lever_n = q_nb.transform_vector(&self.config.lever_arm_b_m);
         let nav = NavState { t_s: t, position: displaced(&fix.position, &(v * (t - fix.t_s) - lever_n)), v_eb_n: v, q_nb: *q_nb };
-        self.transition(Transition::Started(ErrorStateFilter::with_covariance(Nominal::new(nav), p, noise, self.config.covariance_every), Start::InMotion));
+        let mut nominal = Nominal::new(nav);
+        self.config.installation.nominal(&mut nominal);
+        let mut filter = ErrorStateFilter::with_covariance(nominal, p, noise, self.config.covariance_every);
+        self.core.gnss.position_taken(&mut filter, &self.config, Some(fix.fix), &(fix.sigma_pos_n_m * self.config.gnss.sigma_scale), &v);
+        self.transition(Transition::Started(filter, Start::InMotion));
         self.yaw.close_window();
     }
 
@@ -573,8 +582,9 @@ impl Navigator {
         let resumed = step.resume().map_or(0.0, |r| r.sigma_tilt_rad);
         let tilt = (noise.accel_bias_initial_sigma / earth.g_n.z).max(1e-4).hypot(propagated).hypot(resumed);
         let mut nominal = Nominal::new(nav);
+        self.config.installation.nominal(&mut nominal);
         nominal.gyro_bias_rad_per_s = mean_rate_b - c_bn * earth.omega_ie_n();
-        let mut p = initial_covariance(&noise, &sigma_pos, &sigma_vel, &Vec3::new(tilt, tilt, sigma_yaw), &gyro_bias_sigma);
+        let mut p = initial_covariance(&noise, &self.config.installation, &sigma_pos, &sigma_vel, &Vec3::new(tilt, tilt, sigma_yaw), &gyro_bias_sigma);
         if resumed == 0.0 {
             // The levelled tilt and the accelerometer errors, correlated as the levelling made
             // them (`levelling_tilt_jacobian`); the gyro-propagated part stays independent.
@@ -590,7 +600,9 @@ impl Navigator {
             }
             p.fixed_view_mut::<2, 2>(ATT.start, ATT.start).copy_from(&tilt_block);
         }
-        let filter = ErrorStateFilter::with_covariance(nominal, p, noise, self.config.covariance_every);
+        let mut filter = ErrorStateFilter::with_covariance(nominal, p, noise, self.config.covariance_every);
+        let from_fix = self.core.alignment.position_fix;
+        self.core.gnss.position_taken(&mut filter, &self.config, from_fix, &sigma_pos, &velocity);
         self.transition(Transition::Started(filter, Start::AtRest));
     }
 

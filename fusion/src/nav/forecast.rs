@@ -216,7 +216,7 @@ impl Navigator {
     /// S (traces).
     fn horizontal_forecast(&mut self, fix: &GnssFix) -> Option<(f64, f64)> {
         let filter = self.core.phase.filter_mut()?;
-        let pos = super::aid::gnss::position_measurement(&self.config, filter.nominal(), fix);
+        let pos = super::aid::gnss::position_measurement(&self.config, filter, fix);
         filter.flush_covariance();
         let predicted = pos.h * filter.covariance() * pos.h.transpose();
         let p_h = predicted.fixed_view::<2, 2>(0, 0).into_owned();

@@ -7,6 +7,8 @@
 //!   ([`TransitionCounts`]), and the IMU input's checks;
 //! - [`alignment`]: levelling, heading and the filter's start, with its own record of the rest;
 //! - [`in_motion`]: the attitude of a vehicle already moving, by velocity matching;
+//! - [`installation`]: the receiver's wander, the mounting, the constraint's point and the
+//!   GNSS time tag, estimated with their priors;
 //! - [`yaw_gsf`]: the yaw from GNSS velocity in any manoeuvre, by a Gaussian sum of EKFs;
 //! - [`rewind`]: delayed fixes fused at their time of validity by buffer-and-replay;
 //! - [`forecast`]: the outage forecasts, which check σ over an outage's span while GNSS is
@@ -30,6 +32,7 @@ pub mod aid;
 pub mod alignment;
 pub mod forecast;
 pub mod in_motion;
+pub mod installation;
 pub mod rewind;
 pub mod settings;
 pub mod yaw_gsf;
@@ -70,10 +73,8 @@ pub struct NavigatorConfig {
     pub nhc_sigma_m_per_s: Option<f64>,
     /// Apply the non-holonomic constraint every this many samples.
     pub nhc_every: u32,
-    /// σ of the IMU-to-vehicle mounting angles (rad): the constraint's σ grows to
-    /// √(σ² + (V·δ)²) with speed V (Groves 2013 §15.4.1 on the misalignment the constraint
-    /// must allow for).
-    pub nhc_mounting_sigma_rad: f64,
+    /// The installation's priors ([`installation`]).
+    pub installation: installation::InstallationConfig,
     /// Without a fused fix for this long, the mode is `coasting` (s).
     pub coast_after_s: f64,
     /// The most the IMU can report; samples beyond are refused, samples at its range are

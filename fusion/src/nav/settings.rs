@@ -34,8 +34,12 @@ impl NavigatorConfig {
     /// detector for zero-velocity updates at the start, and the non-holonomic constraint for a
     /// ground vehicle.
     pub fn for_sensor(sensor: &ImuSpec, vehicle: Vehicle) -> Self {
+        let mut noise = ProcessNoise::from_spec(sensor, true);
+        if vehicle == Vehicle::Ground {
+            (noise.vehicle_motion_sigma_rad, noise.vehicle_motion_tau_s) = super::installation::VEHICLE_MOTION;
+        }
         NavigatorConfig {
-            noise: ProcessNoise::from_spec(sensor, true),
+            noise,
             covariance_every: 4,
             lever_arm_b_m: Vec3::zeros(),
             alignment: AlignmentConfig {
@@ -59,7 +63,7 @@ impl NavigatorConfig {
             }),
             nhc_sigma_m_per_s: matches!(vehicle, Vehicle::Ground).then_some(0.1),
             nhc_every: 10,
-            nhc_mounting_sigma_rad: 0.0,
+            installation: super::installation::InstallationConfig::DEFAULT,
             coast_after_s: 2.0,
             imu_limits: super::ImuLimits::of(sensor),
             imu_gap: ImuGapModel::DEFAULT,
@@ -104,6 +108,16 @@ impl NoiseTuning {
     }
 }
 
+/// The body's motion on a ground vehicle's wheels ([`NavigatorSettings::vehicle_motion`]).
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VehicleMotion {
+    /// Stationary σ (°).
+    pub sigma_deg: f64,
+    /// Correlation time (s).
+    pub correlation_s: f64,
+}
+
 /// The settings (module docs). The keys and their units are listed in docs/daemon.md.
 #[derive(Debug, Clone, Default, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -135,9 +149,23 @@ pub struct NavigatorSettings {
     pub fuse_velocity: Option<bool>,
     /// The innovation gate's probability, in (0, 1]; 1 turns the gate off.
     pub gate_probability: Option<f64>,
-    /// σ of the IMU's mounting angles relative to the vehicle (°), for the non-holonomic
-    /// constraint: at speed V the body-frame lateral velocity may be V·δ.
+    /// σ of the IMU's mounting angles relative to the vehicle (°): the prior of the mounting
+    /// the filter estimates for the non-holonomic constraint (3° when not given).
     pub nhc_mounting_sigma_deg: Option<f64>,
+    /// The point of the vehicle that does not slip sideways (a car's rear axle, its middle),
+    /// from the IMU in the body frame (m, FRD); estimated from 0 ± 1.5 m when not given.
+    pub nhc_point_b_m: Option<[f64; 3]>,
+    /// σ of that point per axis (m); 0.1 m when the point is given, 1.5 m when not.
+    pub nhc_point_sigma_m: Option<f64>,
+    /// σ of the GNSS time tag's error (s), the prior of the offset the filter estimates
+    /// (0.2 s when not given).
+    pub gnss_time_offset_sigma_s: Option<f64>,
+    /// The receiver's slow position wander, `{ sigma_m, vertical_sigma_m, correlation_s }`,
+    /// for every fix type; the class figures of the fix type when not given.
+    pub gnss_error: Option<super::installation::GnssErrorModel>,
+    /// The body's motion on a ground vehicle's wheels, `{ sigma_deg, correlation_s }`: a
+    /// Gauss–Markov process the constraint allows for (1° and 2 s when not given: a car).
+    pub vehicle_motion: Option<VehicleMotion>,
     /// Propagate the covariance every this many IMU samples (1..=100).
     pub covariance_every: Option<u32>,
     /// Static alignment time (s).
@@ -209,8 +237,33 @@ impl NavigatorSettings {
         if let Some(p) = self.gate_probability {
             c.gnss.gate_probability = check("gate_probability", p, p > 0.0 && p <= 1.0, "in (0, 1]")?;
         }
+        let i = &mut c.installation;
         if let Some(d) = self.nhc_mounting_sigma_deg {
-            c.nhc_mounting_sigma_rad = check("nhc_mounting_sigma_deg", d, d.is_finite() && d >= 0.0, "finite and not negative")?.to_radians();
+            i.mounting_sigma_rad = check("nhc_mounting_sigma_deg", d, d.is_finite() && d >= 0.0, "finite and not negative")?.to_radians();
+        }
+        if let Some(l) = self.nhc_point_b_m {
+            let worst = l.iter().copied().find(|v| !v.is_finite()).unwrap_or(0.0);
+            check("nhc_point_b_m", worst, l.iter().all(|v| v.is_finite()), "finite")?;
+            i.nhc_point_b_m = Some(Vec3::from(l));
+            i.nhc_point_sigma_m = super::installation::InstallationConfig::MEASURED_POINT_SIGMA_M;
+        }
+        if let Some(s) = self.nhc_point_sigma_m {
+            i.nhc_point_sigma_m = check("nhc_point_sigma_m", s, s.is_finite() && s >= 0.0, "finite and not negative")?;
+        }
+        if let Some(s) = self.gnss_time_offset_sigma_s {
+            i.gnss_time_offset_sigma_s = check("gnss_time_offset_sigma_s", s, (0.0..=2.0).contains(&s), "in 0..=2")?;
+        }
+        if let Some(e) = self.gnss_error {
+            check("gnss_error.sigma_m", e.sigma_m, e.sigma_m.is_finite() && e.sigma_m >= 0.0, "finite and not negative")?;
+            let v = e.vertical_sigma_m.unwrap_or(0.0);
+            check("gnss_error.vertical_sigma_m", v, v.is_finite() && v >= 0.0, "finite and not negative")?;
+            check("gnss_error.correlation_s", e.correlation_s, e.correlation_s.is_finite() && e.correlation_s > 0.0, "> 0")?;
+            i.gnss_error = Some(e);
+        }
+        if let Some(m) = self.vehicle_motion {
+            check("vehicle_motion.sigma_deg", m.sigma_deg, m.sigma_deg.is_finite() && m.sigma_deg >= 0.0, "finite and not negative")?;
+            check("vehicle_motion.correlation_s", m.correlation_s, m.correlation_s.is_finite() && m.correlation_s > 0.0, "> 0")?;
+            (c.noise.vehicle_motion_sigma_rad, c.noise.vehicle_motion_tau_s) = (m.sigma_deg.to_radians(), m.correlation_s);
         }
         if let Some(k) = self.covariance_every {
             check("covariance_every", f64::from(k), (1..=100).contains(&k), "in 1..=100")?;
@@ -266,7 +319,7 @@ mod tests {
         let s: NavigatorSettings = toml::from_str(text).unwrap();
         s.apply(&mut c).unwrap();
         assert_eq!((c.gnss.sigma_scale, c.gnss.min_fix, c.covariance_every), (3.0, FixType::RtkFixed, 10));
-        assert!((c.nhc_mounting_sigma_rad - 2f64.to_radians()).abs() < 1e-15);
+        assert!((c.installation.mounting_sigma_rad - 2f64.to_radians()).abs() < 1e-15);
         assert!((c.noise.gyro_white.x - 0.2 * std::f64::consts::PI / 180.0 / 60.0).abs() < 1e-15);
         assert!((c.noise.accel_bias_initial_sigma - 0.02).abs() < 1e-15, "2000 mGal = 0.02 m/s²");
         assert!((c.noise.gyro_bias_psd - 2.0 * c.noise.gyro_bias_initial_sigma.powi(2) / 3600.0).abs() < 1e-30);

@@ -24,7 +24,7 @@ fn config(heading: HeadingSource) -> NavigatorConfig {
         zupt: None,
         nhc_sigma_m_per_s: None,
         nhc_every: 1,
-        nhc_mounting_sigma_rad: 0.0,
+        installation: super::installation::InstallationConfig::DEFAULT,
         coast_after_s: 2.0,
         imu_limits: ImuLimits::NONE,
         imu_gap: ImuGapModel::DEFAULT,
@@ -179,6 +179,9 @@ fn cruising(t_s: f64, dt_s: f64) -> (ImuSample, Geodetic) {
 fn a_gap_in_the_imu_data_is_bridged_or_the_solution_resumes_at_the_next_fix() {
     let mut c = config(HeadingSource::GnssCourse { min_speed_m_per_s: 5.0, sideslip_sigma_deg: 1.0 });
     c.alignment.static_s = 0.5;
+    // The fixes below are stamped at their validity, and in straight steady motion nothing
+    // would observe a time tag: told so.
+    c.installation.gnss_time_offset_sigma_s = 0.0;
     let mut nav = Navigator::new(c);
     let fix_at = |t_s: f64, p: Geodetic| GnssFix {
         t_s,

@@ -17,6 +17,19 @@
 //! particular algorithm exact: the strapdown's own truncation error shows, which is what the
 //! convergence-order test measures. Sensor errors are added by
 //! [`crate::imu::model::ImuErrorModel`].
+//!
+//! **The installation ([`Mount`]).** The trajectory is the vehicle's: a ground vehicle's is its
+//! point that does not slip sideways (the rear axle's middle), its axes the vehicle's. An IMU
+//! at l from that point, its axes turned by c_vb, senses (Groves 2013 eq. 2.150 for a point on
+//! a rotating body; ω = ω_iv, α = ω̇_iv, the Earth's share of α neglected, below 1e-8 rad/s²)
+//!
+//! ```text
+//! ω_ib_b = c_bv ω_iv_v,   f_ib_b = c_bv (f_v + α × l + ω × (ω × l))
+//! r_imu = r + c_nv l,   v_imu = v + c_nv (ω_ev_v × l),   c_nb = c_nv c_vb
+//! ```
+//!
+//! with α by central differences of the Euler-rate formula over ±0.1 ms (exact to 1e-8 on
+//! the scenarios' smooth channels).
 
 pub mod channel;
 pub mod scenario;
@@ -79,7 +92,53 @@ fn earth_near(base: &LocalEarth, base_lat: f64, y: &Vec3) -> LocalEarth {
     base.shifted(y.x - base_lat, y.z)
 }
 
-/// Iterator over truth epochs of a trajectory at a fixed sample interval.
+/// How the IMU is installed in the simulated vehicle (module docs).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Mount {
+    /// The IMU's axes in the vehicle's: c_vb.
+    pub q_vb: Quat,
+    /// The IMU from the trajectory's point, vehicle axes (m).
+    pub imu_from_point_v_m: Vec3,
+}
+
+impl Default for Mount {
+    fn default() -> Self {
+        Self { q_vb: Quat::identity(), imu_from_point_v_m: Vec3::zeros() }
+    }
+}
+
+impl Mount {
+    /// The IMU's truth from the vehicle point's `state` (kinematics `k`, Earth model `earth`).
+    fn imu_state(&self, state: NavState, k: &Kinematics, earth: &LocalEarth) -> NavState {
+        if *self == Mount::default() {
+            return state;
+        }
+        let c_nv = state.q_nb;
+        let l = self.imu_from_point_v_m;
+        let omega_ev_v = omega_nb_b(k) + c_nv.inverse_transform_vector(&earth.omega_en_n(&state.v_eb_n));
+        NavState {
+            t_s: state.t_s,
+            position: crate::earth::displaced(&state.position, &c_nv.transform_vector(&l)),
+            v_eb_n: state.v_eb_n + c_nv.transform_vector(&omega_ev_v.cross(&l)),
+            q_nb: c_nv * self.q_vb,
+        }
+    }
+
+    /// The IMU's rates from the vehicle point's (ω_iv_v, f_v) at time `t_s` (module docs).
+    fn imu_rates(&self, traj: &Trajectory, t_s: f64, (omega_v, f_v): (Vec3, Vec3)) -> (Vec3, Vec3) {
+        if *self == Mount::default() {
+            return (omega_v, f_v);
+        }
+        const H: f64 = 1e-4;
+        let alpha = (omega_nb_b(&traj.kinematics(t_s + H)) - omega_nb_b(&traj.kinematics(t_s - H))) / (2.0 * H);
+        let l = self.imu_from_point_v_m;
+        let f = f_v + alpha.cross(&l) + omega_v.cross(&omega_v.cross(&l));
+        (self.q_vb.inverse_transform_vector(&omega_v), self.q_vb.inverse_transform_vector(&f))
+    }
+}
+
+/// Iterator over truth epochs of a trajectory at a fixed sample interval: the IMU's, as the
+/// trajectory's [`Mount`] installs it.
 #[derive(Debug, Clone)]
 pub struct TruthGenerator<'a> {
     trajectory: &'a Trajectory,
@@ -108,10 +167,12 @@ impl<'a> TruthGenerator<'a> {
         }
     }
 
-    /// The true state at t = 0.
+    /// The IMU's true state at t = 0.
     pub fn initial_state(&self) -> NavState {
         let k = self.trajectory.kinematics(0.0);
-        NavState { t_s: 0.0, position: self.trajectory.start, v_eb_n: k.v_eb_n, q_nb: k.euler.to_q_nb() }
+        let point = NavState { t_s: 0.0, position: self.trajectory.start, v_eb_n: k.v_eb_n, q_nb: k.euler.to_q_nb() };
+        let p = &self.trajectory.start;
+        self.trajectory.mount.imu_state(point, &k, &LocalEarth::at(p.lat_rad, p.h_m))
     }
 
     /// Number of epochs the iterator yields in all.
@@ -157,7 +218,8 @@ impl Iterator for TruthGenerator<'_> {
             let (h00, h10, h01, h11) =
                 (2.0 * u * u * u - 3.0 * u * u + 1.0, u * u * u - 2.0 * u * u + u, -2.0 * u * u * u + 3.0 * u * u, u * u * u - u * u);
             let y = h00 * y0 + h10 * dt * k1 + h01 * y1 + h11 * dt * rates1;
-            let (omega_ib_b, f_ib_b) = body_rates_in(&traj.kinematics(t0 + u * dt), &earth_near(&e0, y0.x, &y));
+            let t = t0 + u * dt;
+            let (omega_ib_b, f_ib_b) = traj.mount.imu_rates(traj, t, body_rates_in(&traj.kinematics(t), &earth_near(&e0, y0.x, &y)));
             dtheta += 0.5 * dt * omega_ib_b;
             dv += 0.5 * dt * f_ib_b;
         }
@@ -165,13 +227,9 @@ impl Iterator for TruthGenerator<'_> {
         self.k += 1;
         self.position = y1;
         self.position_rates = rates1;
+        let point = NavState { t_s: t1, position: as_geodetic(&y1), v_eb_n: kin1.v_eb_n, q_nb: kin1.euler.to_q_nb() };
         Some(TruthSample {
-            state: NavState {
-                t_s: t1,
-                position: as_geodetic(&y1),
-                v_eb_n: kin1.v_eb_n,
-                q_nb: kin1.euler.to_q_nb(),
-            },
+            state: traj.mount.imu_state(point, &kin1, &earth_near(&e0, y0.x, &y1)),
             imu: ImuSample { t_s: t1, dt_s: dt, dtheta_b_rad: dtheta, dv_b_m_per_s: dv },
         })
     }

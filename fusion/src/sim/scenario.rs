@@ -151,6 +151,21 @@ pub struct Scenario {
     /// Motion segments, in order.
     #[serde(rename = "segment")]
     pub segments: Vec<Segment>,
+    /// How the IMU is installed: its axes against the vehicle's and where it sits; none (the
+    /// IMU at the trajectory's point, along its axes) when not given.
+    #[serde(default)]
+    pub installation: Option<InstallationSpec>,
+}
+
+/// A simulated installation as a scenario writes it ([`super::Mount`]).
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct InstallationSpec {
+    /// The IMU's axes turned from the vehicle's by roll, pitch, yaw (°, 3-2-1).
+    pub mounting_deg: [f64; 3],
+    /// The IMU's position from the trajectory's point, the vehicle's point that does not slip,
+    /// in the vehicle's axes (m, forward-right-down).
+    pub imu_from_point_m: [f64; 3],
 }
 
 /// Why a scenario cannot be flown.
@@ -188,6 +203,8 @@ pub struct Trajectory {
     pub v_down: Channel,
     /// Length (s).
     pub duration_s: f64,
+    /// Where the IMU is on the vehicle.
+    pub mount: super::Mount,
 }
 
 /// Velocity, acceleration and attitude of the vehicle at one time (no position dependence).
@@ -309,6 +326,10 @@ impl Scenario {
             yaw,
             v_down,
             duration_s: t,
+            mount: self.installation.map_or_else(super::Mount::default, |i| super::Mount {
+                q_vb: crate::attitude::Euler::from_deg(i.mounting_deg[2], i.mounting_deg[1], i.mounting_deg[0]).to_q_nb(),
+                imu_from_point_v_m: Vec3::from(i.imu_from_point_m),
+            }),
         })
     }
 }

@@ -37,7 +37,7 @@ impl SimSource {
     pub fn new(scenario: &str, sensor: gins_fusion::imu::spec::ImuSpec, gnss_rate_hz: f64, outages: Option<&str>, latency_s: f64, seed: u64, start_s: f64, speed: Speed) -> anyhow::Result<Self> {
         let scenario = load_scenario(scenario)?;
         anyhow::ensure!(start_s.is_finite() && (0.0..scenario.duration_s()).contains(&start_s), "start_s = {start_s}: must be in 0..{} s (the scenario)", scenario.duration_s());
-        let mut receiver = SimReceiverConfig::white(gnss_rate_hz);
+        let mut receiver = SimReceiverConfig::typical(gnss_rate_hz);
         receiver.latency_s = latency_s;
         receiver.outages = match outages {
             Some(spec) => spec.parse::<OutageSchedule>()?,

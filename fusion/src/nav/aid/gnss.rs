@@ -97,6 +97,8 @@ pub(in crate::nav) struct GnssAid {
     /// The last two position fixes the gate refused in the current run of refusals, oldest
     /// first.
     last_gated: [Option<GatedFix>; 2],
+    /// The fix type whose wander the filter models ([`crate::nav::installation`]).
+    wander_of: Option<FixType>,
     status: AidStatus,
 }
 
@@ -117,6 +119,17 @@ impl GnssAid {
     /// The latest position update's status.
     pub(in crate::nav) fn status(&self) -> AidStatus {
         self.status
+    }
+
+    /// `filter`'s position was just taken from a fix of type `fix` (`None`: from the
+    /// configuration) of σ `sigma_n_m` (scaled) at velocity `v_n`: its error is the fix's white
+    /// noise and wander, and the time tag's ([`crate::eskf::ErrorStateFilter::position_taken_from_fix`]).
+    pub(in crate::nav) fn position_taken(&mut self, filter: &mut crate::eskf::ErrorStateFilter, config: &crate::nav::NavigatorConfig, fix: Option<FixType>, sigma_n_m: &Vec3, v_n: &Vec3) {
+        self.wander_of = fix;
+        let Some(fix) = fix else { return };
+        let model = config.installation.gnss_error(fix);
+        let wander = model.wander_sigma_n_m(sigma_n_m);
+        filter.position_taken_from_fix(v_n, &crate::nav::installation::white_sigma_n_m(sigma_n_m, &wander), &wander, model.correlation_s);
     }
 }
 
@@ -229,9 +242,14 @@ impl Navigator {
         let core = &mut self.core;
         core.gnss.last_t_s = Some(fix.t_s);
         let filter = core.phase.filter_mut().expect("checked by the caller");
+        if core.gnss.wander_of != Some(fix.fix) {
+            let model = config.installation.gnss_error(fix.fix);
+            filter.set_gnss_wander(model.wander_sigma_n_m(&(fix.sigma_pos_n_m * config.gnss.sigma_scale)), model.correlation_s);
+            core.gnss.wander_of = Some(fix.fix);
+        }
         let scale = config.gnss.sigma_scale;
         let dt = fix.t_s - filter.nominal().nav.t_s;
-        let pos = position_measurement(&config, filter.nominal(), fix);
+        let pos = position_measurement(&config, filter, fix);
         let gate = self.gates[3];
         let stats = filter.update(&pos, Some(gate));
         let mut record = diagnostic(fix.t_s, &pos, stats.as_ref(), gate);
@@ -269,12 +287,14 @@ impl Navigator {
                             resets.push((VEL.start + i, slope_var[i].max(filter.covariance()[(VEL.start + i, VEL.start + i)])));
                         }
                     }
-                    let v = nominal.nav.v_eb_n;
-                    nominal.nav.position = displaced(&fix.position, &(-lever_n - v * dt));
+                    // The position is the fix's (its wander restarts at zero: `position_taken`).
+                    let (v, tau) = (nominal.nav.v_eb_n, nominal.installation.gnss_time_offset_s);
+                    nominal.nav.position = displaced(&fix.position, &(-lever_n - v * dt + v * tau));
                     for i in 0..3 {
                         resets.push((POS.start + i, (fix.sigma_pos_n_m[i] * scale).powi(2)));
                     }
                     filter.reset(nominal, &resets);
+                    core.gnss.position_taken(filter, &config, Some(fix.fix), &(fix.sigma_pos_n_m * scale), &v);
                     core.gnss.gated_since_s = None;
                     core.gnss.last_gated = [None; 2];
                     core.gnss.last_fused_s = Some(fix.t_s);
@@ -293,14 +313,14 @@ impl Navigator {
         }
         let Some(v) = fix.velocity else { return };
         let model = GnssVelocity { v_n_m_per_s: v.v_eb_n_m_per_s, sigma_n_m_per_s: v.sigma_n_m_per_s * scale, lever_b_m: config.lever_arm_b_m };
-        let omega = filter.omega_ib_b();
+        let (omega, a_n) = (filter.omega_ib_b(), filter.acceleration_n());
         if v.has_down {
-            let m = model.linearize(filter.nominal(), &omega);
+            let m = model.linearize(filter.nominal(), &omega, &a_n);
             let gate = self.gates[3];
             let s = filter.update(&m, Some(gate));
             self.diagnostics.push(diagnostic(fix.t_s, &m, s.as_ref(), gate));
         } else {
-            let m = model.linearize_horizontal(filter.nominal(), &omega);
+            let m = model.linearize_horizontal(filter.nominal(), &omega, &a_n);
             let gate = self.gates[2];
             let s = filter.update(&m, Some(gate));
             self.diagnostics.push(diagnostic(fix.t_s, &m, s.as_ref(), gate));
@@ -308,12 +328,15 @@ impl Navigator {
     }
 }
 
-/// A fix's position as the filter fuses it: at the antenna, with the receiver's σ scaled, and
-/// the prediction moved by v·Δt to the fix's time (the state is at most one IMU interval, or
-/// a forecast's own time, away from it).
-pub(in crate::nav) fn position_measurement(config: &crate::nav::NavigatorConfig, nominal: &crate::eskf::state::Nominal, fix: &GnssFix) -> Linearized<3> {
+/// A fix's position as the filter fuses it: at the antenna, with the white part of the
+/// receiver's σ (scaled; [`crate::nav::installation::white_sigma_n_m`]), and the
+/// prediction moved by v·Δt to the fix's time (the state is at most one IMU interval, or a
+/// forecast's own time, away from it).
+pub(in crate::nav) fn position_measurement(config: &crate::nav::NavigatorConfig, filter: &crate::eskf::ErrorStateFilter, fix: &GnssFix) -> Linearized<3> {
+    let nominal = filter.nominal();
     let dt = fix.t_s - nominal.nav.t_s;
-    let mut pos = GnssPosition { position: fix.position, sigma_n_m: fix.sigma_pos_n_m * config.gnss.sigma_scale, lever_b_m: config.lever_arm_b_m }.linearize(nominal);
+    let white = crate::nav::installation::white_sigma_n_m(&(fix.sigma_pos_n_m * config.gnss.sigma_scale), &filter.noise().gnss_wander_sigma_n_m);
+    let mut pos = GnssPosition { position: fix.position, sigma_n_m: white, lever_b_m: config.lever_arm_b_m, accel_n_m_per_s2: filter.acceleration_n() }.linearize(nominal);
     pos.innovation -= nominal.nav.v_eb_n * dt;
     for i in 0..3 {
         pos.h[(i, VEL.start + i)] += dt;

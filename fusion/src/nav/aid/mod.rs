@@ -38,6 +38,9 @@ pub struct AidStatus {
     pub fused_count: u64,
     /// Attempts refused (by the gate, or a singular innovation covariance).
     pub refused_count: u64,
+    /// Σ NIS of the fused attempts: over `fused_count`, the mean the measurement's dimension
+    /// is when its σ and the filter's are right.
+    pub fused_nis_sum: f64,
 }
 
 impl AidStatus {
@@ -48,6 +51,7 @@ impl AidStatus {
         if fused {
             self.last_fused_s = Some(d.t_s);
             self.fused_count += 1;
+            self.fused_nis_sum += d.nis;
         } else {
             self.refused_count += 1;
         }

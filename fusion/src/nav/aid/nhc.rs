@@ -1,6 +1,10 @@
-//! The non-holonomic constraint (ground vehicles): the body-frame lateral and vertical
-//! velocity is zero within σ, grown to √(σ² + (V·δ)²) by the mounting uncertainty δ at speed V
-//! (Groves 2013 §15.4.1 on the misalignment the constraint must allow for).
+//! The non-holonomic constraint (ground vehicles): the lateral and vertical velocity of the
+//! point that does not slip, in the vehicle's axes, is zero within σ (Groves 2013 §15.4.1).
+//! The mounting, the body's motion on its wheels and the point are the filter's
+//! installation states ([`crate::nav::installation`]): a constant mounting error is
+//! estimated, not taken as white noise, and the body's pitch and sideslip over a manoeuvre
+//! are a Gauss–Markov process, not white either. What is left (tyre and road noise) is fused
+//! every `nhc_every` samples.
 
 use crate::eskf::measurement::NonHolonomic;
 use crate::nav::aid::{diagnostic, AidStatus};
@@ -27,10 +31,7 @@ impl Navigator {
         let core = &mut self.core;
         let Some(filter) = core.phase.filter_mut() else { return };
         if sample.is_multiple_of(u64::from(self.config.nhc_every.max(1))) && filter.nominal().nav.v_eb_n.norm() > 1.0 {
-            // The IMU's axes are aligned with the vehicle's only to within the mounting
-            // uncertainty δ: the body-frame lateral and vertical velocity is then V·δ.
-            let misaligned = filter.nominal().nav.v_eb_n.norm() * self.config.nhc_mounting_sigma_rad;
-            let m = NonHolonomic { sigma_m_per_s: sigma.hypot(misaligned) }.linearize(filter.nominal());
+            let m = NonHolonomic { sigma_m_per_s: sigma }.linearize(filter.nominal(), &filter.omega_ib_b());
             let gate = self.gates[2];
             let stats = filter.update(&m, Some(gate));
             core.nhc.status.record(&diagnostic(t_s, &m, stats.as_ref(), gate));
