@@ -666,11 +666,7 @@ fn ground_mode_on_the_drive_bridges_better_than_general() {
             .output()
             .unwrap();
         assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-        let outages = v["outages"].as_array().unwrap().clone();
-        let inside: u64 = outages.iter().map(|o| o["inside_3_sigma"].as_u64().unwrap()).sum();
-        let windows: usize = outages.iter().map(|o| o["windows"].as_array().unwrap().len()).sum();
-        (outages.iter().map(|o| o["mean_max_horizontal_m"].as_f64().unwrap()).collect::<Vec<f64>>(), inside, windows)
+        outage_figures(&serde_json::from_slice(&out.stdout).unwrap())
     };
     let ((ground, inside, windows), (general, _, _)) = (run("ground"), run("general"));
     assert!(ground[0] < 1.5 && ground[1] < 7.0 && ground[2] < 20.0, "{ground:?}");
@@ -696,6 +692,15 @@ fn drive_with_mount_turned(dir: &std::path::Path, yaw_deg: f64, pitch_deg: f64) 
     config
 }
 
+/// A replay report's outage figures: each length's mean max horizontal error (m), and the
+/// windows inside 3σ of all of them.
+fn outage_figures(v: &serde_json::Value) -> (Vec<f64>, usize, usize) {
+    let outages = v["outages"].as_array().unwrap();
+    let inside: u64 = outages.iter().map(|o| o["inside_3_sigma"].as_u64().unwrap()).sum();
+    let windows: usize = outages.iter().map(|o| o["windows"].as_array().unwrap().len()).sum();
+    (outages.iter().map(|o| o["mean_max_horizontal_m"].as_f64().unwrap()).collect(), inside as usize, windows)
+}
+
 /// A replay's JSON report.
 fn replay_json(config: &std::path::Path, args: &[&str]) -> serde_json::Value {
     let out = Command::new(env!("CARGO_BIN_EXE_gins")).current_dir(env!("CARGO_MANIFEST_DIR")).args(["replay", "--json", "--config"]).arg(config).args(args).output().unwrap();
@@ -714,10 +719,7 @@ fn replay_json(config: &std::path::Path, args: &[&str]) -> serde_json::Value {
 fn a_mount_turned_by_degrees_is_learnt_and_ground_mode_stays_honest() {
     let dir = scratch_dir("mount");
     let figures = |v: &serde_json::Value| {
-        let outages = v["outages"].as_array().unwrap();
-        let inside: u64 = outages.iter().map(|o| o["inside_3_sigma"].as_u64().unwrap()).sum();
-        let windows: usize = outages.iter().map(|o| o["windows"].as_array().unwrap().len()).sum();
-        let means: Vec<f64> = outages.iter().map(|o| o["mean_max_horizontal_m"].as_f64().unwrap()).collect();
+        let (means, inside, windows) = outage_figures(v);
         let m = &v["pass_without_outages"]["installation"]["mounting_deg"];
         (means, inside, windows, [m[1].as_f64().unwrap(), m[2].as_f64().unwrap()])
     };
@@ -725,7 +727,7 @@ fn a_mount_turned_by_degrees_is_learnt_and_ground_mode_stays_honest() {
     for (yaw, pitch) in [(3.0, 2.0), (-3.0, -2.0)] {
         let (means, inside, windows, mount) = figures(&replay_json(&drive_with_mount_turned(&dir, yaw, pitch), &["--mode", "ground"]));
         println!("turned by yaw {yaw}°, pitch {pitch}°: {means:?} m ({plain:?} unturned), {inside}/{windows} inside 3σ, mounting pitch/yaw {mount:?}° ({plain_mount:?}° unturned)");
-        assert_eq!(inside as usize, windows, "turned by ({yaw}, {pitch})");
+        assert_eq!(inside, windows, "turned by ({yaw}, {pitch})");
         assert!(means.iter().zip(&plain).all(|(a, b)| *a <= 1.25 * b), "{means:?} against {plain:?}");
         assert!((mount[0] - plain_mount[0] - pitch).abs() < 0.5 && (mount[1] - plain_mount[1] - yaw).abs() < 0.5, "{mount:?} against {plain_mount:?}");
     }
@@ -733,9 +735,9 @@ fn a_mount_turned_by_degrees_is_learnt_and_ground_mode_stays_honest() {
 }
 
 /// GNSS stamps late or early by a tenth of a second (the IMU's offset moved by ∓0.1 s), the
-/// receiver's σ as reported (`sigma_scale = 1`): the filter's time-tag state (`gins_fusion::nav::installation`) finds the shift on top of the
-/// recording's own offset, within 20 ms, from the drive's accelerations and turns, and every
-/// window stays inside 3σ. Taken as zero, as before, a 0.1 s shift left the 60 s windows
+/// receiver's σ as reported (`sigma_scale = 1`): the filter's time-tag state
+/// (`gins_fusion::nav::installation`) finds the shift on top of the recording's own offset,
+/// within 20 ms, from the drive's accelerations and turns, and every window stays inside 3σ. Taken as zero, as before, a 0.1 s shift left the 60 s windows
 /// outside 3σ with the receiver's σ as reported.
 #[test]
 fn shifted_gnss_stamps_are_found_by_the_time_tag_state() {
@@ -748,11 +750,9 @@ fn shifted_gnss_stamps_are_found_by_the_time_tag_state() {
         let text = base.replace("imu_time_offset_s = -0.111\n", &format!("imu_time_offset_s = {}\n", -0.111 - shift_s)).replace("sigma_scale = 3\n", "sigma_scale = 1\n").replace("\"data/", &format!("\"{root}/data/"));
         std::fs::write(&config, text).unwrap();
         let v = replay_json(&config, &[]);
-        let outages = v["outages"].as_array().unwrap();
-        let inside: u64 = outages.iter().map(|o| o["inside_3_sigma"].as_u64().unwrap()).sum();
-        let windows: usize = outages.iter().map(|o| o["windows"].as_array().unwrap().len()).sum();
+        let (_, inside, windows) = outage_figures(&v);
         let i = &v["pass_without_outages"]["installation"];
-        (i["gnss_time_offset_s"].as_f64().unwrap(), i["gnss_time_offset_sigma_s"].as_f64().unwrap(), inside as usize, windows)
+        (i["gnss_time_offset_s"].as_f64().unwrap(), i["gnss_time_offset_sigma_s"].as_f64().unwrap(), inside, windows)
     };
     let (own, own_sigma, inside, windows) = run(0.0);
     assert!(own.abs() < 0.05 && own_sigma < 0.01 && inside == windows, "the recording's own offset {own} ± {own_sigma} s, {inside}/{windows}");
