@@ -86,9 +86,6 @@ pub fn white_sigma_n_m(reported_n_m: &Vec3, wander_n_m: &Vec3) -> Vec3 {
     reported_n_m.zip_map(wander_n_m, |r, w| (r * r - w * w).max(0.75 * r * r).sqrt())
 }
 
-impl GnssErrorModel {
-}
-
 /// What the navigator is told of the installation, and how well.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct InstallationConfig {
