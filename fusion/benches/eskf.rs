@@ -1,6 +1,7 @@
-//! ESKF benchmarks: strapdown + covariance propagation per IMU sample (33 states, covariance
-//! every sample), and one GNSS position update. Targets: ≤ 1.5 µs per sample,
-//! ≤ 5 µs per update. Run with `cargo bench -p gins-fusion --bench eskf`.
+//! ESKF benchmarks at the full error state (`eskf::state::N`, 46): strapdown + covariance
+//! propagation per IMU sample (covariance every sample, and every 4th), and one GNSS position
+//! update. Run with `cargo bench -p gins-fusion --bench eskf`;
+//! the figures are in README.md.
 
 use divan::{black_box, Bencher};
 use gins_fusion::attitude::Euler;

@@ -22,12 +22,30 @@ use nalgebra::SMatrix;
 /// An N×N matrix of the filter.
 pub type Square = SMatrix<f64, N, N>;
 
-/// dst = a · b, or a · bᵀ when `transpose_b`.
+/// dst = a · b, or a · bᵀ when `transpose_b`, for the filter's N×N matrices.
 pub fn mul(dst: &mut Square, a: &Square, b: &Square, transpose_b: bool) {
-    let a = MatRef::from_column_major_slice(a.as_slice(), N, N);
-    let b = MatRef::from_column_major_slice(b.as_slice(), N, N);
-    let b = if transpose_b { b.transpose() } else { b };
-    let dst = MatMut::from_column_major_slice_mut(dst.as_mut_slice(), N, N);
+    if transpose_b {
+        mul_transposed(dst, a, b);
+    } else {
+        mul_to(dst, a, b);
+    }
+}
+
+/// dst = a · b for any fixed shapes (R×K by K×C).
+pub fn mul_to<const R: usize, const K: usize, const C: usize>(dst: &mut SMatrix<f64, R, C>, a: &SMatrix<f64, R, K>, b: &SMatrix<f64, K, C>) {
+    let b = MatRef::from_column_major_slice(b.as_slice(), K, C);
+    product(dst, a, b);
+}
+
+/// dst = a · bᵀ for any fixed shapes (R×K by (C×K)ᵀ).
+pub fn mul_transposed<const R: usize, const K: usize, const C: usize>(dst: &mut SMatrix<f64, R, C>, a: &SMatrix<f64, R, K>, b: &SMatrix<f64, C, K>) {
+    let b = MatRef::from_column_major_slice(b.as_slice(), C, K).transpose();
+    product(dst, a, b);
+}
+
+fn product<const R: usize, const K: usize, const C: usize>(dst: &mut SMatrix<f64, R, C>, a: &SMatrix<f64, R, K>, b: MatRef<'_, f64>) {
+    let a = MatRef::from_column_major_slice(a.as_slice(), R, K);
+    let dst = MatMut::from_column_major_slice_mut(dst.as_mut_slice(), R, C);
     matmul(dst, Accum::Replace, a, b, 1.0, Par::Seq);
     clear_upper_vector_state();
 }

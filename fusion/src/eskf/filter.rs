@@ -3,7 +3,8 @@
 //! Joseph-form update with closed-loop feedback.
 //!
 //! The covariance lives in fixed-size nalgebra arrays (column-major, inline: no allocation
-//! ever, and a snapshot is a plain copy). The dense N×N products of the propagation are faer's
+//! ever, and a snapshot is a plain copy). The propagation works on Φ's shape, a few coupled
+//! rows and a diagonal ([`super::process::Discrete::propagate`]), its one large product on faer
 //! ([`super::dense`]); the update's products with the few-row, mostly-zero H are short loops
 //! over P's columns here.
 //!
@@ -43,7 +44,7 @@
 //! covariance is [`ErrorStateFilter::attitude_covariance_n`].
 
 use super::measurement::Linearized;
-use super::process::{discretize, system_matrix, LinearizationPoint, ProcessNoise};
+use super::process::{discretize, system_matrix, Discrete, LinearizationPoint, ProcessNoise, SystemMatrix};
 use super::state::{Nominal, ATT, BA, MAL, MAU, MGL, MGU, N, POS, SA, VEL};
 use crate::earth::displaced;
 use crate::error::InputError;
@@ -52,7 +53,7 @@ use crate::strapdown::{Strapdown, StrapdownConfig};
 use crate::Vec3;
 use nalgebra::{SMatrix, SVector};
 
-use super::dense::{mul, Square};
+use super::dense::Square;
 
 /// P Hᵀ for an M-row measurement: the columns of P weighted by H's (mostly zero) entries.
 fn p_ht<const M: usize>(p: &Square, h: &SMatrix<f64, M, N>) -> SMatrix<f64, N, M> {
@@ -244,10 +245,8 @@ struct Recent {
 /// filter copies only what is state.
 #[derive(Debug, Clone)]
 struct Scratch {
-    f: Square,
-    phi: Square,
-    qd: Square,
-    tmp: Square,
+    f: SystemMatrix,
+    discrete: Discrete,
 }
 
 impl ErrorStateFilter {
@@ -271,7 +270,7 @@ impl ErrorStateFilter {
             noise,
             covariance_every: covariance_every.max(1),
             recent: Recent::default(),
-            scratch: Box::new(Scratch { f: Square::zeros(), phi: Square::zeros(), qd: Square::zeros(), tmp: Square::zeros() }),
+            scratch: Box::new(Scratch { f: SystemMatrix::zeros(), discrete: Discrete::zeros() }),
         }
     }
 
@@ -441,13 +440,11 @@ impl ErrorStateFilter {
         i.motion_rad *= (-dt / self.noise.vehicle_motion_tau_s).exp();
         let w = &mut *self.scratch;
         system_matrix(&lp, &self.noise, &mut w.f);
-        discretize(&w.f, &self.noise.density_blocks(&lp.c_nb), dt, &mut w.phi, &mut w.qd);
-        mul(&mut w.tmp, &w.phi, &self.p, false);
-        mul(&mut self.p, &w.tmp, &w.phi, true);
-        *self.p += w.qd;
-        self.triad.cross = w.phi * self.triad.cross;
+        discretize(&w.f, &self.noise.density_blocks(&lp.c_nb), dt, &mut w.discrete);
+        w.discrete.propagate(&mut self.p, &mut self.triad.cross);
+        // Both keep P exactly symmetric: only the diagonal is left to check.
         constrain_gyro_misalignment(&mut self.p, &mut self.triad.cross, &mut self.nominal);
-        self.symmetrize();
+        self.clamp_negative_variances();
         let Recent { omega_ib_b, f_ib_b, a_n, clamped_variances, accel_bias_frozen, .. } = self.recent;
         self.recent = Recent { omega_ib_b, f_ib_b, a_n, clamped_variances, accel_bias_frozen, ..Recent::default() };
     }
@@ -459,6 +456,13 @@ impl ErrorStateFilter {
                 self.p[(i, j)] = m;
                 self.p[(j, i)] = m;
             }
+        }
+        self.clamp_negative_variances();
+    }
+
+    /// Negative variances (rounding that outgrew P's smallest) set to zero, and counted.
+    fn clamp_negative_variances(&mut self) {
+        for i in 0..N {
             if self.p[(i, i)] < 0.0 {
                 self.p[(i, i)] = 0.0;
                 self.recent.clamped_variances += 1;

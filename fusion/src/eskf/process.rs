@@ -35,7 +35,8 @@ use crate::earth::LocalEarth;
 use crate::earth::OMEGA_IE_RAD_PER_S;
 use crate::imu::spec::ImuSpec;
 use crate::{Mat3, Vec3};
-use super::dense::Square;
+use super::dense::{mul_to, Square};
+use nalgebra::{SMatrix, SVector};
 use std::ops::Range;
 
 /// Continuous process-noise densities and Gauss–Markov parameters, SI.
@@ -187,13 +188,52 @@ pub struct LinearizationPoint {
     pub accel_sensing_inverse: Mat3,
 }
 
-fn set_block(m: &mut Square, rows: Range<usize>, cols: Range<usize>, b: &Mat3) {
-    m.fixed_view_mut::<3, 3>(rows.start, cols.start).copy_from(b);
+/// The rows of F that couple states: the navigation error δr, δv, φ. Every later state
+/// evolves on its own, a Gauss–Markov decay (−1/τ) or a constant (the equations above), so
+/// its row of F is a single diagonal entry, and so is its row of Φ; Q_c is diagonal there
+/// ([`ProcessNoise::density_blocks`]), and so is Q_d. The propagation works on this shape
+/// ([`Discrete::propagate`]): Φ P Φᵀ costs C·N² + C²·N multiply-adds instead of 2N³ (C = 9,
+/// N = 46: 23 000 against 195 000).
+pub const COUPLED: usize = ATT.end;
+const _: () = assert!(POS.start == 0 && VEL.start == POS.end && ATT.start == VEL.end && COUPLED % 3 == 0);
+
+/// F's coupled rows, and the diagonal of the rest ([`COUPLED`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SystemMatrix {
+    /// F's rows 0..[`COUPLED`].
+    pub coupled: SMatrix<f64, COUPLED, N>,
+    /// F_ii for i ≥ [`COUPLED`]: −1/τ for a Gauss–Markov state, 0 for a constant (0 and
+    /// unused below).
+    pub decay: SVector<f64, N>,
 }
 
-/// Write the continuous system matrix F at `lp` into `f` (N×N, overwritten).
-pub fn system_matrix(lp: &LinearizationPoint, noise: &ProcessNoise, f: &mut Square) {
-    f.as_mut_slice().fill(0.0);
+impl SystemMatrix {
+    pub fn zeros() -> Self {
+        Self { coupled: SMatrix::zeros(), decay: SVector::zeros() }
+    }
+
+    /// The dense N×N F.
+    pub fn to_dense(&self) -> Square {
+        let mut f = Square::from_diagonal(&self.decay);
+        f.fixed_rows_mut::<COUPLED>(0).copy_from(&self.coupled);
+        f
+    }
+
+    fn set_block(&mut self, rows: Range<usize>, cols: Range<usize>, b: &Mat3) {
+        self.coupled.fixed_view_mut::<3, 3>(rows.start, cols.start).copy_from(b);
+    }
+
+    fn set_decay(&mut self, block: Range<usize>, tau_s: f64) {
+        for i in block {
+            self.decay[i] = -1.0 / tau_s;
+        }
+    }
+}
+
+/// Write the continuous system matrix F at `lp` into `f` (overwritten).
+pub fn system_matrix(lp: &LinearizationPoint, noise: &ProcessNoise, f: &mut SystemMatrix) {
+    f.coupled.fill(0.0);
+    f.decay.fill(0.0);
     let e = LocalEarth::at(lp.lat_rad, lp.h_m);
     let (rm, rn) = (e.radii.meridian_m + lp.h_m, e.radii.transverse_m + lp.h_m);
     let (s, c) = (e.sin_lat, e.cos_lat);
@@ -224,53 +264,120 @@ pub fn system_matrix(lp: &LinearizationPoint, noise: &ProcessNoise, f: &mut Squa
 
     let f_n = lp.c_nb * lp.f_ib_b;
     let sv = skew(&v);
-    set_block(f, POS, POS, &f_rr);
-    set_block(f, POS, VEL, &Mat3::identity());
-    set_block(f, VEL, POS, &(sv * (2.0 * d_ie_dr + d_en_dr) + gravity));
-    set_block(f, VEL, VEL, &(-skew(&(2.0 * omega_ie + omega_en)) + sv * b_en));
-    set_block(f, VEL, ATT, &(-skew(&f_n)));
+    f.set_block(POS, POS, &f_rr);
+    f.set_block(POS, VEL, &Mat3::identity());
+    f.set_block(VEL, POS, &(sv * (2.0 * d_ie_dr + d_en_dr) + gravity));
+    f.set_block(VEL, VEL, &(-skew(&(2.0 * omega_ie + omega_en)) + sv * b_en));
+    f.set_block(VEL, ATT, &(-skew(&f_n)));
     // The correction u = S⁻¹ (raw − b) gives ∂u/∂b = −S⁻¹, ∂u/∂s = −S⁻¹ diag(u) and
     // ∂u/∂m = −S⁻¹ J(u) (module docs).
     let (inv_sa, inv_sg) = (lp.accel_sensing_inverse, lp.gyro_sensing_inverse);
-    set_block(f, VEL, BA, &(-lp.c_nb * inv_sa));
-    set_block(f, ATT, POS, &(-(d_ie_dr + d_en_dr)));
-    set_block(f, ATT, VEL, &(-b_en));
-    set_block(f, ATT, ATT, &(-skew(&(omega_ie + omega_en))));
-    set_block(f, ATT, BG, &(-lp.c_nb * inv_sg));
-    let decay = |f: &mut Square, b: Range<usize>, tau: f64| set_block(f, b.clone(), b, &Mat3::from_diagonal_element(-1.0 / tau));
-    decay(f, BG, noise.gyro_bias_tau_s);
-    decay(f, BA, noise.accel_bias_tau_s);
+    let (c_inv_sa, c_inv_sg) = (lp.c_nb * inv_sa, lp.c_nb * inv_sg);
+    f.set_block(VEL, BA, &(-c_inv_sa));
+    f.set_block(ATT, POS, &(-(d_ie_dr + d_en_dr)));
+    f.set_block(ATT, VEL, &(-b_en));
+    f.set_block(ATT, ATT, &(-skew(&(omega_ie + omega_en))));
+    f.set_block(ATT, BG, &(-c_inv_sg));
+    f.set_decay(BG, noise.gyro_bias_tau_s);
+    f.set_decay(BA, noise.accel_bias_tau_s);
     if noise.scale_states {
-        set_block(f, VEL, SA, &(-lp.c_nb * inv_sa * Mat3::from_diagonal(&lp.f_ib_b)));
-        set_block(f, ATT, SG, &(-lp.c_nb * inv_sg * Mat3::from_diagonal(&lp.omega_ib_b)));
-        decay(f, SG, noise.scale_tau_s);
-        decay(f, SA, noise.scale_tau_s);
+        f.set_block(VEL, SA, &(-c_inv_sa * Mat3::from_diagonal(&lp.f_ib_b)));
+        f.set_block(ATT, SG, &(-c_inv_sg * Mat3::from_diagonal(&lp.omega_ib_b)));
+        f.set_decay(SG, noise.scale_tau_s);
+        f.set_decay(SA, noise.scale_tau_s);
     }
     if noise.misalignment_states {
         let (a_u, a_l) = Misalignment::jacobians(&lp.f_ib_b);
         let (g_u, g_l) = Misalignment::jacobians(&lp.omega_ib_b);
-        set_block(f, VEL, MAU, &(-lp.c_nb * inv_sa * a_u));
-        set_block(f, VEL, MAL, &(-lp.c_nb * inv_sa * a_l));
-        set_block(f, ATT, MGU, &(-lp.c_nb * inv_sg * g_u));
-        set_block(f, ATT, MGL, &(-lp.c_nb * inv_sg * g_l));
-        for b in [MGU, MGL] {
-            decay(f, b, noise.scale_tau_s);
-        }
+        f.set_block(VEL, MAU, &(-c_inv_sa * a_u));
+        f.set_block(VEL, MAL, &(-c_inv_sa * a_l));
+        f.set_block(ATT, MGU, &(-c_inv_sg * g_u));
+        f.set_block(ATT, MGL, &(-c_inv_sg * g_l));
+        f.set_decay(MGU, noise.scale_tau_s);
+        f.set_decay(MGL, noise.scale_tau_s);
     }
-    decay(f, GB, noise.gnss_wander_tau_s);
-    decay(f, MDY, noise.vehicle_motion_tau_s);
+    f.set_decay(GB, noise.gnss_wander_tau_s);
+    f.set_decay(MDY, noise.vehicle_motion_tau_s);
 }
 
-/// Φ = I + F Δt (into `phi`) and Q_d = Q_c Δt + ½(F Q_c + Q_c Fᵀ) Δt² (into `qd`), with Q_c
-/// block diagonal ([`ProcessNoise::density_blocks`]): F Q_c is F's block columns times the
-/// blocks (only the δv and φ blocks are full; the others are diagonal, as
-/// [`ProcessNoise::density_blocks`] makes them), and Q_c Fᵀ its transpose (Q_c is symmetric).
-pub fn discretize(f: &Square, q_c: &[Mat3; BLOCK_COUNT], dt: f64, phi: &mut Square, qd: &mut Square) {
-    let mut fq = Square::zeros();
+/// The discrete model over one interval, in F's shape ([`COUPLED`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Discrete {
+    /// Φ's rows 0..[`COUPLED`].
+    pub phi_coupled: SMatrix<f64, COUPLED, N>,
+    /// Φ_ii for i ≥ [`COUPLED`] (unused below).
+    pub phi_diagonal: SVector<f64, N>,
+    /// Q_d's rows 0..[`COUPLED`] (by symmetry its columns too).
+    pub qd_coupled: SMatrix<f64, COUPLED, N>,
+    /// Q_d_ii for i ≥ [`COUPLED`], its only entries there (unused below).
+    pub qd_diagonal: SVector<f64, N>,
+    /// Φ P's rows 0..[`COUPLED`]: work space of [`Discrete::propagate`].
+    phi_p: SMatrix<f64, COUPLED, N>,
+}
+
+impl Discrete {
+    pub fn zeros() -> Self {
+        Self { phi_coupled: SMatrix::zeros(), phi_diagonal: SVector::zeros(), qd_coupled: SMatrix::zeros(), qd_diagonal: SVector::zeros(), phi_p: SMatrix::zeros() }
+    }
+
+    /// The dense Φ and Q_d.
+    pub fn to_dense(&self) -> (Square, Square) {
+        let mut phi = Square::from_diagonal(&self.phi_diagonal);
+        phi.fixed_rows_mut::<COUPLED>(0).copy_from(&self.phi_coupled);
+        let mut qd = Square::from_diagonal(&self.qd_diagonal);
+        qd.fixed_rows_mut::<COUPLED>(0).copy_from(&self.qd_coupled);
+        qd.fixed_columns_mut::<COUPLED>(0).copy_from(&self.qd_coupled.transpose());
+        (phi, qd)
+    }
+
+    /// P ← Φ P Φᵀ + Q_d and C ← Φ C (a consider parameter's covariance with the state), by
+    /// blocks: with Φ = [T; 0 D] (T its [`COUPLED`] rows, D diagonal) and A = T P,
+    /// (Φ P Φᵀ)₁₁ = A Tᵀ, (Φ P Φᵀ)₁₂ = A₂ D (A₂ A's later columns) and
+    /// (Φ P Φᵀ)₂₂ = D P₂₂ D. The result is exactly symmetric (A Tᵀ's upper triangle mirrored).
+    pub fn propagate(&mut self, p: &mut Square, cross: &mut SMatrix<f64, N, 3>) {
+        mul_to(&mut self.phi_p, &self.phi_coupled, p);
+        let d = &self.phi_diagonal;
+        for j in COUPLED..N {
+            for i in COUPLED..N {
+                p[(i, j)] *= d[i] * d[j];
+            }
+            p[(j, j)] += self.qd_diagonal[j];
+            for i in 0..COUPLED {
+                let v = self.phi_p[(i, j)] * d[j] + self.qd_coupled[(i, j)];
+                p[(i, j)] = v;
+                p[(j, i)] = v;
+            }
+        }
+        let nav: SMatrix<f64, COUPLED, COUPLED> = self.phi_p * self.phi_coupled.transpose() + self.qd_coupled.fixed_columns::<COUPLED>(0);
+        // Its upper triangle, mirrored: P stays exactly symmetric.
+        for j in 0..COUPLED {
+            for i in 0..=j {
+                p[(i, j)] = nav[(i, j)];
+                p[(j, i)] = nav[(i, j)];
+            }
+        }
+        let top: SMatrix<f64, COUPLED, 3> = self.phi_coupled * &*cross;
+        for i in COUPLED..N {
+            for k in 0..3 {
+                cross[(i, k)] *= d[i];
+            }
+        }
+        cross.fixed_rows_mut::<COUPLED>(0).copy_from(&top);
+    }
+}
+
+/// Φ = I + F Δt and Q_d = Q_c Δt + ½(F Q_c + Q_c Fᵀ) Δt² into `out`, with Q_c block diagonal
+/// ([`ProcessNoise::density_blocks`]): F Q_c is F's block columns times the blocks (only the
+/// δv and φ blocks are full; the others are diagonal, as [`ProcessNoise::density_blocks`]
+/// makes them), and Q_c Fᵀ its transpose (Q_c is symmetric). Below [`COUPLED`] F and Q_c are
+/// diagonal, so Q_d_ii = q_i Δt (1 + F_ii Δt), and Q_c Fᵀ has no entry in the coupled rows'
+/// later columns.
+pub fn discretize(f: &SystemMatrix, q_c: &[Mat3; BLOCK_COUNT], dt: f64, out: &mut Discrete) {
+    let fq = &mut out.qd_coupled;
     for (b, q) in q_c.iter().enumerate() {
-        let columns = f.fixed_view::<N, 3>(0, 3 * b);
+        let columns = f.coupled.fixed_view::<COUPLED, 3>(0, 3 * b);
         if b == VEL.start / 3 || b == ATT.start / 3 {
-            fq.fixed_view_mut::<N, 3>(0, 3 * b).copy_from(&(columns * q));
+            fq.fixed_view_mut::<COUPLED, 3>(0, 3 * b).copy_from(&(columns * q));
         } else {
             // The bias and scale-factor blocks are diagonal.
             for k in 0..3 {
@@ -278,16 +385,31 @@ pub fn discretize(f: &Square, q_c: &[Mat3; BLOCK_COUNT], dt: f64, phi: &mut Squa
             }
         }
     }
-    phi.copy_from(f);
-    *phi *= dt;
-    for i in 0..N {
-        phi[(i, i)] += 1.0;
+    // The δτ state's column: no noise, so F Q_c has none.
+    fq.fixed_columns_mut::<{ N - 3 * BLOCK_COUNT }>(3 * BLOCK_COUNT).fill(0.0);
+    let h = 0.5 * dt * dt;
+    for i in 0..COUPLED {
+        for j in i..COUPLED {
+            let m = (fq[(i, j)] + fq[(j, i)]) * h;
+            fq[(i, j)] = m;
+            fq[(j, i)] = m;
+        }
     }
-    qd.copy_from(&fq);
-    *qd += fq.transpose();
-    *qd *= 0.5 * dt * dt;
-    for (b, q) in q_c.iter().enumerate() {
-        let mut block = qd.fixed_view_mut::<3, 3>(3 * b, 3 * b);
+    fq.fixed_columns_mut::<{ N - COUPLED }>(COUPLED).scale_mut(h);
+    for (b, q) in q_c.iter().enumerate().take(COUPLED / 3) {
+        let mut block = fq.fixed_view_mut::<3, 3>(3 * b, 3 * b);
         block += q * dt;
+    }
+    out.phi_coupled.copy_from(&f.coupled);
+    out.phi_coupled.scale_mut(dt);
+    for i in 0..COUPLED {
+        out.phi_coupled[(i, i)] += 1.0;
+    }
+    out.phi_diagonal.fill(0.0);
+    out.qd_diagonal.fill(0.0);
+    for i in COUPLED..N {
+        out.phi_diagonal[i] = 1.0 + f.decay[i] * dt;
+        let q = if i < 3 * BLOCK_COUNT { q_c[i / 3][(i % 3, i % 3)] } else { 0.0 };
+        out.qd_diagonal[i] = q * dt * (1.0 + f.decay[i] * dt);
     }
 }

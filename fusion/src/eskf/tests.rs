@@ -1,7 +1,7 @@
 //! Jacobians against numerical differentiation of the nonlinear models.
 
 use super::measurement::{GnssPosition, GnssVelocity, NonHolonomic, ZeroVelocity};
-use super::process::{system_matrix, LinearizationPoint, ProcessNoise};
+use super::process::{discretize, system_matrix, Discrete, LinearizationPoint, ProcessNoise};
 use super::state::{ErrorVector, Misalignment, Nominal, BLOCKS, N};
 use crate::attitude::Euler;
 use crate::earth::Geodetic;
@@ -89,8 +89,9 @@ fn system_matrix_matches_the_nonlinear_mechanization() {
         gyro_sensing_inverse: x.gyro_sensing_inverse(),
         accel_sensing_inverse: x.accel_sensing_inverse(),
     };
-    let mut f = Square::zeros();
-    system_matrix(&lp, &n, &mut f);
+    let mut structured = super::process::SystemMatrix::zeros();
+    system_matrix(&lp, &n, &mut structured);
+    let f = structured.to_dense();
     let base = step(&x, &raw, &n);
     let mut f2 = Square::zeros();
     mul(&mut f2, &f, &f, false);
@@ -292,7 +293,7 @@ fn the_triad_rotation_is_updated_as_a_schmidt_consider_parameter() {
 /// Q_d equals the dense Q_c Δt + ½(F Q_c + Q_c Fᵀ) Δt².
 #[test]
 fn per_axis_white_noise_is_rotated_into_n_and_discretized_as_the_dense_form() {
-    use super::process::{discretize, BLOCK_COUNT};
+    use super::process::BLOCK_COUNT;
     use super::state::{ATT, VEL};
     let mut n = noise();
     n.gyro_white = Vec3::new(1e-3, 4e-3, 2e-4);
@@ -308,20 +309,53 @@ fn per_axis_white_noise_is_rotated_into_n_and_discretized_as_the_dense_form() {
     let iso = equal.density_blocks(&c_nb)[ATT.start / 3];
     assert!((iso - crate::Mat3::identity() * 4e-6).norm() < 1e-18, "{iso}");
 
-    // Block discretization against the dense formula, with a full F.
+    // Block discretization against the dense formula, with an F of the process model's
+    // shape (coupled rows dense, a diagonal below).
     let blocks = n.density_blocks(&c_nb);
     let mut q_dense = Square::zeros();
     for (b, block) in blocks.iter().enumerate().take(BLOCK_COUNT) {
         q_dense.fixed_view_mut::<3, 3>(3 * b, 3 * b).copy_from(block);
     }
     assert!(q_dense[(VEL.start, VEL.start + 1)] != 0.0, "the rotated blocks are not diagonal");
-    let f = Square::from_fn(|i, j| ((i * 7 + j * 3) % 11) as f64 * 0.01 - 0.05);
+    let f = structured_f();
+    let dense_f = f.to_dense();
     let dt = 0.1;
-    let (mut phi, mut qd) = (Square::zeros(), Square::zeros());
-    discretize(&f, &blocks, dt, &mut phi, &mut qd);
-    let dense = q_dense * dt + (f * q_dense + q_dense * f.transpose()) * (0.5 * dt * dt);
+    let mut d = Discrete::zeros();
+    discretize(&f, &blocks, dt, &mut d);
+    let (phi, qd) = d.to_dense();
+    let dense = q_dense * dt + (dense_f * q_dense + q_dense * dense_f.transpose()) * (0.5 * dt * dt);
     assert!((qd - dense).norm() < 1e-15 * dense.norm().max(1.0), "{}", (qd - dense).norm());
-    assert!((phi - (Square::identity() + f * dt)).norm() < 1e-15);
+    assert!((phi - (Square::identity() + dense_f * dt)).norm() < 1e-15);
+}
+
+/// A system matrix of the process model's shape with every allowed entry non-zero.
+fn structured_f() -> super::process::SystemMatrix {
+    use super::process::{SystemMatrix, COUPLED};
+    let mut f = SystemMatrix::zeros();
+    f.coupled = nalgebra::SMatrix::from_fn(|i, j| ((i * 7 + j * 3) % 11) as f64 * 0.01 - 0.05);
+    for i in COUPLED..N {
+        f.decay[i] = -1.0 / (10.0 + i as f64);
+    }
+    f
+}
+
+/// The propagation by blocks equals the dense P ← Φ P Φᵀ + Q_d and C ← Φ C, for a full
+/// symmetric P.
+#[test]
+fn the_block_propagation_equals_the_dense_products() {
+    let f = structured_f();
+    let blocks = noise().density_blocks(&crate::Mat3::identity());
+    let mut d = Discrete::zeros();
+    discretize(&f, &blocks, 0.05, &mut d);
+    let (phi, qd) = d.to_dense();
+    let a = Square::from_fn(|i, j| ((i * 5 + j * 11) % 17) as f64 * 0.1 - 0.8);
+    let p0 = a * a.transpose() + Square::identity();
+    let c0 = nalgebra::SMatrix::<f64, N, 3>::from_fn(|i, k| ((i + 3 * k) % 7) as f64 - 3.0);
+    let (mut p, mut c) = (p0, c0);
+    d.propagate(&mut p, &mut c);
+    let expected = phi * p0 * phi.transpose() + qd;
+    assert!((p - expected).norm() < 1e-12 * expected.norm(), "{}", (p - expected).norm());
+    assert!((c - phi * c0).norm() < 1e-12 * c0.norm());
 }
 
 /// The covariance reset after injection: G = I + ½[δφ̂×] is the derivative of the new attitude
