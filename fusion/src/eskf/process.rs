@@ -195,7 +195,7 @@ pub struct LinearizationPoint {
 /// ([`Discrete::propagate`]): Φ P Φᵀ costs C·N² + C²·N multiply-adds instead of 2N³ (C = 9,
 /// N = 46: 23 000 against 195 000).
 pub const COUPLED: usize = ATT.end;
-const _: () = assert!(POS.start == 0 && VEL.start == POS.end && ATT.start == VEL.end && COUPLED % 3 == 0);
+const _: () = assert!(POS.start == 0 && VEL.start == POS.end && ATT.start == VEL.end && COUPLED.is_multiple_of(3));
 
 /// F's coupled rows, and the diagonal of the rest ([`COUPLED`]).
 #[derive(Debug, Clone, PartialEq)]
@@ -356,7 +356,7 @@ impl Discrete {
                 p[(j, i)] = nav[(i, j)];
             }
         }
-        let top: SMatrix<f64, COUPLED, 3> = self.phi_coupled * &*cross;
+        let top: SMatrix<f64, COUPLED, 3> = self.phi_coupled * *cross;
         for i in COUPLED..N {
             for k in 0..3 {
                 cross[(i, k)] *= d[i];
