@@ -162,6 +162,47 @@ fn sim_json_and_output_files() {
     std::fs::remove_dir_all(dir).ok();
 }
 
+
+/// A sweep in shards: `--seeds 1..4` and `--seeds 5..8`, merged, are the report of `--runs 8`
+/// to the last bit (timing fields aside), and so is that run on one thread instead of every
+/// core. Merging refuses a seed twice and a shard of another experiment, naming the file.
+#[test]
+fn sim_shards_merge_into_the_report_of_one_run_and_jobs_change_nothing() {
+    let dir = scratch_dir("shards");
+    let ground = ["--scenario", "ground-drive", "--outages", "windows:100+10,200+30"];
+    let report = |extra: &[&str]| {
+        let out = gins(&[&["sim", "--json"][..], &ground[..], extra].concat());
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        out.stdout
+    };
+    let timeless = |bytes: &[u8]| {
+        let mut v: serde_json::Value = serde_json::from_slice(bytes).unwrap();
+        for k in ["wall_s", "imu_samples_per_s"] {
+            v.as_object_mut().unwrap().remove(k);
+        }
+        v
+    };
+    let (a, b) = (dir.join("a.json"), dir.join("b.json"));
+    std::fs::write(&a, report(&["--seeds", "1..4"])).unwrap();
+    std::fs::write(&b, report(&["--seeds", "5..8"])).unwrap();
+    let shard: serde_json::Value = serde_json::from_slice(&std::fs::read(&a).unwrap()).unwrap();
+    assert_eq!(shard["runs"].as_array().map(Vec::len), Some(4), "a shard keeps its runs");
+    let whole = timeless(&report(&["--runs", "8"]));
+    let serial = timeless(&report(&["--runs", "8", "--jobs", "1"]));
+    let out = gins(&["sim", "merge", b.to_str().unwrap(), a.to_str().unwrap(), "--json"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let merged = timeless(&out.stdout);
+    assert_eq!(whole["runs"], 8);
+    assert_eq!(merged, whole);
+    assert_eq!(serial, whole);
+    let out = gins(&["sim", "merge", a.to_str().unwrap(), a.to_str().unwrap()]);
+    assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("seed 1 is in more than one shard"));
+    let other = dir.join("other.json");
+    std::fs::write(&other, report(&["--seeds", "9..9", "--sensor", "bmi088"])).unwrap();
+    let out = gins(&["sim", "merge", a.to_str().unwrap(), other.to_str().unwrap()]);
+    assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("other.json is of another experiment"));
+    std::fs::remove_dir_all(&dir).ok();
+}
 #[test]
 fn sim_refuses_a_bad_outage_spec_with_the_forms() {
     let out = gins(&["sim", "--runs", "1", "--outages", "sometimes"]);

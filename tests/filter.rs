@@ -7,7 +7,7 @@
 //! its own model.
 
 use gins::config::{load_catalog, load_scenario};
-use gins::eval::experiment::{monte_carlo, modelled_errors_only, run_once, summarize, Experiment};
+use gins::eval::experiment::{fly, monte_carlo, modelled_errors_only, run_once, summarize, Experiment};
 use gins_fusion::nav::NavigatorConfig;
 use gins_gnss::outage::{OutageSchedule, Window};
 use gins_gnss::sim::SimReceiverConfig;
@@ -41,7 +41,7 @@ const OUTAGES: [(f64, f64); 3] = [(218.0, 10.0), (392.0, 30.0), (566.0, 60.0)];
 #[test]
 fn thirty_runs_are_consistent() {
     let x = experiment(OUTAGES.to_vec());
-    let (report, _) = monte_carlo(&x, 30, 1000, |_, _| {}).unwrap();
+    let (report, _, _) = monte_carlo(&x, 1000..=1029, 0, || {}).unwrap();
     assert_consistent("icm42688p, modelled errors", &report);
     // The receiver reports √(1.5² + 1²) = 1.80 m per axis; the navigator takes at most half of
     // it as wander (0.90 m, against the truth's 1 m) and the rest, 1.56 m, as white noise,
@@ -80,7 +80,7 @@ fn thirty_runs_with_every_sensor_error(name: &str) {
     let mut x = experiment(OUTAGES.to_vec());
     x.sensor = load_catalog(None).unwrap().resolve(name).unwrap();
     x.navigator = NavigatorConfig::for_sensor(&x.sensor, x.scenario.vehicle);
-    let (report, _) = monte_carlo(&x, 30, 1000, |_, _| {}).unwrap();
+    let (report, _, _) = monte_carlo(&x, 1000..=1029, 0, || {}).unwrap();
     assert_consistent(name, &report);
 }
 
@@ -111,7 +111,7 @@ fn joined_in_flight_the_consumer_imu_is_consistent() {
     for start_s in [200.0, 220.0] {
         let mut x = experiment(OUTAGES.to_vec());
         x.start_s = start_s;
-        let (report, _) = monte_carlo(&x, 10, 1000, |_, _| {}).unwrap();
+        let (report, _, _) = monte_carlo(&x, 1000..=1009, 0, || {}).unwrap();
         assert_consistent(&format!("icm42688p joined at {start_s} s"), &report);
     }
 }
@@ -126,7 +126,7 @@ fn joined_in_flight_the_consumer_imu_is_consistent() {
 fn thirty_in_flight_joins_learn_the_gyro_bias_from_each_yaw_found_again() {
     let mut x = experiment(OUTAGES.to_vec());
     x.start_s = 200.0;
-    let (report, _) = monte_carlo(&x, 30, 1, |_, _| {}).unwrap();
+    let (report, _, _) = monte_carlo(&x, 1..=30, 0, || {}).unwrap();
     assert_consistent("icm42688p joined at 200 s, 30 seeds", &report);
 }
 
@@ -154,7 +154,7 @@ fn the_aid_sources_status_tallies_their_updates() {
 fn delayed_fixes_are_fused_at_their_time_of_validity() {
     let runs = 4;
     let rms = |x: &Experiment| {
-        let results: Vec<_> = (0..runs).map(|i| run_once(x, 2000 + i).unwrap()).collect();
+        let results = fly(x, 2000..=2000 + runs - 1, 0, || {}, |r| r).unwrap();
         let r = summarize(&results);
         let delayed: u64 = results.iter().map(|r| r.counters.delayed_fused).sum();
         (r.rms_horizontal_m_with_gnss, r.outages.iter().map(|o| o.max_horizontal_m_mean).collect::<Vec<_>>(), delayed)
@@ -186,7 +186,7 @@ fn outliers_are_rejected_without_harm() {
     dirty.receiver.outlier_probability = 0.01;
     dirty.receiver.outlier_m = 50.0;
     let go = |x: &Experiment| {
-        let results: Vec<_> = (0..runs).map(|i| run_once(x, 3000 + i).unwrap()).collect();
+        let results = fly(x, 3000..=3000 + runs - 1, 0, || {}, |r| r).unwrap();
         // Outliers do not line up: none is taken for a filter gone wrong (`resets_on_agreeing_fixes`).
         assert!(results.iter().all(|r| r.counters.resets_on_agreeing_fixes == 0), "{:?}", results.iter().map(|r| r.counters).collect::<Vec<_>>());
         summarize(&results)
@@ -288,7 +288,7 @@ fn the_outage_forecasts_raise_an_under_modelled_white_noise() {
 fn the_innovation_likelihood_peaks_at_the_true_gnss_sigma() {
     let runs = 2;
     let base = experiment(OUTAGES.to_vec());
-    let likelihood = |x: &Experiment| summarize(&(0..runs).map(|i| run_once(x, 5000 + i).unwrap()).collect::<Vec<_>>()).consistency.log_likelihood_per_fix;
+    let likelihood = |x: &Experiment| summarize(&fly(x, 5000..=5000 + runs - 1, 0, || {}, |r| r).unwrap()).consistency.log_likelihood_per_fix;
     let truth = likelihood(&base);
     for k in [0.5, 2.0] {
         let mut x = base.clone();

@@ -259,10 +259,26 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         .collect();
     let mut samples = clean.imu_samples;
     let (mut outages, mut traces) = (Vec::new(), Vec::new());
-    for (k, (l, w)) in groups.iter().enumerate() {
-        let mut progress = Progress::new(format!("{l} s outages ({}/{})", k + 1, groups.len()), 100, LogLines::AtEnd, show);
-        let p = pass(&d, nav, w, None, |f| progress.set(percent(f)))?;
-        progress.finish();
+    // The outage passes are independent: in parallel, one per core (rayon), a line each as it
+    // ends in a log.
+    let progress = std::sync::Mutex::new(Progress::new("outage passes", groups.len() as u64, LogLines::EachStep, show));
+    let finished = std::sync::atomic::AtomicU64::new(0);
+    let passes = {
+        use rayon::prelude::*;
+        groups
+            .par_iter()
+            .map(|(_, w)| {
+                let p = pass(&d, nav, w, None, |_| {});
+                let n = finished.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+                if let Ok(mut bar) = progress.lock() {
+                    bar.set(n);
+                }
+                p
+            })
+            .collect::<anyhow::Result<Vec<_>>>()?
+    };
+    progress.into_inner().map_err(|_| anyhow::anyhow!("the progress display failed"))?.finish();
+    for ((l, _), p) in groups.iter().zip(passes) {
         samples += p.imu_samples;
         let mut o = OutageReport::new(*l, p.windows, true);
         o.gnss_rejected_by_reason = Some(p.gnss_rejected_by_reason);

@@ -1,8 +1,11 @@
 //! `gins sim`: the outage-bridging experiment — a scenario flown by a catalog sensor with a
-//! simulated receiver and its outages, over Monte Carlo seeds, scored against the truth.
+//! simulated receiver and its outages, over Monte Carlo seeds, scored against the truth. The
+//! runs go in parallel (`--jobs`); a sweep too large for one machine goes out in shards
+//! (`--seeds A..B --json`, one per batch job), and `gins sim merge` makes the report of all of
+//! them, the same as one run over every seed (docs/simulator.md).
 
 use crate::config::{load_catalog, load_scenario};
-use crate::eval::experiment::{default_outages, monte_carlo, Experiment, Report};
+use crate::eval::experiment::{combine, default_outages, monte_carlo, Experiment, Report, RunSummary};
 use crate::report::progress::{LogLines, Progress};
 use crate::report::{sig, Table};
 use anyhow::Context;
@@ -15,7 +18,10 @@ use std::path::PathBuf;
 
 /// Arguments of `gins sim`.
 #[derive(Debug, clap::Args)]
+#[command(args_conflicts_with_subcommands = true)]
 pub struct Args {
+    #[command(subcommand)]
+    pub command: Option<SimCommand>,
     /// A scenario file, or the name of a shipped one.
     #[arg(long, default_value = "uav-survey", value_name = "FILE|NAME")]
     pub scenario: String,
@@ -25,6 +31,13 @@ pub struct Args {
     /// Seed of the first run (run i uses seed + i).
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// A shard of a sweep: the seeds A to B, both included (over --runs and --seed). With
+    /// --json its report carries every run's summary, for `gins sim merge`.
+    #[arg(long, value_name = "A..B", conflicts_with_all = ["runs", "seed"])]
+    pub seeds: Option<String>,
+    /// Runs flown at once (default: one per core).
+    #[arg(long, value_name = "J")]
+    pub jobs: Option<usize>,
     /// Join the scenario at this time (s): the navigator starts in flight, moving (outage
     /// windows before it are not scored).
     #[arg(long, value_name = "S", default_value_t = 0.0)]
@@ -68,6 +81,68 @@ pub struct Args {
     pub json: bool,
 }
 
+/// `gins sim merge`.
+#[derive(Debug, clap::Subcommand)]
+pub enum SimCommand {
+    /// The report over the shards of one sweep (`gins sim --seeds A..B --json`): exactly that
+    /// of one run over all their seeds. The shards must be of the same experiment, without a
+    /// seed twice.
+    Merge {
+        /// Shard files.
+        #[arg(required = true)]
+        shards: Vec<PathBuf>,
+        /// Print the report as one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+/// What makes two shards parts of one sweep: every setting of the experiment but its seeds.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+struct Sweep {
+    scenario: String,
+    sensor: String,
+    start_s: f64,
+    outages: Option<String>,
+    gnss_rate_hz: f64,
+    latency_s: f64,
+    receiver: String,
+    errors: String,
+    navigator: Option<String>,
+    covariance_every: Option<u32>,
+    outliers: f64,
+    /// For the report's header.
+    header: Header,
+}
+
+/// The report's first line.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+struct Header {
+    scenario: String,
+    sensor: String,
+    imu_rate_hz: f64,
+    gnss_rate_hz: f64,
+    latency_s: f64,
+    /// The sensor has errors the filter does not model (the report says so when NEES is out).
+    unmodelled_errors: bool,
+}
+
+/// A shard's JSON: its report (as `gins sim --json`), its sweep and its runs.
+#[derive(Debug, serde::Deserialize)]
+struct Shard {
+    sweep: Sweep,
+    runs: Vec<RunSummary>,
+}
+
+/// `A..B` (both included) as a range of seeds.
+fn parse_seeds(spec: &str) -> anyhow::Result<std::ops::RangeInclusive<u64>> {
+    let (a, b) = spec.split_once("..").ok_or_else(|| anyhow::anyhow!("--seeds {spec}: expected A..B"))?;
+    let parse = |v: &str| v.trim().parse::<u64>().map_err(|_| anyhow::anyhow!("--seeds {spec}: {v:?} is not a seed"));
+    let (a, b) = (parse(a)?, parse(b)?);
+    anyhow::ensure!(a <= b && b - a < 10_000, "--seeds {spec}: A must not exceed B, and a shard holds at most 10000 runs");
+    Ok(a..=b)
+}
+
 /// The receiver noise of `gins sim --receiver`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum Receiver {
@@ -90,9 +165,17 @@ pub enum Errors {
     Modelled,
 }
 
-/// Run the experiment and report.
+/// Run the experiment and report, or merge shards.
 pub fn run(args: &Args) -> anyhow::Result<()> {
+    if let Some(SimCommand::Merge { shards, json }) = &args.command {
+        return merge(shards, *json);
+    }
     anyhow::ensure!(args.runs >= 1 && args.runs <= 10_000, "--runs must be in 1..=10000");
+    let seeds = match &args.seeds {
+        Some(spec) => parse_seeds(spec)?,
+        None => args.seed..=args.seed + (args.runs as u64 - 1),
+    };
+    let count = seeds.clone().count();
     let scenario = load_scenario(&args.scenario)?;
     let catalog = load_catalog(None)?;
     let mut sensor = catalog.resolve(&args.sensor)?;
@@ -135,16 +218,46 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         fuse_at_arrival: false,
         start_s: args.start_s,
     };
+    let header = Header {
+        scenario: experiment.scenario.name.clone(),
+        sensor: experiment.sensor.name.clone(),
+        imu_rate_hz: experiment.scenario.imu_rate_hz,
+        gnss_rate_hz: experiment.receiver.rate_hz,
+        latency_s: experiment.receiver.latency_s,
+        unmodelled_errors: experiment.sensor.gyro.nonlinearity > 0.0 || experiment.sensor.gyro.quantum > 0.0,
+    };
+    let sweep = Sweep {
+        scenario: args.scenario.clone(),
+        sensor: args.sensor.clone(),
+        start_s: args.start_s,
+        outages: args.outages.clone(),
+        gnss_rate_hz: args.gnss_rate,
+        latency_s: args.latency,
+        receiver: format!("{:?}", args.receiver),
+        errors: format!("{:?}", args.errors),
+        navigator: args.navigator.as_ref().map(|p| p.display().to_string()),
+        covariance_every: args.covariance_every,
+        outliers: args.outliers,
+        header,
+    };
     let started = std::time::Instant::now();
-    let mut progress = Progress::new("run", args.runs as u64, LogLines::EachStep, !args.json && args.runs > 1);
-    let (report, runs) = monte_carlo(&experiment, args.runs, args.seed, |done, _| progress.set(done as u64))?;
-    progress.finish();
+    // Progress goes to stderr: bars on a terminal, a line per run in a log (on a cluster too).
+    let progress = std::sync::Mutex::new(Progress::new("run", count as u64, LogLines::EachStep, !args.json && count > 1));
+    let done = std::sync::atomic::AtomicU64::new(0);
+    let tick = || {
+        let n = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+        if let Ok(mut p) = progress.lock() {
+            p.set(n);
+        }
+    };
+    let (report, summaries, run0) = monte_carlo(&experiment, seeds, args.jobs.unwrap_or(0), tick)?;
+    progress.into_inner().map_err(|_| anyhow::anyhow!("the progress display failed"))?.finish();
     let wall = started.elapsed().as_secs_f64();
     if let Some(dir) = &args.out {
         std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
         let mut csv = std::io::BufWriter::new(std::fs::File::create(dir.join("run0.csv"))?);
         writeln!(csv, "t_s,mode,in_outage,err_n_m,err_e_m,err_d_m,sigma_n_m,sigma_e_m,sigma_d_m,verr_n,verr_e,verr_d,vsig_n,vsig_e,vsig_d,att_err_n_deg,att_err_e_deg,att_err_d_deg,att_sigma_n_deg,att_sigma_e_deg,att_sigma_d_deg,nees_pos,nees_vel,nees_att")?;
-        for e in &runs[0].epochs {
+        for e in &run0.epochs {
             let deg = |v: [f64; 3]| v.map(f64::to_degrees);
             let (ae, asg) = (deg(e.att_err_rad), deg(e.att_sigma_rad));
             writeln!(
@@ -157,13 +270,47 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             )?;
         }
         std::fs::write(dir.join("report.json"), serde_json::to_string_pretty(&json(&report, wall))?)?;
-        plots(dir, &report, &runs[0], &experiment)?;
+        plots(dir, &report, &run0, &experiment)?;
     }
     if args.json {
-        println!("{}", serde_json::to_string(&json(&report, wall))?);
+        let mut v = json(&report, wall);
+        if args.seeds.is_some() {
+            v["sweep"] = serde_json::to_value(&sweep)?;
+            v["runs"] = serde_json::to_value(&summaries)?;
+        }
+        println!("{}", serde_json::to_string(&v)?);
         return Ok(());
     }
-    print_report(&report, wall, &experiment);
+    print_report(&report, wall, &sweep.header);
+    Ok(())
+}
+
+/// `gins sim merge`: the shards' runs in seed order, combined as one run over them would be.
+fn merge(paths: &[PathBuf], as_json: bool) -> anyhow::Result<()> {
+    let started = std::time::Instant::now();
+    let mut sweep: Option<(Sweep, &PathBuf)> = None;
+    let mut runs = Vec::new();
+    for path in paths {
+        let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+        let shard: Shard = serde_json::from_str(&text).with_context(|| format!("{}: not a shard of `gins sim --seeds A..B --json`", path.display()))?;
+        match &sweep {
+            Some((s, first)) => anyhow::ensure!(*s == shard.sweep, "{} is of another experiment than {}: {:?} against {:?}", path.display(), first.display(), shard.sweep, s),
+            None => sweep = Some((shard.sweep.clone(), path)),
+        }
+        runs.extend(shard.runs);
+    }
+    runs.sort_by_key(|r: &RunSummary| r.seed);
+    if let Some(w) = runs.windows(2).find(|w| w[0].seed == w[1].seed) {
+        anyhow::bail!("seed {} is in more than one shard", w[0].seed);
+    }
+    let (sweep, _) = sweep.ok_or_else(|| anyhow::anyhow!("no shard"))?;
+    let report = combine(&runs);
+    let wall = started.elapsed().as_secs_f64();
+    if as_json {
+        println!("{}", serde_json::to_string(&json(&report, wall))?);
+    } else {
+        print_report(&report, wall, &sweep.header);
+    }
     Ok(())
 }
 
@@ -187,11 +334,8 @@ fn json(r: &Report, wall_s: f64) -> serde_json::Value {
     })
 }
 
-fn print_report(r: &Report, wall_s: f64, x: &Experiment) {
-    println!(
-        "gins sim: {} runs of '{}' with {} (IMU {} Hz), GNSS {} Hz, latency {} s",
-        r.runs, x.scenario.name, x.sensor.name, x.scenario.imu_rate_hz, x.receiver.rate_hz, x.receiver.latency_s
-    );
+fn print_report(r: &Report, wall_s: f64, x: &Header) {
+    println!("gins sim: {} runs of '{}' with {} (IMU {} Hz), GNSS {} Hz, latency {} s", r.runs, x.scenario, x.sensor, x.imu_rate_hz, x.gnss_rate_hz, x.latency_s);
     let mut t = Table::new([
         "outage_s", "windows", "max_h_mean_m", "max_h_p95_m", "final_h_p95_m", "max_v_mean_m", "max_v_p95_m", "predicted_sigma_h_m",
     ]);
@@ -219,7 +363,7 @@ fn print_report(r: &Report, wall_s: f64, x: &Experiment) {
         c.nis, c.nis_bounds[0], c.nis_bounds[1], c.log_likelihood_per_fix
     );
     let outside = c.nees.iter().any(|v| !(c.bounds[0]..=c.bounds[1]).contains(v));
-    if outside && (x.sensor.gyro.nonlinearity > 0.0 || x.sensor.gyro.quantum > 0.0) {
+    if outside && x.unmodelled_errors {
         println!("  (this sensor model has errors the filter does not estimate — nonlinearity, quantization,\n   bandwidth; `--errors modelled` runs the consistency experiment without them)");
     }
     if r.outliers[0] > 0 {

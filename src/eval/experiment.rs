@@ -71,8 +71,9 @@ pub struct Epoch {
     pub nees: [f64; 3],
 }
 
-/// One outage window of one run.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+/// One outage window of one run. In JSON a value that is not a number (a window that no
+/// sample fell in) is `null`, and reads back as NaN.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct OutageScore {
     /// The window.
     pub start_s: f64,
@@ -83,14 +84,71 @@ pub struct OutageScore {
     /// Maximum vertical error inside (m).
     pub max_vertical_m: f64,
     /// Horizontal error at the end (m).
+    #[serde(deserialize_with = "nan_from_null")]
     pub final_horizontal_m: f64,
     /// Predicted horizontal σ at the end (m): √(σ_N² + σ_E²).
+    #[serde(deserialize_with = "nan_from_null")]
     pub predicted_sigma_horizontal_m: f64,
+}
+
+/// A number, or NaN for the `null` that serde_json writes for one.
+fn nan_from_null<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    Ok(<Option<f64> as serde::Deserialize>::deserialize(d)?.unwrap_or(f64::NAN))
+}
+
+/// Triples of numbers, each `null` read as NaN.
+fn triples_nan_from_null<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Vec<[f64; 3]>, D::Error> {
+    let v = <Vec<[Option<f64>; 3]> as serde::Deserialize>::deserialize(d)?;
+    Ok(v.into_iter().map(|t| t.map(|x| x.unwrap_or(f64::NAN))).collect())
+}
+
+/// What one run contributes to a report, and all it contributes: the report over any set of
+/// runs is [`combine`] of theirs in seed order. A shard of a sweep (`gins sim --seeds`) carries
+/// its runs' summaries, so merged shards give the very report of one run over all their seeds,
+/// to the last bit (JSON numbers round-trip exactly).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct RunSummary {
+    /// The run's seed.
+    pub seed: u64,
+    /// Its scored outage windows.
+    pub outages: Vec<OutageScore>,
+    /// The NEES of position, velocity and attitude at each sampled epoch while navigating.
+    #[serde(deserialize_with = "triples_nan_from_null")]
+    pub nees: Vec<[f64; 3]>,
+    /// Σ of the squared horizontal error over the epochs with GNSS, and their number.
+    pub gnss_horizontal_sq_m2: f64,
+    pub gnss_epochs: u64,
+    /// The fused GNSS positions' innovation sums.
+    pub position_innovations: InnovationSums,
+    /// Outliers injected and rejected.
+    pub outliers: [u64; 2],
+    /// IMU samples processed.
+    pub imu_samples: u64,
+}
+
+impl RunSummary {
+    /// The summary of `r`.
+    pub fn of(r: &RunResult) -> Self {
+        let with_gnss = r.epochs.iter().filter(|e| !e.in_outage && e.mode == Mode::Navigating);
+        let (sq, count) = with_gnss.fold((0.0, 0u64), |(sq, n), e| (sq + e.pos_err_n_m[0].powi(2) + e.pos_err_n_m[1].powi(2), n + 1));
+        Self {
+            seed: r.seed,
+            outages: r.outages.clone(),
+            nees: r.epochs.iter().map(|e| e.nees).collect(),
+            gnss_horizontal_sq_m2: sq,
+            gnss_epochs: count,
+            position_innovations: r.position_innovations,
+            outliers: [r.outliers_injected, r.outliers_rejected],
+            imu_samples: r.imu_samples,
+        }
+    }
 }
 
 /// The result of one run.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RunResult {
+    /// Its seed.
+    pub seed: u64,
     /// Sampled epochs (after alignment).
     pub epochs: Vec<Epoch>,
     /// Per-window scores.
@@ -129,6 +187,7 @@ pub fn run_once(x: &Experiment, seed: u64) -> anyhow::Result<RunResult> {
     let mut nav = Navigator::new(x.navigator);
     let mut in_flight: VecDeque<SimulatedFix> = VecDeque::new();
     let mut out = RunResult {
+        seed,
         epochs: Vec::new(),
         outages: windows
             .iter()
@@ -288,8 +347,13 @@ fn percentile(values: &mut [f64], p: f64) -> f64 {
     values[rank]
 }
 
-/// Aggregate runs into the report.
+/// Aggregate runs into the report ([`combine`] of their summaries).
 pub fn summarize(runs: &[RunResult]) -> Report {
+    combine(&runs.iter().map(RunSummary::of).collect::<Vec<_>>())
+}
+
+/// The report over `runs`, in their order (seed order, for a report that shards reproduce).
+pub fn combine(runs: &[RunSummary]) -> Report {
     let n = runs.len();
     let mut durations: Vec<f64> = runs.iter().flat_map(|r| r.outages.iter().map(|o| o.duration_s)).collect();
     durations.sort_by(f64::total_cmp);
@@ -315,14 +379,14 @@ pub fn summarize(runs: &[RunResult]) -> Report {
         })
         .collect();
     // ANEES per epoch index (runs share the sampling grid).
-    let epochs = runs.iter().map(|r| r.epochs.len()).min().unwrap_or(0);
+    let epochs = runs.iter().map(|r| r.nees.len()).min().unwrap_or(0);
     let lo = chi2_quantile(0.025, 3 * n) / (3 * n) as f64;
     let hi = chi2_quantile(0.975, 3 * n) / (3 * n) as f64;
     let mut nees = [0.0; 3];
     let mut inside = [0.0; 3];
     for k in 0..epochs {
         for b in 0..3 {
-            let anees = runs.iter().map(|r| r.epochs[k].nees[b]).sum::<f64>() / (3 * n) as f64;
+            let anees = runs.iter().map(|r| r.nees[k][b]).sum::<f64>() / (3 * n) as f64;
             nees[b] += anees / epochs.max(1) as f64;
             if (lo..=hi).contains(&anees) {
                 inside[b] += 1.0 / epochs.max(1) as f64;
@@ -332,14 +396,8 @@ pub fn summarize(runs: &[RunResult]) -> Report {
     let innovations = runs.iter().fold(InnovationSums::default(), |a, r| a.merged(&r.position_innovations));
     let m = (innovations.count as usize).max(1);
     let nis = innovations.mean_nis() / 3.0;
-    let mut sq = 0.0;
-    let mut count = 0usize;
-    for r in runs {
-        for e in r.epochs.iter().filter(|e| !e.in_outage && e.mode == Mode::Navigating) {
-            sq += e.pos_err_n_m[0].powi(2) + e.pos_err_n_m[1].powi(2);
-            count += 1;
-        }
-    }
+    let sq: f64 = runs.iter().map(|r| r.gnss_horizontal_sq_m2).sum();
+    let count: u64 = runs.iter().map(|r| r.gnss_epochs).sum();
     Report {
         runs: n,
         outages,
@@ -352,19 +410,40 @@ pub fn summarize(runs: &[RunResult]) -> Report {
             nis_bounds: [chi2_quantile(0.025, 3 * m) / (3 * m) as f64, chi2_quantile(0.975, 3 * m) / (3 * m) as f64],
             log_likelihood_per_fix: innovations.mean_log_likelihood(),
         },
-        outliers: [runs.iter().map(|r| r.outliers_injected).sum(), runs.iter().map(|r| r.outliers_rejected).sum()],
+        outliers: [runs.iter().map(|r| r.outliers[0]).sum(), runs.iter().map(|r| r.outliers[1]).sum()],
         imu_samples: runs.iter().map(|r| r.imu_samples).sum(),
     }
 }
 
-/// Run `runs` seeds from `first_seed`, calling `progress(done, total)` after each.
-pub fn monte_carlo(x: &Experiment, runs: usize, first_seed: u64, mut progress: impl FnMut(usize, usize)) -> anyhow::Result<(Report, Vec<RunResult>)> {
-    let mut results = Vec::with_capacity(runs);
-    for i in 0..runs {
-        results.push(run_once(x, first_seed + i as u64)?);
-        progress(i + 1, runs);
-    }
-    Ok((summarize(&results), results))
+/// The runs of `seeds`, flown in parallel on `jobs` threads (0: one per core; rayon), each
+/// turned into `keep(result)`, in seed order whatever the threads; `done()` after each run.
+/// A run depends on its seed alone, so the results are those of a serial loop.
+pub fn fly<T: Send>(x: &Experiment, seeds: std::ops::RangeInclusive<u64>, jobs: usize, done: impl Fn() + Sync, keep: impl Fn(RunResult) -> T + Sync) -> anyhow::Result<Vec<T>> {
+    use rayon::prelude::*;
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(jobs).build()?;
+    pool.install(|| {
+        seeds
+            .into_par_iter()
+            .map(|seed| {
+                let r = run_once(x, seed).map(&keep);
+                done();
+                r
+            })
+            .collect()
+    })
+}
+
+/// The Monte Carlo experiment over `seeds` on `jobs` threads ([`fly`]): the report, every
+/// run's summary, and the first run's full result (its time series).
+pub fn monte_carlo(x: &Experiment, seeds: std::ops::RangeInclusive<u64>, jobs: usize, done: impl Fn() + Sync) -> anyhow::Result<(Report, Vec<RunSummary>, RunResult)> {
+    let first = *seeds.start();
+    let kept = fly(x, seeds, jobs, done, |r| {
+        let summary = RunSummary::of(&r);
+        (summary, (r.seed == first).then_some(r))
+    })?;
+    let (summaries, mut full): (Vec<RunSummary>, Vec<Option<RunResult>>) = kept.into_iter().unzip();
+    let run0 = full.iter_mut().find_map(Option::take).ok_or_else(|| anyhow::anyhow!("no run"))?;
+    Ok((combine(&summaries), summaries, run0))
 }
 
 /// Three outage windows of 10, 30 and 60 s spread over the moving part of a scenario (after

@@ -110,7 +110,7 @@ impl Diagnostic {
 /// the measurement's dimension when the predicted innovation covariance S is right (Bar-Shalom,
 /// Li & Kirubarajan 2001, §5.4.2); the mean log-likelihood ranks noise models by how well they
 /// predict the measurements, without the outage score.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct InnovationSums {
     /// Measurements summed.
     pub count: u64,
