@@ -1,6 +1,6 @@
 //! The navigation solution at IMU rate as CSV: one line per IMU sample with position,
 //! velocity, attitude, the estimated biases and scale factors, and the σ of those 21 of the
-//! 33 error states (the 12 misalignment states are not written) — what a post-processing user
+//! error states (the misalignment and installation states are not written) — what a post-processing user
 //! plots or compares with a reference (the peer filter KF-GINS writes the
 //! same three groups: navigation result, IMU errors, standard deviations).
 //!
@@ -175,11 +175,40 @@ const LINE_BYTES: usize = COLUMNS * 33 + 1 + 32;
 struct Line {
     buf: Box<[u8; LINE_BYTES]>,
     len: usize,
+    /// The sensor errors with the position and velocity σ, and the sensor errors' σ.
+    errors: Steady,
+    sigmas: Steady,
+}
+
+/// Columns that change only now and then: the values last written and their text.
+#[derive(Debug, Default)]
+struct Steady {
+    values: Vec<f64>,
+    text: Vec<u8>,
+}
+
+impl Steady {
+    /// Append `values` to `line` as `format` writes them, or the text of the last time when
+    /// they are the same bit for bit.
+    fn write(&mut self, line: &mut Line, values: &[f64], format: impl FnOnce(&mut Line, &[f64])) {
+        let same = self.values.len() == values.len() && self.values.iter().zip(values).all(|(a, b)| a.to_bits() == b.to_bits());
+        if same {
+            line.buf[line.len..line.len + self.text.len()].copy_from_slice(&self.text);
+            line.len += self.text.len();
+            return;
+        }
+        let start = line.len;
+        format(line, values);
+        self.text.clear();
+        self.text.extend_from_slice(&line.buf[start..line.len]);
+        self.values.clear();
+        self.values.extend_from_slice(values);
+    }
 }
 
 impl Line {
     fn new() -> Self {
-        Self { buf: Box::new([0; LINE_BYTES]), len: 0 }
+        Self { buf: Box::new([0; LINE_BYTES]), len: 0, errors: Steady::default(), sigmas: Steady::default() }
     }
 
     fn as_bytes(&self) -> &[u8] {
@@ -199,6 +228,11 @@ impl Line {
     /// `r` as one line, newline included. Each group with its decimals, below its unit's
     /// resolution (constants, so the digit arithmetic divides by constants: a variable divisor
     /// costs a hardware division per number).
+    ///
+    /// The sensor errors and most σ change only at an update or a covariance step, every few
+    /// samples; between them those columns are the previous line's, bit for bit, and their text
+    /// is copied instead of written again ([`Steady`]). The attitude's σ is the body's, which
+    /// turns with the attitude at every sample (`ErrorStateFilter::attitude_covariance_n`).
     fn format(&mut self, r: &Record) {
         self.len = 0;
         self.fixed::<4>(r[0]);
@@ -207,12 +241,21 @@ impl Line {
         self.comma_fixed::<4>(r[3]);
         self.group::<4>(&r[4..7]); // velocity, m/s
         self.group::<5>(&r[7..10]); // roll, pitch, yaw, °
-        self.group::<3>(&r[10..13]); // gyro bias, °/h
-        self.group::<1>(&r[13..22]); // accel bias mGal, scale factors ppm
-        self.group::<4>(&r[22..25]); // σ position, m
-        self.group::<5>(&r[25..31]); // σ velocity m/s, attitude °
-        self.group::<3>(&r[31..34]); // σ gyro bias, °/h
-        self.group::<1>(&r[34..43]); // σ accel bias mGal, scale factors ppm
+        let mut errors = std::mem::take(&mut self.errors);
+        errors.write(self, &r[10..28], |line, v| {
+            line.group::<3>(&v[..3]); // gyro bias, °/h
+            line.group::<1>(&v[3..12]); // accel bias mGal, scale factors ppm
+            line.group::<4>(&v[12..15]); // σ position, m
+            line.group::<5>(&v[15..18]); // σ velocity, m/s
+        });
+        self.errors = errors;
+        self.group::<5>(&r[28..31]); // σ attitude, °
+        let mut sigmas = std::mem::take(&mut self.sigmas);
+        sigmas.write(self, &r[31..43], |line, v| {
+            line.group::<3>(&v[..3]); // σ gyro bias, °/h
+            line.group::<1>(&v[3..12]); // σ accel bias mGal, scale factors ppm
+        });
+        self.sigmas = sigmas;
         self.push(b'\n');
     }
 
@@ -373,6 +416,28 @@ mod tests {
         let last = text.lines().last().unwrap();
         assert_eq!(last.split(',').count(), COLUMNS);
         assert!(last.starts_with(&format!("{:.4},", (lines - 1) as f64 * 0.01)), "{last}");
+    }
+
+    /// A line whose steady columns repeat the last line's is the line a fresh formatter
+    /// writes, and so is the line after a change in either steady group.
+    #[test]
+    fn steady_columns_copied_from_the_last_line_are_what_formatting_them_gives() {
+        let base: Record = std::array::from_fn(|i| 1.0 + i as f64 * 0.37);
+        let mut moved = base;
+        moved[0] += 0.01;
+        moved[1] += 1e-7;
+        moved[29] += 1e-4; // the attitude's σ, written at every line
+        let mut bias = moved;
+        bias[11] += 0.5;
+        let mut sigma = bias;
+        sigma[40] += 2.0;
+        let mut reused = Line::new();
+        for r in [base, moved, moved, bias, sigma, base] {
+            reused.format(&r);
+            let mut fresh = Line::new();
+            fresh.format(&r);
+            assert_eq!(std::str::from_utf8(reused.as_bytes()), std::str::from_utf8(fresh.as_bytes()));
+        }
     }
 
     /// A sink that takes `room` bytes, then fails.
