@@ -130,7 +130,8 @@ pub fn pass(
     let mut span = GnssSpan::default();
     let mut reference = d.reference_stream()?;
     let imu_bytes = std::fs::metadata(&d.imu).map_or(0, |m| m.len()).max(1) as f64;
-    let mut recording = d.recording()?;
+    // Parsed on a thread of its own, ahead of the filter (crate::input::read_ahead).
+    let mut recording = crate::input::read_ahead::ReadAhead::new(d.recording()?, |r| r.imu().bytes_read())?;
     let start_s = d.start_s.unwrap_or(f64::NEG_INFINITY);
     let mut navigating_from = None;
     // A refused row has no usable time: before the first sample at the start, it is skipped.
@@ -204,9 +205,10 @@ pub fn pass(
         if n.t_s >= next_trace_s {
             next_trace_s = n.t_s + 1.0;
             trace.push((n.t_s, scorer.last_error_m(), sigma_h, windows.iter().any(|w| w.contains(n.t_s))));
-            progress((recording.imu().bytes_read() as f64 / imu_bytes).clamp(0.0, 1.0));
+            progress((recording.progress() as f64 / imu_bytes).clamp(0.0, 1.0));
         }
     }
+    let recording = recording.finish()?;
     recording.gnss().log_refusals();
     anyhow::ensure!(span.first_s.is_finite(), "{}: no usable fixes", d.gnss.display());
     // Epochs after the last IMU sample are not scored, but they belong to the span.

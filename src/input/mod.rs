@@ -14,6 +14,7 @@
 pub mod gnss_file;
 pub mod imu_csv;
 pub mod mounting;
+pub mod read_ahead;
 pub mod recording;
 pub mod reference;
 pub mod sensor_clock;
