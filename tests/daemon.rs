@@ -1055,3 +1055,58 @@ speed = "max"
     let counted = src.rejected.get("imu csv row repeated (polled clock)").copied().unwrap_or(0);
     assert!(repeats_in_60_s > 50 && (repeats_in_60_s..=1138).contains(&counted), "{counted} counted, {repeats_in_60_s} in the first 60 s: {src:?}");
 }
+
+/// The live outage experiment on a source that has no schedule of its own: the drive through
+/// the daemon with `[outages]` on GNSS time withholds every fix of the windows at the solver,
+/// publishes each one scored against the coasting solution on `outage`, and a summary per
+/// window once the 10 s after it are over; the summaries equal `gins replay`'s on the same
+/// schedule and settings, window by window. What could differ is named: the replay scores the
+/// file's RTK-fixed epochs and the daemon the fixes of the navigator's minimum quality, here
+/// the same `rtk_fixed`; both score the solution as it was at each sample. Not tested here:
+/// the same through the MAVLink source.
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn a_live_outage_schedule_is_withheld_and_scored_as_the_replay_scores_it() {
+    let port = free_tcp_port();
+    let schedule = "periodic:start=243323,every=90,for=30,until=243806";
+    let navigator = format!("{DRIVE_UNTUNED}covariance_every = 10\n");
+    let body = format!("{}\n[outages]\nschedule = \"{schedule}\"\nclock = \"gnss\"\n", drive_replay(&navigator, "imu_clock = \"sensor_grid\"\nspeed = \"max\"\n"));
+    let cfg = config_at("live-outages", &listening(port), &body, 20.0);
+    let keys = Keys::new("gins/live-outages");
+    let records: Arc<Mutex<Vec<serde_json::Value>>> = Arc::default();
+    let (stop, handle) = start(cfg);
+    let session = connect_alive(port, &keys).await;
+    let _sub = session.declare_subscriber(keys.outage.clone()).callback(collect(&records)).await.unwrap();
+    let summary = handle.await.unwrap().unwrap();
+    drop(stop);
+    let live = summary.final_status.outages.expect("the experiment is in the status");
+    assert_eq!(live.windows.len(), 6, "{live:?}");
+    assert!(live.withheld > 6 * 100, "{live:?}");
+    assert_eq!(summary.final_status.refused.get("gnss withheld (outage schedule)").copied(), Some(live.withheld));
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_gins"))
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .args(["replay", "--config", "config/datasets/rtklib-drive.toml", "--mode", "ground", "--json", "--outages", schedule])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let replay: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let windows = replay["outages"][0]["windows"].as_array().unwrap();
+    assert_eq!(windows.len(), 6);
+    for (l, r) in live.windows.iter().zip(windows) {
+        let f = |k: &str| r[k].as_f64().unwrap();
+        println!("window {}: live max {:.3} m (error/σ {:.3}, {} fixes), replay {:.3} m ({:.3}, {})", l.start_s, l.max_horizontal_m, l.max_normalized_horizontal, l.epochs, f("max_horizontal_m"), f("max_normalized_horizontal"), r["epochs"]);
+        assert_eq!(l.start_s, f("start_s"));
+        assert_eq!(l.epochs as u64, r["epochs"].as_u64().unwrap());
+        // The same filter on the same inputs, scored by the same scorer: equal but for rounding.
+        assert!((l.max_horizontal_m / f("max_horizontal_m") - 1.0).abs() < 1e-9, "{l:?} against {r}");
+        assert!((l.max_normalized_horizontal / f("max_normalized_horizontal") - 1.0).abs() < 1e-9, "{l:?} against {r}");
+        assert!((l.rms_horizontal_m / f("rms_horizontal_m") - 1.0).abs() < 1e-9, "{l:?} against {r}");
+    }
+    // Every withheld fix went out scored, and every window's summary.
+    tokio::time::sleep(std::time::Duration::from_millis(300)).await;
+    let records = records.lock().unwrap();
+    let fixes = records.iter().filter(|m| m["kind"] == "fix").count() as u64;
+    let summaries: Vec<_> = records.iter().filter(|m| m["kind"] == "window").collect();
+    assert_eq!(summaries.len(), 6);
+    assert_eq!(fixes, live.windows.iter().map(|w| w.epochs as u64).sum::<u64>());
+    assert!(records.iter().all(|m| m["schema"] == "gins.outage/1"));
+}

@@ -17,6 +17,8 @@ pub struct Keys {
     pub status: String,
     /// GNSS update attempts.
     pub innovation: String,
+    /// The live outage experiment's withheld fixes and windows.
+    pub outage: String,
     /// Liveliness token.
     pub alive: String,
     /// IMU input.
@@ -29,7 +31,7 @@ impl Keys {
     /// The keys under `prefix`.
     pub fn new(prefix: &str) -> Self {
         let k = |s: &str| format!("{prefix}/{s}");
-        Self { state: k("state"), status: k("status"), innovation: k("innovation"), alive: k("alive"), in_imu: k("in/imu"), in_gnss: k("in/gnss") }
+        Self { state: k("state"), status: k("status"), innovation: k("innovation"), outage: k("outage"), alive: k("alive"), in_imu: k("in/imu"), in_gnss: k("in/gnss") }
     }
 }
 

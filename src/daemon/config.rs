@@ -76,6 +76,10 @@ pub struct DaemonConfig {
     /// Stop after this much input time (s); the command line's `--duration`.
     #[serde(default)]
     pub duration_s: Option<f64>,
+    /// The live outage experiment: fixes of any source withheld on a schedule and scored
+    /// (`crate::daemon::outages`).
+    #[serde(default)]
+    pub outages: Option<crate::daemon::outages::OutageSettings>,
 }
 
 /// Zenoh session settings. Without `config_file` the defaults are peer mode, listening on

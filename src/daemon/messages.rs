@@ -264,6 +264,19 @@ pub struct Status {
     /// overconfident); absent before the first block.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub forecast_variance_ratio: Option<f64>,
+    /// The live outage experiment (`[outages]`), when configured.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub outages: Option<OutageStatus>,
+}
+
+/// The live outage experiment in `status`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct OutageStatus {
+    /// Fixes withheld so far.
+    pub withheld: u64,
+    /// The windows scored so far (each once the 10 s after it are over), as `gins replay`
+    /// scores them.
+    pub windows: Vec<crate::eval::score::WindowScore>,
 }
 
 /// White-noise densities per body axis (x, y, z), in datasheet units.

@@ -24,6 +24,7 @@ pub mod bus;
 pub mod config;
 pub mod input;
 pub mod messages;
+pub mod outages;
 pub mod publisher;
 pub mod solver;
 pub mod source;
@@ -216,6 +217,9 @@ pub async fn run(config: DaemonConfig, shutdown: impl Future<Output = ()>) -> an
     // on the way out either (the solver waits for the publisher).
     let lossless = config.sources.iter().all(|s| s.speed() == Some(config::Speed::Max));
     let mut solver = Solver::new(nav_config, config.publish.state_rate_hz, config.publish.innovations);
+    if let Some(o) = &config.outages {
+        solver = solver.with_outages(outages::LiveOutages::new(o, nav_config.lever_arm_b_m).context("[outages] schedule")?);
+    }
     let mut pending: Vec<Output> = Vec::with_capacity(4);
     // `unprocessed_at_shutdown` is `Some` only for the final status.
     let status = |solver: &Solver, unprocessed_at_shutdown: Option<InputCounts>| {
@@ -242,6 +246,7 @@ pub async fn run(config: DaemonConfig, shutdown: impl Future<Output = ()>) -> an
             white_noise: solver.white_noise(),
             installation: solver.installation(),
             forecast_variance_ratio: solver.forecast_variance_ratio(),
+            outages: solver.outages().map(|(windows, withheld)| messages::OutageStatus { withheld, windows: windows.to_vec() }),
         }
     };
     // A state from the first moment, before any input: `waiting`, no solution yet; the
@@ -278,6 +283,7 @@ pub async fn run(config: DaemonConfig, shutdown: impl Future<Output = ()>) -> an
                     match &o {
                         Output::State(s) => post(&mailbox, Which::State, s),
                         Output::Innovation(i) => post(&mailbox, Which::Innovation, i),
+                        Output::Outage(m) => post(&mailbox, Which::Outage, m),
                     }
                 }
                 if config.duration_s.is_some_and(|d| solver.elapsed_s() >= d) {
@@ -306,6 +312,13 @@ pub async fn run(config: DaemonConfig, shutdown: impl Future<Output = ()>) -> an
     }
     if unprocessed != InputCounts::default() {
         tracing::info!(imu = unprocessed.imu, gnss = unprocessed.gnss, "inputs left unprocessed in the queue at shutdown");
+    }
+    // The live outage experiment's last windows, with what they had.
+    solver.finish(|o| pending.push(o));
+    for o in pending.drain(..) {
+        if let Output::Outage(m) = &o {
+            post(&mailbox, Which::Outage, m);
+        }
     }
     let final_status = status(&solver, Some(unprocessed));
     log_status(&final_status, solver.state().as_ref());

@@ -6,8 +6,8 @@
 //! most [`MAILBOX_CAPACITY`] messages; when it is full the oldest state makes room (the newest
 //! state wins: a subscriber wants the solution now, not a backlog), or, when no state is
 //! waiting, the oldest innovation record. Every message not published is counted by kind, and
-//! the counts go into `status`. Status messages themselves are never dropped: the 1 Hz status
-//! is what reports the drops.
+//! the counts go into `status`. Status and outage messages are never dropped: the 1 Hz status
+//! is what reports the drops, and the outage records are an experiment's result.
 //!
 //! A daemon whose every source plays as fast as the solver takes it (`speed = "max"`: an
 //! offline replay or simulation) has no real time to keep, so there the solver waits for room
@@ -37,6 +37,8 @@ pub enum Which {
     Status,
     /// `…/innovation`.
     Innovation,
+    /// `…/outage`: never dropped (few, and the experiment's result).
+    Outage,
 }
 
 #[derive(Debug, Default)]
@@ -131,6 +133,7 @@ pub struct Outlets {
     state: zenoh::pubsub::Publisher<'static>,
     status: zenoh::pubsub::Publisher<'static>,
     innovation: zenoh::pubsub::Publisher<'static>,
+    outage: zenoh::pubsub::Publisher<'static>,
 }
 
 impl Outlets {
@@ -146,7 +149,12 @@ impl Outlets {
                 .await
                 .map_err(|e| anyhow!("zenoh: cannot declare {key}: {e}"))
         };
-        Ok(Self { state: declare(keys.state.clone(), true).await?, status: declare(keys.status.clone(), false).await?, innovation: declare(keys.innovation.clone(), false).await? })
+        Ok(Self {
+            state: declare(keys.state.clone(), true).await?,
+            status: declare(keys.status.clone(), false).await?,
+            innovation: declare(keys.innovation.clone(), false).await?,
+            outage: declare(keys.outage.clone(), false).await?,
+        })
     }
 
     /// Publish what the mailbox receives until it is closed and empty.
@@ -157,6 +165,7 @@ impl Outlets {
                     Which::State => &self.state,
                     Which::Status => &self.status,
                     Which::Innovation => &self.innovation,
+                    Which::Outage => &self.outage,
                 };
                 if let Err(e) = p.put(payload).await {
                     mailbox.with(|m| m.failed += 1);

@@ -3,6 +3,9 @@
 //! configured rate of input time) and one innovation record per GNSS update attempt.
 
 use super::input::Input;
+use super::outages::{LiveOutages, OutageMessage};
+use crate::eval::score::{SolutionSample, WindowScore};
+use gins_fusion::eskf::state::POS;
 use super::messages::{unix_now_s, Innovation, NoSolution, State, StateMessage, STATE_SCHEMA};
 use gins_fusion::eskf::MeasurementKind;
 use gins_fusion::eskf::control::Outcome;
@@ -21,6 +24,8 @@ pub enum Output {
     State(StateMessage),
     /// A GNSS update attempt for `innovation`.
     Innovation(Innovation),
+    /// A withheld fix or a window of the live outage experiment, for `outage`.
+    Outage(OutageMessage),
 }
 
 /// The solver (module docs).
@@ -41,6 +46,10 @@ pub struct Solver {
     white_noise_logged: bool,
     /// The outage forecasts' rescales logged so far (each is logged once).
     rescales_logged: u64,
+    /// The live outage experiment, when `[outages]` is configured.
+    outages: Option<LiveOutages>,
+    /// The fixes' quality checks, for the fixes the experiment scores against.
+    gnss_quality: gins_fusion::nav::aid::gnss::GnssControlConfig,
 }
 
 fn imu_reason(e: &InputError) -> &'static str {
@@ -71,7 +80,40 @@ impl Solver {
             non_finite_withheld: 0,
             white_noise_logged: false,
             rescales_logged: 0,
+            outages: None,
+            gnss_quality: config.gnss,
         }
+    }
+
+    /// Withhold and score fixes on `outages`' schedule (`crate::daemon::outages`).
+    pub fn with_outages(mut self, outages: LiveOutages) -> Self {
+        self.outages = Some(outages);
+        self
+    }
+
+    /// The inputs have ended: the live outage experiment scores what it kept and summarizes
+    /// every window begun.
+    pub fn finish(&mut self, mut out: impl FnMut(Output)) {
+        if let Some(o) = self.outages.as_mut() {
+            o.finish(|m| out(Output::Outage(m)));
+        }
+    }
+
+    /// The live outage experiment's windows summarized so far, and its fixes withheld.
+    pub fn outages(&self) -> Option<(&[WindowScore], u64)> {
+        self.outages.as_ref().map(|o| (o.summaries(), o.withheld()))
+    }
+
+    /// The solution at the latest IMU sample for the live outage experiment: the antenna's
+    /// time is the receiver's, p − v τ (as `gins replay` scores it).
+    fn score_outages(&mut self, out: &mut impl FnMut(Output)) {
+        let (Some(o), Some(filter)) = (self.outages.as_mut(), self.nav.filter()) else { return };
+        let n = &filter.nominal().nav;
+        let tau = filter.nominal().installation.gnss_time_offset_s;
+        let position = gins_fusion::earth::displaced(&n.position, &(-n.v_eb_n * tau));
+        let sigma_h = filter.sigma(POS.start).hypot(filter.sigma(POS.start + 1));
+        let sample = SolutionSample { t_s: n.t_s, position, q_nb: n.q_nb, sigma_horizontal_m: sigma_h };
+        o.push_solution(sample, self.nav.mode() == Mode::Navigating, |m| out(Output::Outage(m)));
     }
 
     fn refuse(&mut self, reason: &str) {
@@ -97,6 +139,7 @@ impl Solver {
                 } else {
                     self.first_t_s.get_or_insert(s.t_s);
                     self.last_t_s = Some(s.t_s);
+                    self.score_outages(&mut out);
                 }
                 if !self.white_noise_logged {
                     if let Some(w) = self.white_noise() {
@@ -121,6 +164,13 @@ impl Solver {
             }
             Input::Gnss(f) => {
                 self.height_datum = f.height_datum;
+                if let Some(o) = self.outages.as_mut() {
+                    let reference = gins_fusion::nav::aid::gnss::check_quality(f, &self.gnss_quality).is_ok();
+                    if o.withholds(f, reference) {
+                        self.refuse("gnss withheld (outage schedule)");
+                        return;
+                    }
+                }
                 self.nav.push_gnss(f);
                 let rescales = self.nav.counters().white_noise_rescaled;
                 if rescales != self.rescales_logged {

@@ -167,8 +167,9 @@ impl Dataset {
             ReplayMode::Ground => gins_fusion::sim::Vehicle::Ground,
         };
         let mut c = self.base_navigator(vehicle)?;
-        if matches!(mode, ReplayMode::Ground | ReplayMode::Pedestrian) {
-            // The default detector (see `NavigatorConfig::for_sensor`), also while navigating.
+        if mode == ReplayMode::Pedestrian {
+            // The default detector (see `NavigatorConfig::for_sensor`), also while navigating,
+            // as a ground vehicle's is.
             if let Some(z) = c.zupt.as_mut() {
                 z.during_navigation = true;
             }

@@ -25,7 +25,7 @@ use gins_gnss::outage::Window;
 use std::collections::VecDeque;
 
 /// One scored window.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct WindowScore {
     /// Start (s).
     pub start_s: f64,
@@ -57,7 +57,7 @@ pub struct WindowScore {
 pub const AFTER_WINDOW_S: f64 = 10.0;
 
 /// The [`AFTER_WINDOW_S`] after a window, once GNSS is back.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct AfterWindow {
     /// Max horizontal error over its reference epochs (m).
     pub max_horizontal_m: f64,
@@ -126,6 +126,19 @@ impl AfterAcc {
     }
 }
 
+/// A reference epoch inside a window, as scored ([`Scorer::take_scored`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ScoredEpoch {
+    /// Its time (s).
+    pub t_s: f64,
+    /// The window's index.
+    pub window: usize,
+    /// Horizontal error (m).
+    pub error_m: f64,
+    /// The error's σ: the solution's and the reference's (m).
+    pub sigma_m: f64,
+}
+
 /// One solution sample: time (s), IMU position and attitude, predicted horizontal σ.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SolutionSample {
@@ -152,6 +165,8 @@ pub struct Scorer {
     attitude_n_with: usize,
     previous: Option<SolutionSample>,
     last_error_m: f64,
+    /// The epochs scored inside windows since the last [`Scorer::take_scored`], when kept.
+    scored: Option<Vec<ScoredEpoch>>,
 }
 
 impl Scorer {
@@ -168,7 +183,26 @@ impl Scorer {
             attitude_n_with: 0,
             previous: None,
             last_error_m: f64::NAN,
+            scored: None,
         }
+    }
+
+    /// Keep each epoch scored inside a window for [`Self::take_scored`] (a live experiment
+    /// reports them one by one).
+    pub fn keeping_scored(mut self) -> Self {
+        self.scored = Some(Vec::new());
+        self
+    }
+
+    /// The epochs scored inside windows since the last call (none unless
+    /// [`Self::keeping_scored`]).
+    pub fn take_scored(&mut self) -> Vec<ScoredEpoch> {
+        self.scored.as_mut().map(std::mem::take).unwrap_or_default()
+    }
+
+    /// The time of the latest solution sample (s; −∞ before any).
+    pub fn solution_t_s(&self) -> f64 {
+        self.previous.map_or(f64::NEG_INFINITY, |p| p.t_s)
     }
 
     /// A reference epoch, pushed before the first solution sample after it.
@@ -248,6 +282,9 @@ impl Scorer {
                     a.sum_sq += e * e;
                     a.n += 1;
                     a.sigma_end = sigma;
+                    if let Some(log) = &mut self.scored {
+                        log.push(ScoredEpoch { t_s: r.t_s, window: i, error_m: e, sigma_m: sigma_e });
+                    }
                 }
                 None if aided => {
                     self.sq_with += e * e;

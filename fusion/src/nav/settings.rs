@@ -59,7 +59,9 @@ impl NavigatorConfig {
                 max_accel_m_per_s2: 0.3,
                 max_nav_accel_m_per_s2: 0.3,
                 every: 10,
-                during_navigation: false,
+                // A car stops at junctions, a walker anywhere; an aircraft's stillness is
+                // on the ground before it navigates.
+                during_navigation: matches!(vehicle, Vehicle::Ground),
             }),
             nhc_sigma_m_per_s: matches!(vehicle, Vehicle::Ground).then_some(0.1),
             nhc_every: 10,
