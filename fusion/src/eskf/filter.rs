@@ -343,17 +343,22 @@ impl ErrorStateFilter {
         let q = n.nav.q_nb.quaternion();
         // It runs at every sample, so one sum stands for "every value finite": a NaN or an
         // infinity anywhere makes it non-finite (and finite values this large are no state).
+        // Plain sums: nalgebra's generic `sum()` and iterators cost several times as much,
+        // at every sample (measured with callgrind).
+        let s3 = |v: &Vec3| v.x + v.y + v.z;
+        let s4 = |q: &nalgebra::Vector4<f64>| q.x + q.y + q.z + q.w;
         let p = &n.nav.position;
-        let values = p.lat_rad + p.lon_rad + p.h_m + n.nav.v_eb_n.sum() + q.coords.sum();
+        let values = p.lat_rad + p.lon_rad + p.h_m + s3(&n.nav.v_eb_n) + s4(&q.coords);
         let (mg, ma) = (&n.gyro_misalignment, &n.accel_misalignment);
-        let sensor = n.gyro_bias_rad_per_s.sum() + n.accel_bias_m_per_s2.sum() + n.gyro_scale.sum() + n.accel_scale.sum() + mg.upper.sum() + mg.lower.sum() + ma.upper.sum() + ma.lower.sum();
+        let sensor = s3(&n.gyro_bias_rad_per_s) + s3(&n.accel_bias_m_per_s2) + s3(&n.gyro_scale) + s3(&n.accel_scale) + s3(&mg.upper) + s3(&mg.lower) + s3(&ma.upper) + s3(&ma.lower);
         let i = &n.installation;
-        let installation = i.gnss_bias_n_m.sum() + i.q_bv.coords.sum() + i.motion_rad.sum() + i.nhc_point_b_m.sum() + i.gnss_time_offset_s;
-        let pending = r.pending_dt_s + r.pending_dtheta.sum() + r.pending_dv.sum() + r.omega_ib_b.sum() + r.f_ib_b.sum() + r.a_n.sum();
-        let diagonal = self.p.diagonal();
-        let attitude = (ATT.start..ATT.end).map(|i| diagonal[i]).fold(0.0, f64::max);
+        let installation = s3(&i.gnss_bias_n_m) + s4(&i.q_bv.coords) + s3(&i.motion_rad) + s3(&i.nhc_point_b_m) + i.gnss_time_offset_s;
+        let pending = r.pending_dt_s + s3(&r.pending_dtheta) + s3(&r.pending_dv) + s3(&r.omega_ib_b) + s3(&r.f_ib_b) + s3(&r.a_n);
+        let p = self.p.as_slice();
+        let variances: f64 = p.iter().step_by(N + 1).sum();
+        let attitude = ATT.map(|i| p[i * (N + 1)]).fold(0.0, f64::max);
         // P's diagonal is not negative by construction (`symmetrize` after every change).
-        (values + sensor + installation + pending + diagonal.sum()).is_finite() && (q.norm_squared() - 1.0).abs() < 2e-6 && attitude <= std::f64::consts::PI.powi(2)
+        (values + sensor + installation + pending + variances).is_finite() && (q.norm_squared() - 1.0).abs() < 2e-6 && attitude <= std::f64::consts::PI.powi(2)
     }
 
     /// The process model in use.

@@ -11,9 +11,11 @@ use crate::imu::ImuSample;
 use std::collections::VecDeque;
 
 /// Every this many IMU samples the history keeps a full snapshot (a rewind restores the last
-/// one before the fix and replays at most this many samples more): copying the covariance at
-/// every sample would cost more than the filter itself.
-pub(super) const SNAPSHOT_EVERY: u64 = 8;
+/// one before the fix and replays at most this many samples more). A snapshot copies the whole
+/// navigator state; at every 8th sample the copies were a tenth of a replay's instructions
+/// (callgrind, the drive), at every 32nd a fortieth, and a delayed fix replays at most 32
+/// samples more (0.03–0.3 s of IMU).
+pub(super) const SNAPSHOT_EVERY: u64 = 32;
 
 /// One input event, as kept for replays.
 #[derive(Debug, Clone, Copy, PartialEq)]
