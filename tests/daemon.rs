@@ -1067,9 +1067,11 @@ speed = "max"
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn a_live_outage_schedule_is_withheld_and_scored_as_the_replay_scores_it() {
     let port = free_tcp_port();
-    let schedule = "periodic:start=243323,every=90,for=30,until=243806";
+    // From the second window on: the subscriber is up well before the first (3 s of wall time
+    // at × 50).
+    let schedule = "periodic:start=243413,every=90,for=30,until=243806";
     let navigator = format!("{DRIVE_UNTUNED}covariance_every = 10\n");
-    let body = format!("{}\n[outages]\nschedule = \"{schedule}\"\nclock = \"gnss\"\n", drive_replay(&navigator, "imu_clock = \"sensor_grid\"\nspeed = \"max\"\n"));
+    let body = format!("{}\n[outages]\nschedule = \"{schedule}\"\nclock = \"gnss\"\n", drive_replay(&navigator, "imu_clock = \"sensor_grid\"\nspeed = 50.0\n"));
     let cfg = config_at("live-outages", &listening(port), &body, 20.0);
     let keys = Keys::new("gins/live-outages");
     let records: Arc<Mutex<Vec<serde_json::Value>>> = Arc::default();
@@ -1079,8 +1081,8 @@ async fn a_live_outage_schedule_is_withheld_and_scored_as_the_replay_scores_it()
     let summary = handle.await.unwrap().unwrap();
     drop(stop);
     let live = summary.final_status.outages.expect("the experiment is in the status");
-    assert_eq!(live.windows.len(), 6, "{live:?}");
-    assert!(live.withheld > 6 * 100, "{live:?}");
+    assert_eq!(live.windows.len(), 5, "{live:?}");
+    assert!(live.withheld > 5 * 100, "{live:?}");
     assert_eq!(summary.final_status.refused.get("gnss withheld (outage schedule)").copied(), Some(live.withheld));
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_gins"))
         .current_dir(env!("CARGO_MANIFEST_DIR"))
@@ -1090,7 +1092,7 @@ async fn a_live_outage_schedule_is_withheld_and_scored_as_the_replay_scores_it()
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let replay: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let windows = replay["outages"][0]["windows"].as_array().unwrap();
-    assert_eq!(windows.len(), 6);
+    assert_eq!(windows.len(), 5);
     for (l, r) in live.windows.iter().zip(windows) {
         let f = |k: &str| r[k].as_f64().unwrap();
         println!("window {}: live max {:.3} m (error/σ {:.3}, {} fixes), replay {:.3} m ({:.3}, {})", l.start_s, l.max_horizontal_m, l.max_normalized_horizontal, l.epochs, f("max_horizontal_m"), f("max_normalized_horizontal"), r["epochs"]);
@@ -1106,7 +1108,7 @@ async fn a_live_outage_schedule_is_withheld_and_scored_as_the_replay_scores_it()
     let records = records.lock().unwrap();
     let fixes = records.iter().filter(|m| m["kind"] == "fix").count() as u64;
     let summaries: Vec<_> = records.iter().filter(|m| m["kind"] == "window").collect();
-    assert_eq!(summaries.len(), 6);
+    assert_eq!(summaries.len(), 5);
     assert_eq!(fixes, live.windows.iter().map(|w| w.epochs as u64).sum::<u64>());
     assert!(records.iter().all(|m| m["schema"] == "gins.outage/1"));
 }
