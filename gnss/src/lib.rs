@@ -24,6 +24,7 @@
 
 pub mod reader;
 pub mod fix;
+pub mod geoid;
 pub mod nmea;
 pub mod outage;
 pub mod rtklib;

@@ -80,6 +80,19 @@ pub struct DaemonConfig {
     /// (`crate::daemon::outages`).
     #[serde(default)]
     pub outages: Option<crate::daemon::outages::OutageSettings>,
+    /// Outputs in other systems' formats (`crate::daemon::output`): MAVLink, ROS 2.
+    #[serde(default, rename = "output")]
+    pub outputs: Vec<crate::daemon::output::OutputConfig>,
+    /// Where this configuration came from, for errors found after parsing.
+    #[serde(skip, default = "embedded")]
+    pub origin: Origin,
+    /// The line of each `[[output]]`'s `kind`, in order.
+    #[serde(skip)]
+    pub output_lines: Vec<usize>,
+}
+
+fn embedded() -> Origin {
+    Origin::Embedded("configuration")
 }
 
 /// Zenoh session settings. Without `config_file` the defaults are peer mode, listening on
@@ -312,9 +325,16 @@ impl DaemonConfig {
         self.zenoh.prefix.clone().unwrap_or_else(|| format!("gins/{}", self.name))
     }
 
+    /// The line of output `k`'s `kind`, when it was found.
+    pub fn output_line(&self, k: usize) -> Option<usize> {
+        self.output_lines.get(k).copied()
+    }
+
     /// Parse and check a configuration text.
     pub fn parse(text: &str, origin: &Origin) -> Result<Self, ConfigError> {
-        let c: DaemonConfig = parse_toml(text, origin)?;
+        let mut c: DaemonConfig = parse_toml(text, origin)?;
+        c.origin = origin.clone();
+        c.output_lines = crate::daemon::output::output_lines(text);
         let invalid = |message: String| ConfigError::Invalid { origin: origin.clone(), line: None, message };
         if c.name.is_empty() || c.name.contains(['/', '*', '$', '?', '#']) {
             return Err(invalid(format!("name {:?}: must be non-empty, without / * $ ? #", c.name)));
@@ -332,6 +352,12 @@ impl DaemonConfig {
             if let SourceConfig::Mavlink(m) = source {
                 m.validate().map_err(|e| invalid(format!("mavlink source: {e}")))?;
             }
+        }
+        if c.outputs.len() > 64 {
+            return Err(invalid(format!("{} [[output]]s: at most 64", c.outputs.len())));
+        }
+        for (k, o) in c.outputs.iter().enumerate() {
+            o.validate().map_err(|e| ConfigError::Invalid { origin: origin.clone(), line: c.output_line(k), message: format!("output {}: {e}", o.label()) })?;
         }
         Ok(c)
     }

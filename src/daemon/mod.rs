@@ -25,6 +25,7 @@ pub mod config;
 pub mod input;
 pub mod messages;
 pub mod outages;
+pub mod output;
 pub mod publisher;
 pub mod solver;
 pub mod source;
@@ -81,7 +82,25 @@ enum Prepared {
     Mavlink(tokio::net::UdpSocket, source::mavlink::MavlinkConfig),
 }
 
-async fn prepare(s: &SourceConfig, catalog: &Catalog) -> anyhow::Result<Prepared> {
+/// An output resolved before anything starts (a MAVLink link opened); ROS 2 publishers are
+/// declared once the session is open.
+enum PreparedOutput {
+    Mavlink(output::mavlink::MavlinkOutput, output::mavlink::Link),
+    Ros2(output::ros2::Ros2Output),
+}
+
+async fn prepare_output(config: &DaemonConfig, k: usize) -> Result<PreparedOutput, crate::config::ConfigError> {
+    let o = &config.outputs[k];
+    Ok(match o {
+        output::OutputConfig::Mavlink(m) => {
+            let link = output::mavlink::Link::open(&m.target).await.map_err(|e| output::output_error(&config.origin, config.output_line(k), &o.label(), "target", e))?;
+            PreparedOutput::Mavlink(m.clone(), link)
+        }
+        output::OutputConfig::Ros2(r) => PreparedOutput::Ros2(r.clone()),
+    })
+}
+
+async fn prepare(s: &SourceConfig, catalog: &Catalog, own_senders: &[(u8, u8)]) -> anyhow::Result<Prepared> {
     Ok(match s {
         SourceConfig::Sim { scenario, sensor, gnss_rate_hz, outages, latency_s, seed, start_s, speed } => {
             Prepared::Sim(Box::new(source::sim::SimSource::new(scenario, catalog.resolve(sensor)?, *gnss_rate_hz, outages.as_deref(), *latency_s, *seed, *start_s, *speed)?))
@@ -97,8 +116,10 @@ async fn prepare(s: &SourceConfig, catalog: &Catalog) -> anyhow::Result<Prepared
         }
         SourceConfig::Zenoh { max_payload_bytes } => Prepared::Zenoh(*max_payload_bytes),
         SourceConfig::Mavlink(m) => {
+            let mut m = m.clone();
+            m.ignore_senders = own_senders.to_vec();
             let socket = tokio::net::UdpSocket::bind(&m.bind).await.with_context(|| format!("mavlink: cannot bind UDP {}", m.bind))?;
-            Prepared::Mavlink(socket, m.clone())
+            Prepared::Mavlink(socket, m)
         }
     })
 }
@@ -158,9 +179,17 @@ pub async fn run(config: DaemonConfig, shutdown: impl Future<Output = ()>) -> an
     // Everything that can fail on configuration fails here, before the bus is touched.
     let catalog = load_catalog(config.catalog.as_deref())?;
     let nav_config = navigator_config(&config, &catalog)?;
+    let own_senders: Vec<(u8, u8)> = config.outputs.iter().filter_map(|o| match o {
+        output::OutputConfig::Mavlink(m) => Some((m.sysid, m.compid)),
+        output::OutputConfig::Ros2(_) => None,
+    }).collect();
     let mut prepared = Vec::new();
     for s in &config.sources {
-        prepared.push((s.label(), prepare(s, &catalog).await.with_context(|| format!("source {}", s.label()))?));
+        prepared.push((s.label(), prepare(s, &catalog, &own_senders).await.with_context(|| format!("source {}", s.label()))?));
+    }
+    let mut prepared_outputs = Vec::new();
+    for k in 0..config.outputs.len() {
+        prepared_outputs.push(prepare_output(&config, k).await?);
     }
     let session = bus::open(&config.zenoh).await?;
     let zerr = |what: &'static str| move |e: zenoh::Error| anyhow!("zenoh: cannot declare the {what}: {e}");
@@ -180,6 +209,23 @@ pub async fn run(config: DaemonConfig, shutdown: impl Future<Output = ()>) -> an
         .await
         .map_err(zerr("queryable"))?;
     let publisher = tokio::spawn(Outlets::declare(&session, &keys).await?.run(mailbox.clone()));
+    // The outputs, each a task fed by its slot (latest wins).
+    let mut slots: Vec<Arc<output::Slot>> = Vec::new();
+    let mut output_tasks = JoinSet::new();
+    for (o, p) in config.outputs.iter().zip(prepared_outputs) {
+        let slot = output::Slot::new(output::OutputCounters::new(o.label()));
+        slots.push(slot.clone());
+        match p {
+            PreparedOutput::Mavlink(m, link) => {
+                output_tasks.spawn(output::mavlink::run(m, link, slot));
+            }
+            PreparedOutput::Ros2(r) => {
+                let publishers = output::ros2::Ros2Publishers::declare(&session, &r).await?;
+                output_tasks.spawn(output::ros2::run(r, publishers, slot));
+            }
+        }
+        tracing::info!(output = %o.label(), rate_hz = o.rate_hz(), "output started");
+    }
 
     let (tx, mut rx) = mpsc::channel::<Input>(config.queues.input);
     let cancel = CancellationToken::new();
@@ -216,7 +262,8 @@ pub async fn run(config: DaemonConfig, shutdown: impl Future<Output = ()>) -> an
     // Every source as fast as the solver takes it: no real time to keep, so nothing is dropped
     // on the way out either (the solver waits for the publisher).
     let lossless = config.sources.iter().all(|s| s.speed() == Some(config::Speed::Max));
-    let mut solver = Solver::new(nav_config, config.publish.state_rate_hz, config.publish.innovations);
+    let rates: Vec<f64> = config.outputs.iter().map(output::OutputConfig::rate_hz).collect();
+    let mut solver = Solver::new(nav_config, config.publish.state_rate_hz, config.publish.innovations).with_outputs(&rates);
     if let Some(o) = &config.outages {
         solver = solver.with_outages(outages::LiveOutages::new(o, nav_config.lever_arm_b_m).context("[outages] schedule")?);
     }
@@ -247,6 +294,7 @@ pub async fn run(config: DaemonConfig, shutdown: impl Future<Output = ()>) -> an
             installation: solver.installation(),
             forecast_variance_ratio: solver.forecast_variance_ratio(),
             outages: solver.outages().map(|(windows, withheld)| messages::OutageStatus { withheld, windows: windows.to_vec() }),
+            outputs: slots.iter().map(|s| s.counters().snapshot()).collect(),
         }
     };
     // A state from the first moment, before any input: `waiting`, no solution yet; the
@@ -284,6 +332,15 @@ pub async fn run(config: DaemonConfig, shutdown: impl Future<Output = ()>) -> an
                         Output::State(s) => post(&mailbox, Which::State, s),
                         Output::Innovation(i) => post(&mailbox, Which::Innovation, i),
                         Output::Outage(m) => post(&mailbox, Which::Outage, m),
+                        Output::Fused(f, due) => {
+                            for (k, slot) in slots.iter().enumerate().filter(|(k, _)| due & (1 << k) != 0) {
+                                if lossless {
+                                    slot.room().await;
+                                }
+                                debug_assert!(k < 64);
+                                slot.offer(f.clone());
+                            }
+                        }
                     }
                 }
                 if config.duration_s.is_some_and(|d| solver.elapsed_s() >= d) {
@@ -326,6 +383,14 @@ pub async fn run(config: DaemonConfig, shutdown: impl Future<Output = ()>) -> an
     mailbox.close();
     if let Err(e) = publisher.await {
         tracing::error!(error = %e, "publisher task failed");
+    }
+    for slot in &slots {
+        slot.close();
+    }
+    while let Some(ended) = output_tasks.join_next().await {
+        if let Err(e) = ended {
+            tracing::error!(error = %e, "output task failed");
+        }
     }
     let (not_published, failed) = mailbox.counts();
     if failed > 0 || not_published != NotPublished::default() {

@@ -4,6 +4,7 @@
 
 use super::input::Input;
 use super::outages::{LiveOutages, OutageMessage};
+use super::output::{Fused, GpsWeekTime, Schedule};
 use crate::eval::score::{SolutionSample, WindowScore};
 use gins_fusion::eskf::state::POS;
 use super::messages::{unix_now_s, Innovation, NoSolution, State, StateMessage, STATE_SCHEMA};
@@ -26,6 +27,8 @@ pub enum Output {
     Innovation(Innovation),
     /// A withheld fix or a window of the live outage experiment, for `outage`.
     Outage(OutageMessage),
+    /// A sample for the `[[output]]`s due now (bit k: output k).
+    Fused(std::sync::Arc<Fused>, u64),
 }
 
 /// The solver (module docs).
@@ -50,6 +53,12 @@ pub struct Solver {
     outages: Option<LiveOutages>,
     /// The fixes' quality checks, for the fixes the experiment scores against.
     gnss_quality: gins_fusion::nav::aid::gnss::GnssControlConfig,
+    /// Each `[[output]]`'s rate.
+    output_schedules: Vec<Schedule>,
+    /// The GPS week of the latest fix that carried one, and that fix's time of week.
+    gps_week: Option<(u32, f64)>,
+    /// Satellites in the latest fix that said.
+    satellites: Option<u8>,
 }
 
 fn imu_reason(e: &InputError) -> &'static str {
@@ -82,6 +91,73 @@ impl Solver {
             rescales_logged: 0,
             outages: None,
             gnss_quality: config.gnss,
+            output_schedules: Vec::new(),
+            gps_week: None,
+            satellites: None,
+        }
+    }
+
+    /// Take a [`Fused`] sample for outputs at these rates (Hz of input time; at most 64).
+    pub fn with_outputs(mut self, rates_hz: &[f64]) -> Self {
+        self.output_schedules = rates_hz.iter().map(|r| Schedule::new(*r)).collect();
+        self
+    }
+
+    /// GPS time at `t_s` from the latest fix's week (a time of week that passed the end of
+    /// the week belongs to the next; one from before its start, to the one before).
+    fn gps_time(&self, t_s: f64) -> Option<GpsWeekTime> {
+        let (week, fix_tow_s) = self.gps_week?;
+        let week_s = gins_gnss::time::SECONDS_PER_WEEK;
+        let turns = ((t_s - fix_tow_s) / week_s).round();
+        let tow = t_s - turns * week_s;
+        let (week, tow) = if tow >= week_s { (week + 1, tow - week_s) } else if tow < 0.0 { (week.checked_sub(1)?, tow + week_s) } else { (week, tow) };
+        Some(GpsWeekTime { week, tow_s: tow })
+    }
+
+    /// The sample the outputs encode, when there is a solution (`crate::daemon::output`).
+    fn fused(&self) -> Option<Fused> {
+        use gins_fusion::eskf::state::{ATT, BG, VEL};
+        let filter = self.nav.filter()?;
+        let p = filter.covariance();
+        let block = |a: std::ops::Range<usize>, b: std::ops::Range<usize>| -> gins_fusion::Mat3 { p.fixed_view::<3, 3>(a.start, b.start).into_owned() };
+        let n = &filter.nominal().nav;
+        let c = self.nav.counters();
+        Some(Fused {
+            t_s: n.t_s,
+            gps_time: self.gps_time(n.t_s),
+            mode: self.nav.mode(),
+            position: n.position,
+            height_datum: self.height_datum,
+            v_eb_n: n.v_eb_n,
+            q_nb: n.q_nb,
+            omega_ib_b: filter.omega_ib_b(),
+            p_pos_n: block(POS, POS),
+            p_vel_n: block(VEL, VEL),
+            p_att_n: filter.attitude_covariance_n(),
+            p_pos_att_n: block(POS, ATT),
+            p_gyro_bias_b: block(BG, BG),
+            resets: c.resets + c.imu_gaps_realigned + c.yaw_realignments,
+            satellites: self.satellites,
+            gnss_age_s: self.gnss_age_s(),
+        })
+    }
+
+    /// Offer a sample to the outputs due at `t_s`.
+    fn offer_outputs(&mut self, t_s: f64, out: &mut impl FnMut(Output)) {
+        if self.output_schedules.is_empty() || self.nav.solution().is_none() {
+            return;
+        }
+        let due = self.output_schedules.iter_mut().enumerate().fold(0u64, |m, (k, s)| if s.due(t_s) { m | (1 << k) } else { m });
+        if due == 0 {
+            return;
+        }
+        match self.fused() {
+            Some(f) if f.is_finite() => out(Output::Fused(std::sync::Arc::new(f), due)),
+            Some(_) => {
+                tracing::error!(t_s, "output sample with a non-finite number withheld");
+                self.non_finite_withheld += 1;
+            }
+            None => {}
         }
     }
 
@@ -140,6 +216,7 @@ impl Solver {
                     self.first_t_s.get_or_insert(s.t_s);
                     self.last_t_s = Some(s.t_s);
                     self.score_outages(&mut out);
+                    self.offer_outputs(s.t_s, &mut out);
                 }
                 if !self.white_noise_logged {
                     if let Some(w) = self.white_noise() {
@@ -164,6 +241,12 @@ impl Solver {
             }
             Input::Gnss(f) => {
                 self.height_datum = f.height_datum;
+                if let Some(week) = f.week {
+                    self.gps_week = Some((week, f.t_s));
+                }
+                if f.satellites.is_some() {
+                    self.satellites = f.satellites;
+                }
                 if let Some(o) = self.outages.as_mut() {
                     let reference = gins_fusion::nav::aid::gnss::check_quality(f, &self.gnss_quality).is_ok();
                     if o.withholds(f, reference) {

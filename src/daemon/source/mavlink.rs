@@ -12,7 +12,8 @@
 //!   `v_acc`, `vel_acc` when present (HDOP × the user-range error of its fix type only
 //!   without them) and `alt_ellipsoid` when present (else MSL height, plus
 //!   `geoid_separation_m` when configured, and the fix says which datum); or GPS_INPUT.
-//! - Only messages of the configured `sysid`/`compid` are used, when set.
+//! - Only messages of the configured `sysid`/`compid` are used, when set; never those of the
+//!   daemon's own MAVLink outputs (counted), so its output cannot come back as input.
 //!
 //! Time base ([`GnssTime`]): the IMU messages are stamped on the autopilot's boot clock. PX4
 //! stamps GPS_RAW_INT on the same clock at reception (a latency to take off); ArduPilot stamps
@@ -125,6 +126,10 @@ pub struct MavlinkConfig {
     /// Geoid height N (m) added to the MSL altitude of a fix without `alt_ellipsoid` (when
     /// not given, such fixes' heights stay MSL and say so).
     pub geoid_separation_m: Option<f64>,
+    /// Senders (sysid, compid) whose messages are never used: this daemon's own MAVLink
+    /// outputs, so what it sends never comes back as input (set from `[[output]]`).
+    #[serde(skip)]
+    pub ignore_senders: Vec<(u8, u8)>,
 }
 
 impl MavlinkConfig {
@@ -188,6 +193,9 @@ fn scaled(x: i16, y: i16, z: i16, k: f64) -> Vec3 {
     Vec3::new(f64::from(x) * k, f64::from(y) * k, f64::from(z) * k)
 }
 
+/// The counter of messages from this daemon's own MAVLink outputs.
+pub const OWN_OUTPUT: &str = "mavlink message from this daemon's own output (ignored)";
+
 const NOT_SELECTED: &str = "mavlink imu message not the configured one";
 
 impl MavlinkDecoder {
@@ -232,6 +240,9 @@ impl MavlinkDecoder {
 
     /// One message from `sysid`/`compid`.
     pub fn message(&mut self, header: &mavlink::MavHeader, msg: &MavMessage) -> Decoded {
+        if self.config.ignore_senders.iter().any(|&(s, c)| u32::from(s) == header.system_id && c == header.component_id) {
+            return Decoded::Refused(OWN_OUTPUT);
+        }
         if self.config.sysid.is_some_and(|s| s != header.system_id) || self.config.compid.is_some_and(|c| c != header.component_id) {
             return Decoded::Refused("mavlink other system or component");
         }
