@@ -1112,3 +1112,298 @@ async fn a_live_outage_schedule_is_withheld_and_scored_as_the_replay_scores_it()
     assert_eq!(fixes, live.windows.iter().map(|w| w.epochs as u64).sum::<u64>());
     assert!(records.iter().all(|m| m["schema"] == "gins.outage/1"));
 }
+
+/// A Python client (examples/) started before the daemon: the process, once it printed its
+/// first line (it is listening or subscribed).
+struct PythonClient {
+    child: std::process::Child,
+    lines: std::sync::mpsc::Receiver<String>,
+}
+
+impl PythonClient {
+    fn start(script: &str, args: &[String]) -> Self {
+        let path = format!("{}/examples/{script}", env!("CARGO_MANIFEST_DIR"));
+        let mut child = std::process::Command::new(python3())
+            .arg(&path)
+            .args(args)
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::inherit())
+            .spawn()
+            .expect("the python3 of .venv/ (tests/python-clients.sh) runs");
+        let stdout = child.stdout.take().unwrap();
+        let (tx, lines) = std::sync::mpsc::channel();
+        std::thread::spawn(move || {
+            use std::io::BufRead;
+            for line in std::io::BufReader::new(stdout).lines().map_while(Result::ok) {
+                if tx.send(line).is_err() {
+                    break;
+                }
+            }
+        });
+        let first = lines.recv_timeout(Duration::from_secs(30)).unwrap_or_else(|_| panic!("{script} did not start"));
+        assert!(first.starts_with('{'), "{script}: {first}");
+        Self { child, lines }
+    }
+
+    /// Every line after the first, once the process has ended on its own; its exit status.
+    fn finish(mut self) -> (std::process::ExitStatus, Vec<serde_json::Value>) {
+        let status = self.child.wait().unwrap();
+        let lines = self.lines.try_iter().map(|l| serde_json::from_str(&l).unwrap_or_else(|e| panic!("{e}: {l}"))).collect();
+        (status, lines)
+    }
+}
+
+/// The state at `t_s` (within 2 µs) among states sorted by time.
+fn state_at(states: &[State], t_s: f64) -> Option<&State> {
+    let i = states.partition_point(|s| s.t_s < t_s - 2e-6);
+    states.get(i).filter(|s| (s.t_s - t_s).abs() < 2e-6)
+}
+
+/// GPS time of week from a MAVLink `time_usec` in Unix time (GPS − UTC = 18 s in 2025).
+fn tow_of_unix_usec(time_usec: u64, week: u64) -> f64 {
+    let gps_epoch_usec = (315_964_800 - 18 + week as i64 * 604_800) * 1_000_000;
+    (time_usec as i64 - gps_epoch_usec) as f64 * 1e-6
+}
+
+fn field(m: &serde_json::Value, k: &str) -> f64 {
+    m[k].as_f64().unwrap_or_else(|| panic!("{k} in {m}"))
+}
+
+/// The recorded drive through the daemon with a 60 s outage, to two MAVLink outputs received
+/// by pymavlink (examples/mavlink_listen.py), as ArduPilot and PX4 would receive them:
+/// - GPS_INPUT at 5 Hz: each position within 1 cm of gins's own state at the same time, the
+///   accuracies its σ, the altitude MSL by EGM96, the GPS week and time of week right, the
+///   fix type leaving 3D in the outage once σ_h passes the threshold and back after it;
+/// - ODOMETRY at 30 Hz in MAV_FRAME_LOCAL_FRD from the first sample, its quaternion, body
+///   velocity and covariance diagonal those of the state, its origin sent;
+/// - both at their rates within 5 % of input time, from gins's sysid/compid.
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn an_autopilot_receives_gps_input_and_odometry_that_match_the_state() {
+    let (port, gps_port, odom_port) = (free_tcp_port(), free_udp_port(), free_udp_port());
+    let window = (243_500.0, 243_560.0);
+    let listen = |udp: u16| PythonClient::start("mavlink_listen.py", &[format!("--listen=127.0.0.1:{udp}"), "--idle=4".into(), "--timeout=90".into()]);
+    let (gps_client, odom_client) = (listen(gps_port), listen(odom_port));
+    let outputs = format!(
+        "[outages]\nschedule = \"windows:{}+{}\"\nclock = \"gnss\"\n\
+         [[output]]\nkind = \"mavlink\"\nmessage = \"gps_input\"\ntarget = \"udp:127.0.0.1:{gps_port}\"\nfix_3d_below_m = 0.5\nfix_2d_below_m = 2.0\n\
+         [[output]]\nkind = \"mavlink\"\nmessage = \"odometry\"\ntarget = \"udp:127.0.0.1:{odom_port}\"\nsysid = 1\ncompid = 197\n",
+        window.0,
+        window.1 - window.0
+    );
+    let body = format!("{}\n{outputs}", drive_replay(DRIVE_UNTUNED, "speed = 25.0\n"));
+    let cfg = config_at("to-autopilot", &listening(port), &body, 1000.0);
+    let (summary, mut states) = run_collecting_states(cfg, port).await;
+    states.sort_by(|a, b| a.t_s.total_cmp(&b.t_s));
+    let outputs = &summary.final_status.outputs;
+    assert_eq!(outputs.len(), 2, "{outputs:?}");
+    // Latest wins: at 25 × real time an output task may be behind now and then; what it
+    // skipped is counted.
+    assert!(outputs.iter().all(|o| o.failed == 0 && o.superseded * 100 < o.sent), "{outputs:?}");
+    let (status, gps) = gps_client.finish();
+    assert!(status.success());
+    let (status, odom_all) = odom_client.finish();
+    assert!(status.success());
+
+    // GPS_INPUT.
+    assert!(gps.iter().all(|m| m["mavpackettype"] == "GPS_INPUT" && m["sysid"] == 1 && m["compid"] == 191));
+    assert!(gps.len() as u64 >= outputs[0].sent * 95 / 100, "{} of {} received", gps.len(), outputs[0].sent);
+    let tows: Vec<f64> = gps.iter().map(|m| tow_of_unix_usec(m["time_usec"].as_u64().unwrap(), m["time_week"].as_u64().unwrap())).collect();
+    let mut matched = 0;
+    for (m, &tow) in gps.iter().zip(&tows) {
+        assert_eq!(m["time_week"], 2374, "{m}");
+        assert!((field(m, "time_week_ms") * 1e-3 - tow).abs() < 6e-4, "week-ms {m}, tow {tow}");
+        let sigma_h = fixture_sigma_h(m);
+        let fix = m["fix_type"].as_u64().unwrap();
+        assert_eq!(fix, if sigma_h < 0.5 { 3 } else if sigma_h < 2.0 { 2 } else { 1 }, "{m}");
+        let Some(s) = state_at(&states, tow) else { continue };
+        matched += 1;
+        let n = gins_gnss::geoid::egm96_undulation_m(s.lat_deg, s.lon_deg);
+        let sent = Geodetic::from_deg(field(m, "lat") * 1e-7, field(m, "lon") * 1e-7, field(m, "alt") + n);
+        let e = curvilinear_difference_n(&sent, &Geodetic::from_deg(s.lat_deg, s.lon_deg, s.h_m));
+        assert!(e.xy().norm() < 0.01 && e.z.abs() < 0.01, "GPS_INPUT at {tow} is {e:?} m from the state: {m} against {s:?}, N {n}");
+        assert!((sigma_h / s.sigma_pos_n_m[0].hypot(s.sigma_pos_n_m[1]) - 1.0).abs() < 1e-5, "{m} against {s:?}");
+        assert!((field(m, "vert_accuracy") / s.sigma_pos_n_m[2] - 1.0).abs() < 1e-5);
+        let sigma_v = s.sigma_vel_n_m_per_s.iter().map(|v| v * v).sum::<f64>().sqrt();
+        assert!((field(m, "speed_accuracy") / sigma_v - 1.0).abs() < 1e-5);
+        for (k, v) in ["vn", "ve", "vd"].iter().zip(s.v_n_m_per_s) {
+            assert!((field(m, k) - v).abs() < 1e-4, "{k}: {m} against {s:?}");
+        }
+    }
+    assert!(matched * 10 >= gps.len() * 9, "{matched} of {} GPS_INPUT matched to a state", gps.len());
+    let fix_in = |a: f64, b: f64| -> Vec<u64> { gps.iter().zip(&tows).filter(|(_, &t)| t >= a && t < b).map(|(m, _)| m["fix_type"].as_u64().unwrap()).collect() };
+    assert!(fix_in(window.0 - 50.0, window.0).iter().all(|&f| f == 3), "3D before the outage");
+    assert!(fix_in(window.0, window.1).iter().any(|&f| f < 3), "σ_h passes 0.5 m within 60 s of coasting");
+    let after = fix_in(window.1 + 10.0, window.1 + 40.0);
+    assert!(!after.is_empty() && after.iter().all(|&f| f == 3), "3D again after it: {after:?}");
+    check_rate(&tows, 5.0, "GPS_INPUT");
+
+    // ODOMETRY and its origin.
+    let origin_msgs: Vec<&serde_json::Value> = odom_all.iter().filter(|m| m["mavpackettype"] == "SET_GPS_GLOBAL_ORIGIN").collect();
+    let odom: Vec<&serde_json::Value> = odom_all.iter().filter(|m| m["mavpackettype"] == "ODOMETRY").collect();
+    assert!(!origin_msgs.is_empty() && odom.len() > 1000, "{} origins, {} odometry", origin_msgs.len(), odom.len());
+    assert!(odom_all.iter().all(|m| m["sysid"] == 1 && m["compid"] == 197));
+    let week = 2374;
+    let otows: Vec<f64> = odom.iter().map(|m| tow_of_unix_usec(m["time_usec"].as_u64().unwrap(), week)).collect();
+    let first = state_at(&states, otows[0]).expect("the first ODOMETRY's state");
+    assert!(field(odom[0], "x").abs() < 1e-6 && field(odom[0], "y").abs() < 1e-6, "the origin is the first sample");
+    let origin = Geodetic::from_deg(first.lat_deg, first.lon_deg, first.h_m);
+    let o = origin_msgs[0];
+    let n0 = gins_gnss::geoid::egm96_undulation_m(first.lat_deg, first.lon_deg);
+    assert!((field(o, "latitude") * 1e-7 - first.lat_deg).abs() < 0.6e-7 && (field(o, "longitude") * 1e-7 - first.lon_deg).abs() < 0.6e-7, "{o}");
+    assert!((field(o, "altitude") * 1e-3 - (first.h_m - n0)).abs() < 1e-3, "{o}: MSL altitude");
+    let mut matched = 0;
+    let mut resets = 0;
+    for (m, &tow) in odom.iter().zip(&otows) {
+        assert_eq!((m["frame_id"].as_u64(), m["child_frame_id"].as_u64(), m["estimator_type"].as_u64()), (Some(20), Some(12), Some(3)), "LOCAL_FRD, BODY_FRD, VIO");
+        let r = m["reset_counter"].as_u64().unwrap();
+        assert!(r >= resets, "the reset counter never goes back");
+        resets = r;
+        let Some(s) = state_at(&states, tow) else { continue };
+        matched += 1;
+        let p = gins_fusion::earth::ned_offset(&origin, &Geodetic::from_deg(s.lat_deg, s.lon_deg, s.h_m));
+        let sent = Vec3::new(field(m, "x"), field(m, "y"), field(m, "z"));
+        assert!((sent - p).norm() < 0.01, "ODOMETRY at {tow}: {sent:?} against {p:?}");
+        let q: Vec<f64> = m["q"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+        let q_sent = gins_fusion::Quat::from_quaternion(nalgebra::Quaternion::new(q[0], q[1], q[2], q[3]));
+        let q_state = gins_fusion::attitude::Euler::from_deg(s.yaw_deg, s.pitch_deg, s.roll_deg).to_q_nb();
+        assert!(q_sent.angle_to(&q_state) < 1e-5, "attitude at {tow}");
+        let v_n = q_state * Vec3::new(field(m, "vx"), field(m, "vy"), field(m, "vz"));
+        assert!((v_n - Vec3::from(s.v_n_m_per_s)).norm() < 1e-4, "velocity at {tow}");
+        let cov = m["pose_covariance"].as_array().unwrap();
+        for (k, i) in [(0, 0), (6, 1), (11, 2)] {
+            assert!((cov[k].as_f64().unwrap() / s.sigma_pos_n_m[i].powi(2) - 1.0).abs() < 1e-4, "pose covariance {k}: {m}");
+        }
+    }
+    assert!(matched * 10 >= odom.len() * 9, "{matched} of {} ODOMETRY matched", odom.len());
+    check_rate(&otows, 30.0, "ODOMETRY");
+}
+
+/// GPS_INPUT's horizontal accuracy.
+fn fixture_sigma_h(m: &serde_json::Value) -> f64 {
+    field(m, "horiz_accuracy")
+}
+
+/// Messages at `rate_hz` of input time: the mean over the span within 5 %, and no two closer
+/// than the IMU interval allows below the period.
+fn check_rate(tows: &[f64], rate_hz: f64, what: &str) {
+    let span = tows.last().unwrap() - tows[0];
+    let mean = (tows.len() - 1) as f64 / span;
+    assert!((mean / rate_hz - 1.0).abs() < 0.05, "{what}: {mean:.3} Hz against {rate_hz}");
+    let min_gap = tows.windows(2).map(|w| w[1] - w[0]).fold(f64::INFINITY, f64::min);
+    assert!(min_gap > 1.0 / rate_hz - 0.011, "{what}: two messages {min_gap} s apart");
+}
+
+/// The ROS 2 output received by zenoh-python on `<domain>/gins/**` and decoded by rosbags
+/// (examples/ros2_listen.py), a CDR implementation with ROS 2 Jazzy's message definitions that
+/// gins did not write: the keys are rmw_zenoh's, with the type hashes rosbags computes; the
+/// node's and publishers' liveliness tokens are there while the daemon runs; every Odometry
+/// and NavSatFix decodes into the numbers of gins's own state at its stamp, in ENU/FLU.
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn a_ros2_subscriber_decodes_odometry_and_navsatfix_into_the_state() {
+    let port = free_tcp_port();
+    let body = format!("{SIM}\n[[output]]\nkind = \"ros2\"\ndomain_id = 7\nrate_hz = 10.0\n");
+    let cfg = config_at("ros2", &listening(port), &body, 1000.0);
+    let keys = Keys::new(&cfg.prefix());
+    let (stop, daemon) = start(cfg);
+    let session = connect_alive(port, &keys).await;
+    let states: Arc<Mutex<Vec<State>>> = Arc::default();
+    let _sub = session.declare_subscriber(&keys.state).callback(collect_solutions(&states)).await.unwrap();
+    wait_for_solution(&session, &keys).await;
+    let client = tokio::task::spawn_blocking(move || {
+        PythonClient::start("ros2_listen.py", &[format!("--connect=tcp/127.0.0.1:{port}"), "--domain=7".into(), "--topics=gins/**".into(), "--count=40".into(), "--timeout=60".into()]).finish()
+    });
+    let (status, lines) = client.await.unwrap();
+    // Give the last states a moment to arrive, then stop.
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    stop.send(()).unwrap();
+    let summary = daemon.await.unwrap().unwrap();
+    assert!(status.success());
+    let mut states = states.lock().unwrap().clone();
+    states.sort_by(|a, b| a.t_s.total_cmp(&b.t_s));
+    let output = &summary.final_status.outputs[0];
+    assert!(output.sent > 80 && output.failed == 0, "{output:?}");
+    let tokens: Vec<String> = lines.last().unwrap()["tokens"].as_array().unwrap().iter().map(|t| t.as_str().unwrap().to_string()).collect();
+    let messages: Vec<&serde_json::Value> = lines.iter().filter(|l| l.get("key").is_some()).collect();
+    assert_eq!(messages.len(), 40);
+    // The tokens of rmw_zenoh's graph: the node and its two publishers, on this session.
+    let zid = tokens.iter().find(|t| t.ends_with("/NN/%/%/gins")).unwrap_or_else(|| panic!("no node token in {tokens:?}")).split('/').nth(2).unwrap().to_string();
+    assert!(zid.len() >= 16 && zid.chars().all(|c| c.is_ascii_hexdigit()), "{zid}");
+    for (topic, dds, hash) in [("%gins%odom", "nav_msgs::msg::dds_::Odometry_", "RIHS01_3cc9"), ("%gins%fix", "sensor_msgs::msg::dds_::NavSatFix_", "RIHS01_6222")] {
+        let token = tokens.iter().find(|t| t.contains(&format!("/MP/%/%/gins/{topic}/{dds}/"))).unwrap_or_else(|| panic!("no {topic} publisher in {tokens:?}"));
+        assert!(token.starts_with(&format!("@ros2_lv/7/{zid}/0/")) && token.contains(hash) && token.ends_with("/::,10:,:,:,,"), "{token}");
+    }
+    let (mut odom, mut fix) = (0, 0);
+    let mut sequences = std::collections::BTreeMap::<String, Vec<i64>>::new();
+    for line in messages {
+        let key = line["key"].as_str().unwrap();
+        assert!(key.starts_with("7/gins/"), "{key}");
+        assert_eq!(line["hash"], line["rosbags_hash"], "the type hash of {key} is REP-2016's");
+        let a = &line["attachment"];
+        assert_eq!(a["gid_length"], 16, "{line}");
+        sequences.entry(a["gid"].as_str().unwrap().to_string()).or_default().push(a["sequence"].as_i64().unwrap());
+        let m = &line["message"];
+        let t = m["header"]["stamp"]["sec"].as_f64().unwrap() + m["header"]["stamp"]["nanosec"].as_f64().unwrap() * 1e-9;
+        let s = state_at(&states, t).unwrap_or_else(|| panic!("no state at the stamp {t}"));
+        let enu_sigma = [s.sigma_pos_n_m[1], s.sigma_pos_n_m[0], s.sigma_pos_n_m[2]];
+        match line["type"].as_str().unwrap() {
+            "nav_msgs/msg/Odometry" => {
+                odom += 1;
+                assert_eq!((m["header"]["frame_id"].as_str(), m["child_frame_id"].as_str()), (Some("map"), Some("base_link")));
+                let o = &m["pose"]["pose"]["orientation"];
+                let q_enu_flu = gins_fusion::Quat::from_quaternion(nalgebra::Quaternion::new(field(o, "w"), field(o, "x"), field(o, "y"), field(o, "z")));
+                // ENU ← NED and FRD ← FLU are both rotations by π (about the NE diagonal and x).
+                let enu_ned = gins_fusion::Quat::from_axis_angle(&nalgebra::Unit::new_normalize(Vec3::new(1.0, 1.0, 0.0)), std::f64::consts::PI);
+                let frd_flu = gins_fusion::Quat::from_axis_angle(&Vec3::x_axis(), std::f64::consts::PI);
+                let q_state = gins_fusion::attitude::Euler::from_deg(s.yaw_deg, s.pitch_deg, s.roll_deg).to_q_nb();
+                assert!(q_enu_flu.angle_to(&(enu_ned * q_state * frd_flu)) < 1e-9, "orientation at {t}");
+                let lin = &m["twist"]["twist"]["linear"];
+                let v_flu = Vec3::new(field(lin, "x"), field(lin, "y"), field(lin, "z"));
+                let v_ned = q_state * (frd_flu * v_flu);
+                assert!((v_ned - Vec3::from(s.v_n_m_per_s)).norm() < 1e-9, "twist at {t}: {v_ned:?} against {:?}", s.v_n_m_per_s);
+                let cov = m["pose"]["covariance"].as_array().unwrap();
+                for (i, sigma) in enu_sigma.iter().enumerate() {
+                    assert!((cov[7 * i].as_f64().unwrap() / sigma.powi(2) - 1.0).abs() < 1e-9, "pose covariance {i}");
+                }
+                let att: Vec<f64> = (3..6).map(|i| cov[7 * i].as_f64().unwrap().sqrt().to_degrees()).collect();
+                let want = [s.sigma_att_deg[1], s.sigma_att_deg[0], s.sigma_att_deg[2]];
+                for i in 0..3 {
+                    assert!((att[i] / want[i] - 1.0).abs() < 1e-9, "attitude σ {i}: {att:?} against {want:?}");
+                }
+            }
+            "sensor_msgs/msg/NavSatFix" => {
+                fix += 1;
+                assert!((field(m, "latitude") - s.lat_deg).abs() < 1e-12 && (field(m, "longitude") - s.lon_deg).abs() < 1e-12 && (field(m, "altitude") - s.h_m).abs() < 1e-9, "{m} against {s:?}");
+                assert_eq!(m["position_covariance_type"], 3);
+                assert_eq!(m["status"]["status"], if s.sigma_pos_n_m[0].hypot(s.sigma_pos_n_m[1]) < 5.0 { 0 } else { -1 });
+                let cov = m["position_covariance"].as_array().unwrap();
+                for (i, sigma) in enu_sigma.iter().enumerate() {
+                    assert!((cov[4 * i].as_f64().unwrap() / sigma.powi(2) - 1.0).abs() < 1e-9, "position covariance {i}");
+                }
+            }
+            other => panic!("{other}"),
+        }
+    }
+    assert!(odom >= 15 && fix >= 15, "{odom} odometry, {fix} fixes");
+    assert_eq!(sequences.len(), 2, "one GID per publisher");
+    for seqs in sequences.values() {
+        assert!(seqs.windows(2).all(|w| w[1] == w[0] + 1), "each publisher's sequence counts up by one: {seqs:?}");
+    }
+}
+
+/// An output whose endpoint cannot be opened is a configuration error naming the file, the
+/// line of its table and the key, before anything starts.
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn an_output_that_cannot_open_names_its_file_line_and_key() {
+    let port = free_tcp_port();
+    let text = format!("name = \"bad-output\"\n[zenoh]\n{}\n{SIM}\n[[output]]\nkind = \"mavlink\"\nmessage = \"gps_input\"\ntarget = \"serial:/dev/gins-no-such-port:57600\"\n", listening(port));
+    let path = temp_config("bad-output", &text);
+    let line = text.lines().position(|l| l == "kind = \"mavlink\"").unwrap() + 1;
+    let cfg = DaemonConfig::load(Some(&path)).unwrap();
+    let e = format!("{:#}", gins::daemon::run(cfg, std::future::pending()).await.unwrap_err());
+    assert!(e.contains(&format!("{}:{line}:", path.display())) && e.contains("key `target`") && e.contains("gins-no-such-port"), "{e}");
+    // Nothing started: the port is still free.
+    assert!(std::net::TcpListener::bind(("127.0.0.1", port)).is_ok());
+    let bad_rate = text.replace("target = ", "rate_hz = 0.0\ntarget = ");
+    let e = DaemonConfig::parse(&bad_rate, &Origin::File(path.clone())).unwrap_err().to_string();
+    assert!(e.starts_with(&format!("{}:{line}:", path.display())) && e.contains("rate_hz"), "{e}");
+}

@@ -324,15 +324,17 @@ pub fn origin_message(origin: &Geodetic, msl_m: f64, target_system: u8, t_usec: 
 }
 
 /// The EGM96 undulation at a place, computed again only when the place has moved by more than
-/// [`GEOID_CACHE_DEG`]: the spherical-harmonic sum takes about 2 ms, and EGM96's resolution
-/// (degree 360, ~55 km) makes N change by centimetres over a few kilometres.
+/// [`GEOID_CACHE_DEG`] (about 50 m): the spherical-harmonic sum takes about 2 ms, so a vehicle
+/// at 30 m/s spends 0.1 % of a core on it. Near mountains N changes by up to a centimetre in
+/// 150 m (on the recorded drive by Boulder's Front Range: 1.0 cm over 0.002° of longitude);
+/// over 50 m that is 3 mm.
 #[derive(Debug, Default)]
 pub struct GeoidCache {
     at: Option<(f64, f64, f64)>,
 }
 
 /// How far (deg of latitude or longitude) a place moves before N is computed again.
-pub const GEOID_CACHE_DEG: f64 = 0.02;
+pub const GEOID_CACHE_DEG: f64 = 0.0005;
 
 impl GeoidCache {
     /// N (m) at `p`.

@@ -349,7 +349,7 @@ impl Slot {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
     /// 30 Hz on a 100 Hz IMU is 30 a second on average, and a gap restarts the grid.

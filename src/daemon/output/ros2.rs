@@ -272,10 +272,11 @@ fn covariance6(cdr: &mut Cdr, a: &Mat3, b: &Mat3, d: &Mat3) {
     }
 }
 
-/// The stamp of a sample: its time of validity in Unix time when the GPS time is known,
-/// else the wall clock at publication (a simulated or boot-clock source has no date).
+/// The stamp of a sample: its time of validity, in Unix time when the fixes give the GPS date,
+/// else on the source's own clock (simulation seconds, as ROS's simulated time runs; a MAVLink
+/// autopilot's boot clock).
 pub fn stamp_s(f: &Fused) -> f64 {
-    f.unix_s().unwrap_or_else(crate::daemon::messages::unix_now_s)
+    f.unix_s().unwrap_or(f.t_s)
 }
 
 /// `nav_msgs/msg/Odometry` (CDR) for a sample, relative to `origin` (module docs).

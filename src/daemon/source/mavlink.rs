@@ -437,6 +437,19 @@ mod tests {
         }
     }
 
+    /// The daemon's own GPS_INPUT, come back on the link (an autopilot forwarding it, or the
+    /// same UDP port), is never taken as a fix; the autopilot's is.
+    #[test]
+    fn the_daemons_own_output_is_never_taken_as_input() {
+        let mut d = decoder("bind = \"127.0.0.1:1\"\n");
+        d.config.ignore_senders = vec![(1, 191)];
+        let output: crate::daemon::output::mavlink::MavlinkOutput = toml::from_str("message = \"gps_input\"\ntarget = \"udp:127.0.0.1:1\"\n").unwrap();
+        let own = MavMessage::GPS_INPUT(crate::daemon::output::mavlink::gps_input(&crate::daemon::output::tests::test_sample(), &output, 0.0));
+        let companion = mavlink::MavHeader { system_id: 1, component_id: 191, sequence: 0 };
+        assert_eq!(d.message(&companion, &own), Decoded::Refused(OWN_OUTPUT));
+        assert!(matches!(d.message(&AUTOPILOT, &own), Decoded::Input(Input::Gnss(_))), "the same message from another sender is a fix");
+    }
+
     fn fix(d: Decoded) -> GnssFix {
         match d {
             Decoded::Input(Input::Gnss(f)) => f,
