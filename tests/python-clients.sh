@@ -1,9 +1,10 @@
 #!/bin/sh
 # The Python clients the tests run (zenoh-python for the subscribers, pymavlink for MAVLink in
-# and out, rosbags to decode ROS 2 CDR) installed into .venv/ at the repository root, never into the system Python; the
-# tests run .venv/bin/python3 when it exists. Debian and Ubuntu ship python3 without ensurepip
-# unless python3-venv is installed: the venv is then made without pip, and pip is brought in
-# as a wheel from PyPI and run from the wheel itself to install itself.
+# and out, rosbags to decode ROS 2 CDR) installed into .venv/ at the repository root, never
+# into the system Python; the tests run .venv/bin/python3 when it exists. Debian and Ubuntu
+# ship python3 without ensurepip unless python3-venv is installed: the venv is then made
+# without pip, and pip is brought in as a wheel from PyPI and run from the wheel itself to
+# install itself.
 set -eu
 cd "$(dirname "$0")/.."
 venv=.venv
