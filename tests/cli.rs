@@ -805,3 +805,82 @@ fn shifted_gnss_stamps_are_found_by_the_time_tag_state() {
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// The Python that has the test clients (tests/python-clients.sh), else the one on the PATH.
+fn python3() -> std::path::PathBuf {
+    let venv = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(".venv/bin/python3");
+    if venv.exists() { venv } else { "python3".into() }
+}
+
+/// examples/mcap_summary.py (the reference `mcap` reader) on a file: its summary, and the
+/// messages of `dump`.
+fn mcap_summary(path: &std::path::Path, dump: &[&str]) -> (serde_json::Value, Vec<serde_json::Value>) {
+    let mut args = vec![concat!(env!("CARGO_MANIFEST_DIR"), "/examples/mcap_summary.py").to_string(), path.display().to_string()];
+    for t in dump {
+        args.push(format!("--dump={t}"));
+    }
+    let out = Command::new(python3()).args(&args).output().expect("the python3 of .venv/ runs");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let mut lines = String::from_utf8_lossy(&out.stdout).lines().map(|l| serde_json::from_str(l).unwrap()).collect::<Vec<serde_json::Value>>().into_iter();
+    (lines.next().unwrap(), lines.collect())
+}
+
+/// A channel's message count in a summary.
+fn mcap_count(summary: &serde_json::Value, topic: &str) -> u64 {
+    summary["channels"].as_array().unwrap().iter().find(|c| c["topic"] == topic).unwrap_or_else(|| panic!("no {topic} in {summary}"))["messages"].as_u64().unwrap()
+}
+
+/// `gins replay --mcap` read by the reference Python reader: chunked and LZ4-compressed, with
+/// Foxglove's schemas; at every IMU sample the solution channel is the solution CSV line for
+/// line; with the drive's outages, the withheld fixes and the windows are channels of their
+/// own, and every withheld fix lies in a window the replay scored.
+#[test]
+fn replay_writes_mcap_that_the_reference_reader_reads_as_the_csv() {
+    let dir = scratch_dir("mcap");
+    let (csv, mcap, outages_mcap) = (dir.join("s.csv"), dir.join("s.mcap"), dir.join("o.mcap"));
+    let out = gins(&["replay", "--config", "config/datasets/rtklib-drive.toml", "--outages", "none", "--solution", csv.to_str().unwrap(), "--mcap", mcap.to_str().unwrap(), "--mcap-rate-hz", "1000"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let (summary, solution) = mcap_summary(&mcap, &["/gins/solution"]);
+    assert_eq!(summary["compression"], serde_json::json!(["lz4"]));
+    assert!(summary["chunks"].as_u64().unwrap() > 1, "chunked: {summary}");
+    let schema = |t: &str| summary["channels"].as_array().unwrap().iter().find(|c| c["topic"] == t).unwrap()["schema"].clone();
+    assert_eq!((schema("/gins/solution"), schema("/tf"), schema("/gins/state")), (serde_json::json!("foxglove.LocationFix"), serde_json::json!("foxglove.FrameTransform"), serde_json::json!("gins.state/3")));
+    let rows: Vec<Vec<f64>> = std::fs::read_to_string(&csv).unwrap().lines().skip(1).map(|l| l.split(',').map(|x| x.parse().unwrap()).collect()).collect();
+    assert_eq!(solution.len(), rows.len(), "one solution message per CSV line");
+    assert_eq!((mcap_count(&summary, "/tf"), mcap_count(&summary, "/gins/state")), (rows.len() as u64, rows.len() as u64));
+    assert!(mcap_count(&summary, "/gins/gnss") > 2000 && mcap_count(&summary, "/gins/withheld") == 0);
+    for (m, row) in solution.iter().zip(&rows) {
+        // Log time in Unix ns; the CSV's in GPS seconds of week 2374 (GPS − UTC = 18 s).
+        let tow = (m["log_time_ns"].as_u64().unwrap() as f64 * 1e-9) - (315_964_800.0 - 18.0 + 2374.0 * 604_800.0);
+        let fix = &m["message"];
+        assert!((tow - row[0]).abs() < 1e-4, "time {tow} against {}", row[0]);
+        assert!((fix["latitude"].as_f64().unwrap() - row[1]).abs() < 1e-9 && (fix["longitude"].as_f64().unwrap() - row[2]).abs() < 1e-9, "{fix} against {row:?}");
+        assert!((fix["altitude"].as_f64().unwrap() - row[3]).abs() < 1e-4);
+        // ENU covariance: east's variance is the CSV's σ_E², north's σ_N².
+        let c = fix["position_covariance"].as_array().unwrap();
+        assert!((c[0].as_f64().unwrap().sqrt() - row[23]).abs() < 1e-4 && (c[4].as_f64().unwrap().sqrt() - row[22]).abs() < 1e-4);
+    }
+    // The drive's own outage schedule: the longest windows' pass.
+    let out = gins(&["replay", "--config", "config/datasets/rtklib-drive.toml", "--json", "--mcap", outages_mcap.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let longest = report["outages"].as_array().unwrap().last().unwrap();
+    let windows: Vec<(f64, f64)> = longest["windows"].as_array().unwrap().iter().map(|w| (w["start_s"].as_f64().unwrap(), longest["duration_s"].as_f64().unwrap())).collect();
+    let (summary, messages) = mcap_summary(&outages_mcap, &["/gins/withheld", "/gins/outage"]);
+    let withheld: Vec<&serde_json::Value> = messages.iter().filter(|m| m["topic"] == "/gins/withheld").collect();
+    let records: Vec<&serde_json::Value> = messages.iter().filter(|m| m["topic"] == "/gins/outage").collect();
+    assert!(withheld.len() > 500, "{summary}");
+    let epoch = 315_964_800.0 - 18.0 + 2374.0 * 604_800.0;
+    for m in &withheld {
+        let tow = m["log_time_ns"].as_u64().unwrap() as f64 * 1e-9 - epoch;
+        assert!(windows.iter().any(|&(s, d)| tow >= s - 1e-3 && tow < s + d + 1e-3), "a withheld fix at {tow} outside every window");
+    }
+    let summaries: Vec<&serde_json::Value> = records.iter().copied().filter(|m| m["message"]["kind"] == "window").collect();
+    assert_eq!(summaries.len(), windows.len());
+    for (m, w) in summaries.iter().zip(longest["windows"].as_array().unwrap()) {
+        assert_eq!(m["message"]["score"], *w, "the window as the report scores it");
+    }
+    let scored: u64 = longest["windows"].as_array().unwrap().iter().map(|w| w["epochs"].as_u64().unwrap()).sum();
+    assert_eq!(records.iter().filter(|m| m["message"]["kind"] == "fix").count() as u64, scored, "every scored fix recorded");
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -1403,7 +1403,46 @@ async fn an_output_that_cannot_open_names_its_file_line_and_key() {
     assert!(e.contains(&format!("{}:{line}:", path.display())) && e.contains("key `target`") && e.contains("gins-no-such-port"), "{e}");
     // Nothing started: the port is still free.
     assert!(std::net::TcpListener::bind(("127.0.0.1", port)).is_ok());
+    let unwritable = format!("name = \"bad-mcap\"\n[zenoh]\n{}\n{SIM}\n[[output]]\nkind = \"mcap\"\npath = \"/gins-no-such-dir/run.mcap\"\n", listening(port));
+    let mcap_path = temp_config("bad-mcap", &unwritable);
+    let mcap_line = unwritable.lines().position(|l| l == "kind = \"mcap\"").unwrap() + 1;
+    let e = format!("{:#}", gins::daemon::run(DaemonConfig::load(Some(&mcap_path)).unwrap(), std::future::pending()).await.unwrap_err());
+    assert!(e.contains(&format!("{}:{mcap_line}:", mcap_path.display())) && e.contains("key `path`") && e.contains("/gins-no-such-dir/run.mcap"), "{e}");
     let bad_rate = text.replace("target = ", "rate_hz = 0.0\ntarget = ");
     let e = DaemonConfig::parse(&bad_rate, &Origin::File(path.clone())).unwrap_err().to_string();
     assert!(e.starts_with(&format!("{}:{line}:", path.display())) && e.contains("rate_hz"), "{e}");
+}
+
+/// The daemon's MCAP output, read back by the reference Python reader: every state, status and
+/// outage message as published, the solution at its rate with its attitude, every fix, those
+/// the live outage schedule withheld on a topic of their own.
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn the_daemons_mcap_recording_holds_what_it_published() {
+    let port = free_tcp_port();
+    let dir = std::env::temp_dir().join(format!("gins-daemon-mcap-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("run.mcap");
+    let sim = SIM.replace("speed = 25.0", "outages = \"none\"\nspeed = 25.0");
+    let body = format!("{sim}\n[outages]\nschedule = \"windows:100+20\"\nclock = \"since_start\"\n[[output]]\nkind = \"mcap\"\npath = \"{}\"\nrate_hz = 20.0\n", path.display());
+    let mut cfg = config("mcap", &listening(port), &body);
+    cfg.duration_s = Some(150.0);
+    let (summary, _) = run_collecting_states(cfg, port).await;
+    let out = std::process::Command::new(python3()).args([concat!(env!("CARGO_MANIFEST_DIR"), "/examples/mcap_summary.py"), path.to_str().unwrap()]).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let s: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let count = |t: &str| s["channels"].as_array().unwrap().iter().find(|c| c["topic"] == t).unwrap()["messages"].as_u64().unwrap();
+    let output = &summary.final_status.outputs[0];
+    assert_eq!(output.failed, 0, "{output:?}");
+    // Every state message but the first, posted before any input gave it a time.
+    assert_eq!(count("/gins/state"), summary.states - 1, "every state message");
+    assert!(count("/gins/status") >= 2, "the statuses and the final one");
+    assert!(count("/gins/solution") >= output.sent && count("/tf") == count("/gins/solution"), "{s}");
+    // 20 Hz over the navigating part of 150 s (a minute of it is the rest before take-off).
+    assert!(count("/gins/solution") > 20 * 60, "{s}");
+    let outages = summary.final_status.outages.as_ref().unwrap();
+    assert!(outages.withheld > 50, "{outages:?}");
+    assert_eq!(count("/gins/withheld"), outages.withheld);
+    assert_eq!(count("/gins/gnss") + count("/gins/withheld"), summary.sources[0].gnss);
+    assert!(count("/gins/outage") > outages.withheld, "each withheld fix scored, and the window");
+    std::fs::remove_dir_all(&dir).ok();
 }

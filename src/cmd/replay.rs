@@ -70,6 +70,16 @@ pub struct Args {
     /// CSV file (position, velocity, attitude, sensor errors, σ of the 21 navigation, bias and scale-factor states).
     #[arg(long, value_name = "FILE")]
     pub solution: Option<PathBuf>,
+    /// Write an MCAP recording for Foxglove of the pass with the longest outages (the pass
+    /// without outages when there are none): the solution and the fixes on the map, the
+    /// withheld fixes, the attitude, gins's state, innovation and outage messages
+    /// (`crate::report::mcap`).
+    #[arg(long, value_name = "FILE")]
+    pub mcap: Option<PathBuf>,
+    /// Solution samples per second of the recording in `--mcap` (Hz of input time; the IMU
+    /// rate or more writes every sample).
+    #[arg(long, value_name = "HZ", default_value_t = 10.0)]
+    pub mcap_rate_hz: f64,
     /// Begin at this GNSS time (s, the files' time base): everything earlier is skipped, as
     /// if the recording started there, moving or not. Windows are scored from the first
     /// navigating sample on.
@@ -242,11 +252,17 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let nav = d.navigator(args.mode)?;
     let started = std::time::Instant::now();
     let schedule = parse_schedule(args.outages.as_deref())?;
+    anyhow::ensure!(args.mcap_rate_hz.is_finite() && args.mcap_rate_hz > 0.0, "--mcap-rate-hz {}: must be > 0", args.mcap_rate_hz);
+    // Created first: a path that cannot be written fails before any pass runs.
+    let recorder = args.mcap.as_deref().map(crate::report::mcap::McapRecorder::create).transpose()?;
+    let mcap_pass = recorder.as_ref().map(|r| crate::eval::replay::McapPass { recorder: r, rate_hz: args.mcap_rate_hz });
     let show = !args.json;
     // The pass without outages comes first: it also finds the GNSS file's span, which the
     // windows are laid on (both files are streamed; nothing is read ahead).
     let mut progress = Progress::new("pass without outages", 100, LogLines::AtEnd, show);
-    let (clean, clean_wall_s, solution_lines) = pass_without_outages(&d, nav, args.solution.as_deref(), |f| progress.set(percent(f)))?;
+    // `--outages none`: the pass without outages is the only one, and the one recorded.
+    let no_outages = args.outages.as_deref() == Some("none");
+    let (clean, clean_wall_s, solution_lines) = pass_without_outages(&d, nav, args.solution.as_deref(), mcap_pass.filter(|_| no_outages), |f| progress.set(percent(f)))?;
     progress.finish();
     anyhow::ensure!(clean.span.last_reference_s.is_finite(), "{}: no reference epochs to score against (RTK-fixed, or the dataset's `reference`)", d.reference.as_deref().unwrap_or(&d.gnss).display());
     // A window is scored only once the navigator is navigating: before, there is nothing to
@@ -265,10 +281,12 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let finished = std::sync::atomic::AtomicU64::new(0);
     let passes = {
         use rayon::prelude::*;
+        let last = groups.len().saturating_sub(1);
         groups
             .par_iter()
-            .map(|(_, w)| {
-                let p = pass(&d, nav, w, None, |_| {});
+            .enumerate()
+            .map(|(k, (_, w))| {
+                let p = pass(&d, nav, w, None, mcap_pass.filter(|_| k == last), |_| {});
                 let n = finished.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
                 if let Ok(mut bar) = progress.lock() {
                     bar.set(n);
@@ -278,6 +296,15 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             .collect::<anyhow::Result<Vec<_>>>()?
     };
     progress.into_inner().map_err(|_| anyhow::anyhow!("the progress display failed"))?.finish();
+    if groups.is_empty() && !no_outages {
+        if let Some(m) = mcap_pass {
+            pass(&d, nav, &[], None, Some(m), |_| {})?;
+        }
+    }
+    if let (Some(r), Some(path)) = (recorder, &args.mcap) {
+        let counts = r.finish()?;
+        tracing::info!(path = %path.display(), messages = ?counts, "MCAP written");
+    }
     for ((l, _), p) in groups.iter().zip(passes) {
         samples += p.imu_samples;
         let mut o = OutageReport::new(*l, p.windows, true);
@@ -342,7 +369,7 @@ fn percent(fraction: f64) -> u64 {
 
 /// The pass without outages, writing the solution to `solution` if given: the pass, its wall
 /// time (s) and the solution lines written.
-fn pass_without_outages(d: &Dataset, nav: gins_fusion::nav::NavigatorConfig, solution: Option<&Path>, progress: impl FnMut(f64)) -> anyhow::Result<(crate::eval::replay::Pass, f64, Option<u64>)> {
+fn pass_without_outages(d: &Dataset, nav: gins_fusion::nav::NavigatorConfig, solution: Option<&Path>, mcap: Option<crate::eval::replay::McapPass<'_>>, progress: impl FnMut(f64)) -> anyhow::Result<(crate::eval::replay::Pass, f64, Option<u64>)> {
     let mut writer = match solution {
         Some(path) => {
             let file = std::fs::File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
@@ -352,7 +379,7 @@ fn pass_without_outages(d: &Dataset, nav: gins_fusion::nav::NavigatorConfig, sol
         None => None,
     };
     let started = std::time::Instant::now();
-    let clean = pass(d, nav, &[], writer.as_mut(), progress)?;
+    let clean = pass(d, nav, &[], writer.as_mut(), mcap, progress)?;
     let lines = match writer {
         Some(w) => {
             let lines = w.lines();

@@ -87,6 +87,37 @@ enum Prepared {
 enum PreparedOutput {
     Mavlink(output::mavlink::MavlinkOutput, output::mavlink::Link),
     Ros2(output::ros2::Ros2Output),
+    Mcap(Arc<crate::report::mcap::McapRecorder>),
+}
+
+/// The MCAP recordings among the outputs, which also record every message posted and every
+/// fix ([`output::mcap`]); what a recorder cannot take is counted as its output's failure.
+#[derive(Default)]
+struct Recordings(Vec<(Arc<crate::report::mcap::McapRecorder>, Arc<output::OutputCounters>)>);
+
+impl Recordings {
+    fn json(&self, which: Which, t_s: f64, payload: &[u8]) {
+        use crate::report::mcap::Topic;
+        let topic = match which {
+            Which::State => Topic::State,
+            Which::Status => Topic::Status,
+            Which::Innovation => Topic::Innovation,
+            Which::Outage => Topic::Outage,
+        };
+        for (r, counters) in &self.0 {
+            if !r.try_json(topic, t_s, payload.to_vec()) {
+                counters.failed("the recording's queue is full");
+            }
+        }
+    }
+
+    fn fix(&self, fix: &gins_fusion::gnss_fix::GnssFix, withheld: bool) {
+        for (r, counters) in &self.0 {
+            if !r.try_fix(fix, withheld) {
+                counters.failed("the recording's queue is full");
+            }
+        }
+    }
 }
 
 async fn prepare_output(config: &DaemonConfig, k: usize) -> Result<PreparedOutput, crate::config::ConfigError> {
@@ -97,6 +128,10 @@ async fn prepare_output(config: &DaemonConfig, k: usize) -> Result<PreparedOutpu
             PreparedOutput::Mavlink(m.clone(), link)
         }
         output::OutputConfig::Ros2(r) => PreparedOutput::Ros2(r.clone()),
+        output::OutputConfig::Mcap(m) => {
+            let recorder = crate::report::mcap::McapRecorder::create(&m.path).map_err(|e| output::output_error(&config.origin, config.output_line(k), &o.label(), "path", format!("{e:#}")))?;
+            PreparedOutput::Mcap(Arc::new(recorder))
+        }
     })
 }
 
@@ -124,10 +159,15 @@ async fn prepare(s: &SourceConfig, catalog: &Catalog, own_senders: &[(u8, u8)]) 
     })
 }
 
-/// Encode a message and leave it for the publisher.
-fn post(mailbox: &Mailbox, which: Which, message: &impl serde::Serialize) {
+/// Encode a message and leave it for the publisher (and the recordings, at `t_s`).
+fn post(mailbox: &Mailbox, recordings: &Recordings, t_s: Option<f64>, which: Which, message: &impl serde::Serialize) {
     match serde_json::to_vec(message) {
-        Ok(b) => mailbox.post(which, b),
+        Ok(b) => {
+            if let Some(t) = t_s {
+                recordings.json(which, t, &b);
+            }
+            mailbox.post(which, b);
+        }
         Err(e) => tracing::error!(error = %e, "cannot encode a message"),
     }
 }
@@ -181,7 +221,7 @@ pub async fn run(config: DaemonConfig, shutdown: impl Future<Output = ()>) -> an
     let nav_config = navigator_config(&config, &catalog)?;
     let own_senders: Vec<(u8, u8)> = config.outputs.iter().filter_map(|o| match o {
         output::OutputConfig::Mavlink(m) => Some((m.sysid, m.compid)),
-        output::OutputConfig::Ros2(_) => None,
+        output::OutputConfig::Ros2(_) | output::OutputConfig::Mcap(_) => None,
     }).collect();
     let mut prepared = Vec::new();
     for s in &config.sources {
@@ -212,6 +252,7 @@ pub async fn run(config: DaemonConfig, shutdown: impl Future<Output = ()>) -> an
     // The outputs, each a task fed by its slot (latest wins).
     let mut slots: Vec<Arc<output::Slot>> = Vec::new();
     let mut output_tasks = JoinSet::new();
+    let mut recordings = Recordings::default();
     for (o, p) in config.outputs.iter().zip(prepared_outputs) {
         let slot = output::Slot::new(output::OutputCounters::new(o.label()));
         slots.push(slot.clone());
@@ -222,6 +263,10 @@ pub async fn run(config: DaemonConfig, shutdown: impl Future<Output = ()>) -> an
             PreparedOutput::Ros2(r) => {
                 let publishers = output::ros2::Ros2Publishers::declare(&session, &r).await?;
                 output_tasks.spawn(output::ros2::run(r, publishers, slot));
+            }
+            PreparedOutput::Mcap(recorder) => {
+                recordings.0.push((recorder.clone(), slot.counters().clone()));
+                output_tasks.spawn(output::mcap::run(recorder, slot));
             }
         }
         tracing::info!(output = %o.label(), rate_hz = o.rate_hz(), "output started");
@@ -299,7 +344,7 @@ pub async fn run(config: DaemonConfig, shutdown: impl Future<Output = ()>) -> an
     };
     // A state from the first moment, before any input: `waiting`, no solution yet; the
     // queryable answers with it until the next.
-    post(&mailbox, Which::State, &solver.take_state());
+    post(&mailbox, &recordings, solver.last_t_s(), Which::State, &solver.take_state());
     let mut tick = tokio::time::interval(Duration::from_secs(1));
     tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
     tokio::pin!(shutdown);
@@ -315,7 +360,7 @@ pub async fn run(config: DaemonConfig, shutdown: impl Future<Output = ()>) -> an
                 if config.publish.log_status {
                     log_status(&s, solver.state().as_ref());
                 }
-                post(&mailbox, Which::Status, &s);
+                post(&mailbox, &recordings, solver.last_t_s(), Which::Status, &s);
             }
             Some(ended) = sources.join_next() => source_ended(ended),
             input = rx.recv() => {
@@ -324,14 +369,18 @@ pub async fn run(config: DaemonConfig, shutdown: impl Future<Output = ()>) -> an
                     break;
                 };
                 solver.handle(&input, |o| pending.push(o));
+                if let Input::Gnss(f) = &input {
+                    recordings.fix(f, solver.last_fix_withheld());
+                }
+                let t_s = solver.last_t_s();
                 if lossless && !pending.is_empty() {
                     mailbox.room().await;
                 }
                 for o in pending.drain(..) {
                     match &o {
-                        Output::State(s) => post(&mailbox, Which::State, s),
-                        Output::Innovation(i) => post(&mailbox, Which::Innovation, i),
-                        Output::Outage(m) => post(&mailbox, Which::Outage, m),
+                        Output::State(s) => post(&mailbox, &recordings, t_s, Which::State, s),
+                        Output::Innovation(i) => post(&mailbox, &recordings, t_s, Which::Innovation, i),
+                        Output::Outage(m) => post(&mailbox, &recordings, t_s, Which::Outage, m),
                         Output::Fused(f, due) => {
                             for (k, slot) in slots.iter().enumerate().filter(|(k, _)| due & (1 << k) != 0) {
                                 if lossless {
@@ -374,12 +423,12 @@ pub async fn run(config: DaemonConfig, shutdown: impl Future<Output = ()>) -> an
     solver.finish(|o| pending.push(o));
     for o in pending.drain(..) {
         if let Output::Outage(m) = &o {
-            post(&mailbox, Which::Outage, m);
+            post(&mailbox, &recordings, solver.last_t_s(), Which::Outage, m);
         }
     }
     let final_status = status(&solver, Some(unprocessed));
     log_status(&final_status, solver.state().as_ref());
-    post(&mailbox, Which::Status, &final_status);
+    post(&mailbox, &recordings, solver.last_t_s(), Which::Status, &final_status);
     mailbox.close();
     if let Err(e) = publisher.await {
         tracing::error!(error = %e, "publisher task failed");
@@ -390,6 +439,14 @@ pub async fn run(config: DaemonConfig, shutdown: impl Future<Output = ()>) -> an
     while let Some(ended) = output_tasks.join_next().await {
         if let Err(e) = ended {
             tracing::error!(error = %e, "output task failed");
+        }
+    }
+    for (recorder, counters) in std::mem::take(&mut recordings.0) {
+        drop(counters);
+        match Arc::try_unwrap(recorder).map(crate::report::mcap::McapRecorder::finish) {
+            Ok(Ok(counts)) => tracing::info!(messages = ?counts, "MCAP recording closed"),
+            Ok(Err(e)) => tracing::error!(error = %format!("{e:#}"), "MCAP recording failed"),
+            Err(_) => tracing::error!("an MCAP recording is still in use at shutdown"),
         }
     }
     let (not_published, failed) = mailbox.counts();

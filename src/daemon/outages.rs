@@ -83,6 +83,26 @@ pub enum OutageMessage {
 /// The schema of [`OutageMessage`].
 pub const OUTAGE_SCHEMA: &str = "gins.outage/1";
 
+impl OutageMessage {
+    /// The record of a withheld fix scored in window `w`.
+    pub fn fix(w: &Window, e: &crate::eval::score::ScoredEpoch) -> Self {
+        OutageMessage::Fix {
+            schema: OUTAGE_SCHEMA.into(),
+            t_s: e.t_s,
+            window_start_s: w.start_s,
+            window_duration_s: w.duration_s,
+            error_horizontal_m: e.error_m,
+            sigma_horizontal_m: e.sigma_m,
+            normalized: e.error_m / e.sigma_m,
+        }
+    }
+
+    /// The summary of window `w`.
+    pub fn window(w: &Window, score: WindowScore) -> Self {
+        OutageMessage::Window { schema: OUTAGE_SCHEMA.into(), duration_s: w.duration_s, score, inside_3_sigma: score.inside_3_sigma() }
+    }
+}
+
 /// The live experiment (module docs).
 #[derive(Debug)]
 pub struct LiveOutages {
@@ -120,8 +140,9 @@ impl LiveOutages {
         })
     }
 
-    /// Place the windows at the first IMU sample (`t_s`, GNSS time base).
-    fn start(&mut self, t_s: f64) {
+    /// Place the windows at the first IMU sample (`t_s`, GNSS time base); later calls do
+    /// nothing.
+    pub fn start(&mut self, t_s: f64) {
         if self.scorer.is_some() {
             return;
         }
@@ -172,16 +193,7 @@ impl LiveOutages {
             scorer.push_solution(due, aided);
         }
         for e in scorer.take_scored() {
-            let w = self.windows[e.window];
-            out(OutageMessage::Fix {
-                schema: OUTAGE_SCHEMA.into(),
-                t_s: e.t_s,
-                window_start_s: w.start_s,
-                window_duration_s: w.duration_s,
-                error_horizontal_m: e.error_m,
-                sigma_horizontal_m: e.sigma_m,
-                normalized: e.error_m / e.sigma_m,
-            });
+            out(OutageMessage::fix(&self.windows[e.window], &e));
         }
         let scored_to = scorer.solution_t_s();
         let complete = |w: &Window| scored_to > w.end_s() + AFTER_WINDOW_S || (ended && scored_to > w.start_s);
@@ -190,7 +202,7 @@ impl LiveOutages {
             let (w, score) = (self.windows[self.reported], scores[self.reported]);
             self.reported += 1;
             self.summaries.push(score);
-            out(OutageMessage::Window { schema: OUTAGE_SCHEMA.into(), duration_s: w.duration_s, score, inside_3_sigma: score.inside_3_sigma() });
+            out(OutageMessage::window(&w, score));
         }
     }
 

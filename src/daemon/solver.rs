@@ -4,7 +4,7 @@
 
 use super::input::Input;
 use super::outages::{LiveOutages, OutageMessage};
-use super::output::{Fused, GpsWeekTime, Schedule};
+use super::output::{Fused, GpsClock, Schedule};
 use crate::eval::score::{SolutionSample, WindowScore};
 use gins_fusion::eskf::state::POS;
 use super::messages::{unix_now_s, Innovation, NoSolution, State, StateMessage, STATE_SCHEMA};
@@ -55,10 +55,12 @@ pub struct Solver {
     gnss_quality: gins_fusion::nav::aid::gnss::GnssControlConfig,
     /// Each `[[output]]`'s rate.
     output_schedules: Vec<Schedule>,
-    /// The GPS week of the latest fix that carried one, and that fix's time of week.
-    gps_week: Option<(u32, f64)>,
+    /// GPS time from the fixes' weeks.
+    gps_clock: GpsClock,
     /// Satellites in the latest fix that said.
     satellites: Option<u8>,
+    /// Whether the latest fix was withheld by the outage schedule.
+    last_fix_withheld: bool,
 }
 
 fn imu_reason(e: &InputError) -> &'static str {
@@ -92,9 +94,15 @@ impl Solver {
             outages: None,
             gnss_quality: config.gnss,
             output_schedules: Vec::new(),
-            gps_week: None,
+            gps_clock: GpsClock::default(),
             satellites: None,
+            last_fix_withheld: false,
         }
+    }
+
+    /// Whether the latest GNSS fix handled was withheld by the outage schedule.
+    pub fn last_fix_withheld(&self) -> bool {
+        self.last_fix_withheld
     }
 
     /// Take a [`Fused`] sample for outputs at these rates (Hz of input time; at most 64).
@@ -103,42 +111,14 @@ impl Solver {
         self
     }
 
-    /// GPS time at `t_s` from the latest fix's week (a time of week that passed the end of
-    /// the week belongs to the next; one from before its start, to the one before).
-    fn gps_time(&self, t_s: f64) -> Option<GpsWeekTime> {
-        let (week, fix_tow_s) = self.gps_week?;
-        let week_s = gins_gnss::time::SECONDS_PER_WEEK;
-        let turns = ((t_s - fix_tow_s) / week_s).round();
-        let tow = t_s - turns * week_s;
-        let (week, tow) = if tow >= week_s { (week + 1, tow - week_s) } else if tow < 0.0 { (week.checked_sub(1)?, tow + week_s) } else { (week, tow) };
-        Some(GpsWeekTime { week, tow_s: tow })
-    }
-
     /// The sample the outputs encode, when there is a solution (`crate::daemon::output`).
     fn fused(&self) -> Option<Fused> {
-        use gins_fusion::eskf::state::{ATT, BG, VEL};
-        let filter = self.nav.filter()?;
-        let p = filter.covariance();
-        let block = |a: std::ops::Range<usize>, b: std::ops::Range<usize>| -> gins_fusion::Mat3 { p.fixed_view::<3, 3>(a.start, b.start).into_owned() };
-        let n = &filter.nominal().nav;
         let c = self.nav.counters();
         Some(Fused {
-            t_s: n.t_s,
-            gps_time: self.gps_time(n.t_s),
-            mode: self.nav.mode(),
-            position: n.position,
-            height_datum: self.height_datum,
-            v_eb_n: n.v_eb_n,
-            q_nb: n.q_nb,
-            omega_ib_b: filter.omega_ib_b(),
-            p_pos_n: block(POS, POS),
-            p_vel_n: block(VEL, VEL),
-            p_att_n: filter.attitude_covariance_n(),
-            p_pos_att_n: block(POS, ATT),
-            p_gyro_bias_b: block(BG, BG),
             resets: c.resets + c.imu_gaps_realigned + c.yaw_realignments,
             satellites: self.satellites,
             gnss_age_s: self.gnss_age_s(),
+            ..Fused::of_filter(self.nav.filter()?, self.nav.mode(), self.height_datum, &self.gps_clock)
         })
     }
 
@@ -213,7 +193,12 @@ impl Solver {
                     }
                     self.refuse(imu_reason(&e));
                 } else {
-                    self.first_t_s.get_or_insert(s.t_s);
+                    if self.first_t_s.is_none() {
+                        self.first_t_s = Some(s.t_s);
+                        if let Some(o) = self.outages.as_mut() {
+                            o.start(s.t_s);
+                        }
+                    }
                     self.last_t_s = Some(s.t_s);
                     self.score_outages(&mut out);
                     self.offer_outputs(s.t_s, &mut out);
@@ -241,15 +226,15 @@ impl Solver {
             }
             Input::Gnss(f) => {
                 self.height_datum = f.height_datum;
-                if let Some(week) = f.week {
-                    self.gps_week = Some((week, f.t_s));
-                }
+                self.gps_clock.observe(f);
                 if f.satellites.is_some() {
                     self.satellites = f.satellites;
                 }
+                self.last_fix_withheld = false;
                 if let Some(o) = self.outages.as_mut() {
                     let reference = gins_fusion::nav::aid::gnss::check_quality(f, &self.gnss_quality).is_ok();
                     if o.withholds(f, reference) {
+                        self.last_fix_withheld = true;
                         self.refuse("gnss withheld (outage schedule)");
                         return;
                     }

@@ -114,14 +114,19 @@ pub fn pass(
     nav: NavigatorConfig,
     windows: &[Window],
     mut solution: Option<&mut SolutionWriter<Box<dyn std::io::Write + Send>>>,
+    mcap: Option<McapPass<'_>>,
     mut progress: impl FnMut(f64),
 ) -> anyhow::Result<Pass> {
     let lever = Vec3::from(d.lever_arm_b_m);
     let mut navigator = Navigator::new(nav);
+    let mut recording_to = mcap.map(|m| McapState::new(m));
     // The recording streamed once: each fix is fused (unless withheld) and, if RTK-fixed, kept
     // until the solution has passed its time to be scored. Memory stays flat whatever the
     // files' length.
     let mut scorer = Scorer::new(windows, lever);
+    if recording_to.is_some() {
+        scorer = scorer.keeping_scored();
+    }
     let (mut samples, mut refused) = (0u64, 0u64);
     let mut rejected_by_reason = std::collections::BTreeMap::new();
     let mut innovations = gins_fusion::eskf::control::InnovationSums::default();
@@ -151,8 +156,12 @@ pub fn pass(
         }
         let sample = match event {
             Event::Gnss(f) => {
-                if !scorer.in_window(f.t_s) {
+                let withheld = scorer.in_window(f.t_s);
+                if !withheld {
                     navigator.push_gnss(&f);
+                }
+                if let Some(m) = recording_to.as_mut() {
+                    m.fix(&f, withheld);
                 }
                 span.first_s = span.first_s.min(f.t_s);
                 continue;
@@ -170,6 +179,9 @@ pub fn pass(
         }
         samples += 1;
         for diagnostic in navigator.drain_diagnostics() {
+            if let Some(m) = recording_to.as_mut() {
+                m.diagnostic(&diagnostic);
+            }
             match (diagnostic.kind, diagnostic.outcome) {
                 (MeasurementKind::GnssPosition, Outcome::Rejected(reason)) => {
                     *rejected_by_reason.entry(reason.name()).or_insert(0) += 1;
@@ -202,6 +214,12 @@ pub fn pass(
             scorer.push_reference(r);
         }
         scorer.push_solution(here, navigator.mode() == Mode::Navigating);
+        if let Some(m) = recording_to.as_mut() {
+            m.sample(&navigator, filter);
+            for e in scorer.take_scored() {
+                m.outage(e.t_s, &crate::daemon::outages::OutageMessage::fix(&windows[e.window], &e));
+            }
+        }
         if n.t_s >= next_trace_s {
             next_trace_s = n.t_s + 1.0;
             trace.push((n.t_s, scorer.last_error_m(), sigma_h, windows.iter().any(|w| w.contains(n.t_s))));
@@ -217,6 +235,11 @@ pub fn pass(
     }
     reference.log_refusals();
     let (window_scores, rms_with_gnss_m) = scorer.finish();
+    if let Some(m) = recording_to.as_mut() {
+        for (w, score) in windows.iter().zip(&window_scores) {
+            m.outage(w.start_s, &crate::daemon::outages::OutageMessage::window(w, *score));
+        }
+    }
     Ok(Pass {
         span,
         windows: window_scores,
@@ -235,6 +258,60 @@ pub fn pass(
         installation: navigator.filter().map(gins_fusion::nav::installation::InstallationEstimate::of),
         aid_status: navigator.aid_status(),
     })
+}
+
+/// A pass recorded to MCAP: the recorder, and the rate of solution samples (Hz of input time).
+#[derive(Clone, Copy)]
+pub struct McapPass<'a> {
+    /// Where to.
+    pub recorder: &'a crate::report::mcap::McapRecorder,
+    /// Solution samples per second.
+    pub rate_hz: f64,
+}
+
+/// What a recorded pass keeps between samples.
+struct McapState<'a> {
+    to: McapPass<'a>,
+    schedule: crate::daemon::output::Schedule,
+    clock: crate::daemon::output::GpsClock,
+    height_datum: gins_fusion::gnss_fix::HeightDatum,
+    seq: u64,
+}
+
+impl<'a> McapState<'a> {
+    fn new(to: McapPass<'a>) -> Self {
+        Self { to, schedule: crate::daemon::output::Schedule::new(to.rate_hz), clock: Default::default(), height_datum: gins_fusion::gnss_fix::HeightDatum::Ellipsoid, seq: 0 }
+    }
+
+    fn fix(&mut self, f: &gins_fusion::gnss_fix::GnssFix, withheld: bool) {
+        self.clock.observe(f);
+        self.height_datum = f.height_datum;
+        self.to.recorder.fix(f, withheld);
+    }
+
+    fn diagnostic(&mut self, d: &gins_fusion::eskf::control::Diagnostic) {
+        if matches!(d.kind, MeasurementKind::GnssPosition | MeasurementKind::GnssVelocity) {
+            if let Ok(bytes) = serde_json::to_vec(&crate::daemon::messages::Innovation::from_diagnostic(d)) {
+                self.to.recorder.json(crate::report::mcap::Topic::Innovation, d.t_s, bytes);
+            }
+        }
+    }
+
+    fn sample(&mut self, navigator: &Navigator, filter: &gins_fusion::eskf::ErrorStateFilter) {
+        let t_s = filter.nominal().nav.t_s;
+        if !self.schedule.due(t_s) {
+            return;
+        }
+        let state = navigator.solution().map(|s| crate::daemon::messages::State::from_solution(self.seq, &s, None, self.height_datum));
+        self.seq += 1;
+        self.to.recorder.solution(crate::daemon::output::Fused::of_filter(filter, navigator.mode(), self.height_datum, &self.clock), state);
+    }
+
+    fn outage(&mut self, t_s: f64, m: &crate::daemon::outages::OutageMessage) {
+        if let Ok(bytes) = serde_json::to_vec(m) {
+            self.to.recorder.json(crate::report::mcap::Topic::Outage, t_s, bytes);
+        }
+    }
 }
 
 #[cfg(test)]

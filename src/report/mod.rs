@@ -7,6 +7,7 @@
 //! - [`solution`]: the navigation solution at IMU rate as CSV.
 
 pub mod plot;
+pub mod mcap;
 pub mod progress;
 pub mod solution;
 pub mod table;

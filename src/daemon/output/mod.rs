@@ -20,6 +20,7 @@
 //! ([`Fused::is_finite`]; the solver counts it as a withheld state).
 
 pub mod mavlink;
+pub mod mcap;
 pub mod ros2;
 
 use crate::config::{ConfigError, Origin};
@@ -41,6 +42,8 @@ pub enum OutputConfig {
     /// nav_msgs/Odometry and sensor_msgs/NavSatFix over Zenoh, as rmw_zenoh publishes them
     /// ([`ros2::Ros2Output`]).
     Ros2(ros2::Ros2Output),
+    /// An MCAP recording for Foxglove ([`mcap::McapOutput`]).
+    Mcap(mcap::McapOutput),
 }
 
 impl OutputConfig {
@@ -49,6 +52,7 @@ impl OutputConfig {
         match self {
             Self::Mavlink(m) => format!("mavlink:{}:{}", m.message.name(), m.target),
             Self::Ros2(r) => format!("ros2:{}", r.domain_id),
+            Self::Mcap(m) => format!("mcap:{}", m.path.display()),
         }
     }
 
@@ -57,6 +61,7 @@ impl OutputConfig {
         match self {
             Self::Mavlink(m) => m.rate_hz(),
             Self::Ros2(r) => r.rate_hz,
+            Self::Mcap(m) => m.rate_hz,
         }
     }
 
@@ -69,6 +74,7 @@ impl OutputConfig {
         match self {
             Self::Mavlink(m) => m.validate(),
             Self::Ros2(r) => r.validate(),
+            Self::Mcap(_) => Ok(()),
         }
     }
 }
@@ -118,6 +124,39 @@ impl GpsWeekTime {
     }
 }
 
+/// GPS time from the fixes: the week of the latest fix that carried one, and that fix's time of
+/// week, so that any time of week near it has its week.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct GpsClock {
+    week_at: Option<(u32, f64)>,
+}
+
+impl GpsClock {
+    /// Learn the week from a fix, when it carries one.
+    pub fn observe(&mut self, fix: &gins_fusion::gnss_fix::GnssFix) {
+        if let Some(week) = fix.week {
+            self.week_at = Some((week, fix.t_s));
+        }
+    }
+
+    /// GPS time at `t_s` (s of week on the fixes' time base): a time of week past the end of
+    /// the latest fix's week belongs to the next, one before its start to the one before.
+    pub fn at(&self, t_s: f64) -> Option<GpsWeekTime> {
+        let (week, fix_tow_s) = self.week_at?;
+        let week_s = gins_gnss::time::SECONDS_PER_WEEK;
+        let turns = ((t_s - fix_tow_s) / week_s).round();
+        let tow = t_s - turns * week_s;
+        let (week, tow) = if tow >= week_s {
+            (week + 1, tow - week_s)
+        } else if tow < 0.0 {
+            (week.checked_sub(1)?, tow + week_s)
+        } else {
+            (week, tow)
+        };
+        Some(GpsWeekTime { week, tow_s: tow })
+    }
+}
+
 /// What every output encodes: the solution at one IMU sample with the covariance blocks of
 /// the filter (P's position, velocity and attitude blocks and their cross terms; frames and
 /// signs as in `gins_fusion`'s crate docs: n = NED, b = FRD, φ a small rotation in n).
@@ -159,6 +198,33 @@ pub struct Fused {
 }
 
 impl Fused {
+    /// The sample of a running filter: its nominal state, P's blocks (`gins_fusion::eskf::state`
+    /// layout), the body's attitude covariance and the last corrected rate; the rest as given.
+    pub fn of_filter(filter: &gins_fusion::eskf::ErrorStateFilter, mode: Mode, height_datum: HeightDatum, clock: &GpsClock) -> Self {
+        use gins_fusion::eskf::state::{ATT, BG, POS, VEL};
+        let p = filter.covariance();
+        let block = |a: std::ops::Range<usize>, b: std::ops::Range<usize>| -> Mat3 { p.fixed_view::<3, 3>(a.start, b.start).into_owned() };
+        let n = &filter.nominal().nav;
+        Self {
+            t_s: n.t_s,
+            gps_time: clock.at(n.t_s),
+            mode,
+            position: n.position,
+            height_datum,
+            v_eb_n: n.v_eb_n,
+            q_nb: n.q_nb,
+            omega_ib_b: filter.omega_ib_b(),
+            p_pos_n: block(POS, POS),
+            p_vel_n: block(VEL, VEL),
+            p_att_n: filter.attitude_covariance_n(),
+            p_pos_att_n: block(POS, ATT),
+            p_gyro_bias_b: block(BG, BG),
+            resets: 0,
+            satellites: None,
+            gnss_age_s: None,
+        }
+    }
+
     /// Whether every number is finite.
     pub fn is_finite(&self) -> bool {
         let scalars = [self.t_s, self.position.lat_rad, self.position.lon_rad, self.position.h_m, self.gnss_age_s.unwrap_or(0.0)];
@@ -186,6 +252,49 @@ impl Fused {
     /// Unix time of validity (s) when the GPS time is known.
     pub fn unix_s(&self) -> Option<f64> {
         self.gps_time.map(|g| g.unix_s())
+    }
+}
+
+/// ROS's and Foxglove's frames (REP 103/105): ENU for the world and FLU for the body, where
+/// gins is NED and FRD. Both changes are rotations by π: C_ENU←NED about (1, 1, 0)/√2 and
+/// C_FRD←FLU about x; each is its own inverse.
+pub mod enu {
+    use gins_fusion::{Mat3, Quat, Vec3};
+
+    /// C_ENU←NED.
+    pub fn enu_from_ned() -> Mat3 {
+        Mat3::new(0.0, 1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, -1.0)
+    }
+
+    /// C_FLU←FRD.
+    pub fn flu_from_frd() -> Mat3 {
+        Mat3::from_diagonal(&Vec3::new(1.0, -1.0, -1.0))
+    }
+
+    /// The body's attitude as ROS has it: q_ENU←FLU = q(C_ENU←NED) ⊗ q_nb ⊗ q(C_FRD←FLU).
+    pub fn q_enu_flu(q_nb: &Quat) -> Quat {
+        let h = std::f64::consts::FRAC_1_SQRT_2;
+        let enu_ned = Quat::new_unchecked(nalgebra::Quaternion::new(0.0, h, h, 0.0));
+        let frd_flu = Quat::new_unchecked(nalgebra::Quaternion::new(0.0, 1.0, 0.0, 0.0));
+        enu_ned * q_nb * frd_flu
+    }
+
+    /// A covariance in NED, in ENU.
+    pub fn covariance_enu(p_n: &Mat3) -> Mat3 {
+        let c = enu_from_ned();
+        c * p_n * c
+    }
+
+    #[cfg(test)]
+    mod tests {
+        use super::*;
+
+        #[test]
+        fn the_quaternion_form_is_the_matrix_form() {
+            let q_nb = gins_fusion::attitude::Euler { yaw_rad: 2.0, pitch_rad: -0.3, roll_rad: 0.7 }.to_q_nb();
+            let m = enu_from_ned() * q_nb.to_rotation_matrix().matrix() * flu_from_frd();
+            assert!((q_enu_flu(&q_nb).to_rotation_matrix().matrix() - m).norm() < 1e-12);
+        }
     }
 }
 
@@ -251,6 +360,11 @@ impl OutputCounters {
     /// A message went out.
     pub fn sent(&self) {
         self.sent.fetch_add(1, Ordering::Relaxed);
+    }
+
+    /// A sample the output could not take (it was behind).
+    pub fn superseded(&self) {
+        self.superseded.fetch_add(1, Ordering::Relaxed);
     }
 
     /// The link refused a message.

@@ -23,10 +23,11 @@
 //! is gins's first solution; NavSatFix carries latitude, longitude and ellipsoidal height,
 //! with the ENU position covariance (type KNOWN).
 
+use super::enu::{covariance_enu, enu_from_ned, flu_from_frd, q_enu_flu};
 use super::{Fused, Slot};
 use gins_fusion::earth::{ned_offset, Geodetic};
 use gins_fusion::gnss_fix::HeightDatum;
-use gins_fusion::{Mat3, Vec3};
+use gins_fusion::Mat3;
 use serde::Deserialize;
 use std::sync::Arc;
 
@@ -248,15 +249,6 @@ fn header(cdr: &mut Cdr, t_s: f64, frame_id: &str) {
     cdr.string(frame_id);
 }
 
-/// C_ENU←NED (its own inverse).
-fn enu_from_ned() -> Mat3 {
-    Mat3::new(0.0, 1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, -1.0)
-}
-
-/// C_FLU←FRD (its own inverse).
-fn flu_from_frd() -> Mat3 {
-    Mat3::from_diagonal(&Vec3::new(1.0, -1.0, -1.0))
-}
 
 /// A 6×6 row-major covariance from its blocks [[a, b], [bᵀ, d]].
 fn covariance6(cdr: &mut Cdr, a: &Mat3, b: &Mat3, d: &Mat3) {
@@ -285,7 +277,7 @@ pub fn odometry_cdr(f: &Fused, origin: &Geodetic, config: &Ros2Output, stamp_s: 
     let flu = flu_from_frd();
     let c_nb = *f.q_nb.to_rotation_matrix().matrix();
     let p_enu = enu * ned_offset(origin, &f.position);
-    let q = nalgebra::UnitQuaternion::from_matrix(&(enu * c_nb * flu));
+    let q = q_enu_flu(&f.q_nb);
     let c_flu_n = flu * c_nb.transpose();
     let v_flu = c_flu_n * f.v_eb_n;
     let w_flu = flu * f.omega_ib_b;
@@ -295,7 +287,7 @@ pub fn odometry_cdr(f: &Fused, origin: &Geodetic, config: &Ros2Output, stamp_s: 
     for v in [p_enu.x, p_enu.y, p_enu.z, q.i, q.j, q.k, q.w] {
         cdr.f64(v);
     }
-    covariance6(&mut cdr, &(enu * f.p_pos_n * enu), &(enu * f.p_pos_att_n * enu), &(enu * f.p_att_n * enu));
+    covariance6(&mut cdr, &covariance_enu(&f.p_pos_n), &(enu * f.p_pos_att_n * enu), &covariance_enu(&f.p_att_n));
     for v in [v_flu.x, v_flu.y, v_flu.z, w_flu.x, w_flu.y, w_flu.z] {
         cdr.f64(v);
     }
@@ -308,7 +300,6 @@ pub fn odometry_cdr(f: &Fused, origin: &Geodetic, config: &Ros2Output, stamp_s: 
 /// `sensor_msgs/msg/NavSatFix` (CDR) for a sample (module docs). `geoid_m` turns an MSL
 /// height into the ellipsoidal one the message carries.
 pub fn navsatfix_cdr(f: &Fused, config: &Ros2Output, stamp_s: f64, geoid_m: f64) -> Vec<u8> {
-    let enu = enu_from_ned();
     let mut cdr = Cdr::new();
     header(&mut cdr, stamp_s, &config.child_frame_id);
     // NavSatStatus: STATUS_FIX (0) or STATUS_NO_FIX (−1); SERVICE_GPS (1).
@@ -322,8 +313,7 @@ pub fn navsatfix_cdr(f: &Fused, config: &Ros2Output, stamp_s: f64, geoid_m: f64)
     for v in [f.position.lat_rad.to_degrees(), f.position.lon_rad.to_degrees(), h] {
         cdr.f64(v);
     }
-    let p = enu * f.p_pos_n * enu;
-    for v in p.transpose().iter() {
+    for v in covariance_enu(&f.p_pos_n).transpose().iter() {
         cdr.f64(*v);
     }
     // COVARIANCE_TYPE_KNOWN.
