@@ -884,3 +884,26 @@ fn replay_writes_mcap_that_the_reference_reader_reads_as_the_csv() {
     assert_eq!(records.iter().filter(|m| m["message"]["kind"] == "fix").count() as u64, scored, "every scored fix recorded");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// `gins sim --mcap` records its first run: the solution and the truth at the same instants,
+/// the fixes, and each outage window's score as the report gives it.
+#[test]
+fn sim_records_its_first_run_to_mcap() {
+    let dir = scratch_dir("sim-mcap");
+    let path = dir.join("sim.mcap");
+    let out = gins(&["sim", "--runs", "2", "--json", "--mcap", path.to_str().unwrap(), "--mcap-rate-hz", "5"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let (summary, messages) = mcap_summary(&path, &["/gins/solution", "/gins/truth", "/gins/outage"]);
+    let times = |topic: &str| -> Vec<u64> { messages.iter().filter(|m| m["topic"] == topic).map(|m| m["log_time_ns"].as_u64().unwrap()).collect() };
+    let solution = times("/gins/solution");
+    assert!(solution.len() > 1000, "{summary}");
+    assert_eq!(solution, times("/gins/truth"), "the truth at every solution instant");
+    // 5 Hz of simulated time.
+    let span_s = (solution.last().unwrap() - solution[0]) as f64 * 1e-9;
+    assert!(((solution.len() - 1) as f64 / span_s - 5.0).abs() < 0.05, "{} in {span_s} s", solution.len());
+    assert!(mcap_count(&summary, "/gins/gnss") > 1000);
+    let windows: Vec<&serde_json::Value> = messages.iter().filter(|m| m["topic"] == "/gins/outage").map(|m| &m["message"]).collect();
+    assert!(!windows.is_empty());
+    assert!(windows.iter().all(|w| w["kind"] == "window" && w["score"]["max_horizontal_m"].as_f64().unwrap() > 0.0), "{windows:?}");
+    std::fs::remove_dir_all(&dir).ok();
+}

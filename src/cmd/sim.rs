@@ -79,6 +79,14 @@ pub struct Args {
     /// Print the report as one JSON object.
     #[arg(long)]
     pub json: bool,
+    /// Write an MCAP recording for Foxglove of the first run: the solution and the truth on
+    /// the map, the fixes, the attitude, gins's state and innovations, each window's score
+    /// (`crate::report::mcap`).
+    #[arg(long, value_name = "FILE")]
+    pub mcap: Option<PathBuf>,
+    /// Solution samples per second in `--mcap` (Hz of simulated time).
+    #[arg(long, value_name = "HZ", default_value_t = 10.0)]
+    pub mcap_rate_hz: f64,
 }
 
 /// `gins sim merge`.
@@ -240,6 +248,9 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         outliers: args.outliers,
         header,
     };
+    anyhow::ensure!(args.mcap_rate_hz.is_finite() && args.mcap_rate_hz > 0.0, "--mcap-rate-hz {}: must be > 0", args.mcap_rate_hz);
+    // Created first: a path that cannot be written fails before any run.
+    let recorder = args.mcap.as_deref().map(crate::report::mcap::McapRecorder::create).transpose()?;
     let started = std::time::Instant::now();
     // Progress goes to stderr: bars on a terminal, a line per run in a log (on a cluster too).
     let progress = std::sync::Mutex::new(Progress::new("run", count as u64, LogLines::EachStep, !args.json && count > 1));
@@ -250,8 +261,15 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             p.set(n);
         }
     };
+    let first_seed = *seeds.start();
     let (report, summaries, run0) = monte_carlo(&experiment, seeds, args.jobs.unwrap_or(0), tick)?;
     progress.into_inner().map_err(|_| anyhow::anyhow!("the progress display failed"))?.finish();
+    if let Some(r) = recorder {
+        // The first run again, recorded: the same seed flies the same run.
+        crate::eval::experiment::run_recorded(&experiment, first_seed, Some(crate::eval::replay::McapPass { recorder: &r, rate_hz: args.mcap_rate_hz }))?;
+        let counts = r.finish()?;
+        tracing::info!(messages = ?counts, "MCAP written");
+    }
     let wall = started.elapsed().as_secs_f64();
     if let Some(dir) = &args.out {
         std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;

@@ -177,6 +177,14 @@ fn nees3(e: &Vec3, nav: &gins_fusion::eskf::ErrorStateFilter, start: usize) -> f
 
 /// Fly one run with sensor seed `seed`.
 pub fn run_once(x: &Experiment, seed: u64) -> anyhow::Result<RunResult> {
+    run_recorded(x, seed, None)
+}
+
+/// Fly one run, recording it to MCAP when asked: the solution at the recording's rate, the
+/// truth beside it, every fix the navigator is given, the innovations, and each window's score
+/// at the end.
+pub fn run_recorded(x: &Experiment, seed: u64, mcap: Option<crate::eval::replay::McapPass<'_>>) -> anyhow::Result<RunResult> {
+    let mut recording = mcap.map(|m| (m, crate::daemon::output::Schedule::new(m.rate_hz), 0u64));
     let trajectory = x.scenario.trajectory()?;
     let dt = 1.0 / x.scenario.imu_rate_hz;
     let truth = TruthGenerator::new(&trajectory, dt);
@@ -227,7 +235,17 @@ pub fn run_once(x: &Experiment, seed: u64) -> anyhow::Result<RunResult> {
                 fix.t_s = f.arrival_s;
             }
             nav.push_gnss(&fix);
+            if let Some((m, ..)) = &recording {
+                m.recorder.fix(&fix, false);
+            }
             for d in nav.drain_diagnostics() {
+                if let Some((m, ..)) = &recording {
+                    if matches!(d.kind, MeasurementKind::GnssPosition | MeasurementKind::GnssVelocity) {
+                        if let Ok(bytes) = serde_json::to_vec(&crate::daemon::messages::Innovation::from_diagnostic(&d)) {
+                            m.recorder.json(crate::report::mcap::Topic::Innovation, d.t_s, bytes);
+                        }
+                    }
+                }
                 if d.kind != MeasurementKind::GnssPosition {
                     continue;
                 }
@@ -239,6 +257,14 @@ pub fn run_once(x: &Experiment, seed: u64) -> anyhow::Result<RunResult> {
             }
         }
         let t = epoch.state.t_s;
+        if let (Some((m, schedule, seq)), Some(filter)) = (recording.as_mut(), nav.filter()) {
+            if schedule.due(t) {
+                let state = nav.solution().map(|s| crate::daemon::messages::State::from_solution(*seq, &s, None, gins_fusion::gnss_fix::HeightDatum::Ellipsoid));
+                *seq += 1;
+                m.recorder.solution(crate::daemon::output::Fused::of_filter(filter, nav.mode(), gins_fusion::gnss_fix::HeightDatum::Ellipsoid, &Default::default()), state);
+                m.recorder.truth(t, epoch.state.position);
+            }
+        }
         let window = windows.iter().position(|w| w.contains(t));
         let sampled = k.is_multiple_of(sample_every);
         if window.is_none() && !sampled {
@@ -272,6 +298,13 @@ pub fn run_once(x: &Experiment, seed: u64) -> anyhow::Result<RunResult> {
                 vel_sigma_n_m_per_s: solution.sigma_vel_n_m_per_s.into(),
                 nees: [nees3(&pos_err, filter, POS.start), nees3(&vel_err, filter, VEL.start), nees3(&att_err, filter, ATT.start)],
             });
+        }
+    }
+    if let Some((m, ..)) = &recording {
+        for o in &out.outages {
+            if let Ok(bytes) = serde_json::to_vec(&serde_json::json!({ "schema": crate::daemon::outages::OUTAGE_SCHEMA, "kind": "window", "duration_s": o.duration_s, "score": o })) {
+                m.recorder.json(crate::report::mcap::Topic::Outage, o.start_s, bytes);
+            }
         }
     }
     out.counters = nav.counters();

@@ -8,6 +8,7 @@
 //! | `/gins/solution` | `foxglove.LocationFix` | the solution, ENU covariance from P |
 //! | `/gins/gnss` | `foxglove.LocationFix` | each GNSS fix offered to the filter |
 //! | `/gins/withheld` | `foxglove.LocationFix` | each fix an outage schedule withheld |
+//! | `/gins/truth` | `foxglove.LocationFix` | the simulated trajectory (`gins sim`) |
 //! | `/tf` | `foxglove.FrameTransform` | `map` (ENU, at the first solution) → `base_link` (FLU) |
 //! | `/gins/state`, `/gins/innovation`, `/gins/status`, `/gins/outage` | `gins.state/3` … | gins's own messages, as the daemon publishes them |
 //!
@@ -47,11 +48,13 @@ pub enum Topic {
     Status,
     /// `/gins/outage` (`gins.outage/1`).
     Outage,
+    /// `/gins/truth`: the simulated trajectory (`gins sim`).
+    Truth,
 }
 
 impl Topic {
     /// Every topic, in channel order.
-    pub const ALL: [Topic; 8] = [Topic::Solution, Topic::Gnss, Topic::Withheld, Topic::Transform, Topic::State, Topic::Innovation, Topic::Status, Topic::Outage];
+    pub const ALL: [Topic; 9] = [Topic::Solution, Topic::Gnss, Topic::Withheld, Topic::Transform, Topic::State, Topic::Innovation, Topic::Status, Topic::Outage, Topic::Truth];
 
     /// The topic name.
     pub fn name(self) -> &'static str {
@@ -64,12 +67,13 @@ impl Topic {
             Topic::Innovation => "/gins/innovation",
             Topic::Status => "/gins/status",
             Topic::Outage => "/gins/outage",
+            Topic::Truth => "/gins/truth",
         }
     }
 
     fn schema(self) -> (&'static str, &'static str) {
         match self {
-            Topic::Solution | Topic::Gnss | Topic::Withheld => ("foxglove.LocationFix", LOCATION_FIX_SCHEMA),
+            Topic::Solution | Topic::Gnss | Topic::Withheld | Topic::Truth => ("foxglove.LocationFix", LOCATION_FIX_SCHEMA),
             Topic::Transform => ("foxglove.FrameTransform", FRAME_TRANSFORM_SCHEMA),
             Topic::State => (crate::daemon::messages::STATE_SCHEMA, OPEN_SCHEMA),
             Topic::Innovation => (crate::daemon::messages::INNOVATION_SCHEMA, OPEN_SCHEMA),
@@ -154,6 +158,8 @@ enum Record {
     Fix(Box<GnssFix>, bool),
     /// One of gins's JSON messages, already encoded, at its time of validity (s).
     Json(Topic, f64, Vec<u8>),
+    /// The true position at a time (s), in a simulation.
+    Truth(f64, Geodetic),
 }
 
 /// Counts of what a recording holds, by topic.
@@ -194,6 +200,11 @@ impl McapRecorder {
     /// A GNSS fix: offered to the filter, or withheld by an outage schedule.
     pub fn fix(&self, fix: &GnssFix, withheld: bool) {
         self.send(Record::Fix(Box::new(*fix), withheld));
+    }
+
+    /// The true position at `t_s` (a simulation's).
+    pub fn truth(&self, t_s: f64, position: Geodetic) {
+        self.send(Record::Truth(t_s, position));
     }
 
     /// One of gins's JSON messages at its time of validity `t_s`.
@@ -311,6 +322,11 @@ impl<W: Write + Seek> McapWriter<W> {
                 };
                 let topic = if withheld { Topic::Withheld } else { Topic::Gnss };
                 self.write(topic, t, &json(&m)?).map_err(|e| e.to_string())?;
+            }
+            Record::Truth(t_s, p) => {
+                let t = self.log_time_ns(t_s);
+                let m = LocationFix { timestamp: Time::of_ns(t), frame_id: "truth", latitude: p.lat_rad.to_degrees(), longitude: p.lon_rad.to_degrees(), altitude: p.h_m, position_covariance: [0.0; 9], position_covariance_type: 0 };
+                self.write(Topic::Truth, t, &json(&m)?).map_err(|e| e.to_string())?;
             }
             Record::Json(topic, t_s, payload) => {
                 let t = self.log_time_ns(t_s);
