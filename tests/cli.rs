@@ -156,10 +156,46 @@ fn sim_json_and_output_files() {
     for k in ["position", "velocity", "attitude"] {
         assert!(nees[k].as_f64().unwrap() > 0.0, "{k}");
     }
-    for f in ["run0.csv", "report.json", "horizontal_error.svg", "horizontal_error.png", "error_vs_outage.svg", "error_vs_outage.png"] {
+    for f in ["run0.csv", "report.json", "horizontal_error.svg", "horizontal_error.png", "error_vs_outage.svg", "error_vs_outage.png", "plan_view.svg", "plan_view.png"] {
         assert!(dir.join(f).metadata().map(|m| m.len() > 100).unwrap_or(false), "{f} missing");
     }
+    // Run 0's error with its 3σ, its three windows shaded and the stretch after each marked;
+    // its plan view with the truth, the solution and the withheld stretches.
+    svg_shows(&dir.join("horizontal_error.svg"), &["|error|", "3σ predicted"], 3);
+    svg_shows(&dir.join("plan_view.svg"), &["truth", "solution", "solution, GNSS withheld"], 0);
     std::fs::remove_dir_all(dir).ok();
+}
+
+/// An SVG of `crate::report::plot`: each legend entry there, `windows` outage bands and as
+/// many after-window bands, and markers where a series is drawn as points (a plan view's
+/// withheld stretch).
+fn svg_shows(path: &std::path::Path, legend: &[&str], windows: usize) {
+    let svg = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    for name in legend {
+        assert!(svg.contains(&format!(">{name}</text>")), "{}: no {name:?}", path.display());
+    }
+    assert_eq!(svg.matches("fill=\"#ffd8a8\"").count(), windows, "{}: outage bands", path.display());
+    assert_eq!(svg.matches("fill=\"#cfe3ff\"").count(), windows, "{}: after-window bands", path.display());
+    if legend.iter().any(|l| l.contains("withheld")) {
+        assert!(svg.matches("<circle").count() > 10, "{}: the withheld stretch", path.display());
+    }
+}
+
+/// `gins replay --out`: per outage length its error with the 3σ envelope, the windows and the
+/// stretch after each; a plan view of the longest outages' pass.
+#[test]
+fn replay_out_draws_each_length_with_its_envelope_and_a_plan_view() {
+    let dir = scratch_dir("replay-out");
+    let out = gins(&["replay", "--config", "config/datasets/rtklib-drive.toml", "--mode", "ground", "--json", "--out", dir.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    for o in report["outages"].as_array().unwrap() {
+        let l = o["duration_s"].as_f64().unwrap();
+        svg_shows(&dir.join(format!("horizontal_error_{l}s.svg")), &["|error|", "3σ predicted"], o["windows"].as_array().unwrap().len());
+    }
+    svg_shows(&dir.join("plan_view.svg"), &["reference", "solution", "solution, GNSS withheld"], 0);
+    assert!(dir.join("plan_view.png").exists());
+    std::fs::remove_dir_all(&dir).ok();
 }
 
 

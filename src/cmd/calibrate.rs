@@ -199,6 +199,7 @@ fn plots(dir: &std::path::Path, history: &[(f64, [gins_paper::calibrate::AxisEst
             .map(|i| Series { name: ["x", "y", "z"][i].into(), points: history.iter().skip(1).map(|(t, e, _)| (*t, (e[i].estimate / units::DEG_PER_H).abs())).collect(), color: colors[i], dashed: false, markers: false })
             .collect(),
         bands: Vec::new(),
+    ..Default::default()
     }
     .write(dir, "estimate")?;
     Plot {
@@ -207,6 +208,7 @@ fn plots(dir: &std::path::Path, history: &[(f64, [gins_paper::calibrate::AxisEst
         y_label: "gain".into(),
         series: vec![Series { name: "K".into(), points: history.iter().map(|(t, _, k)| (*t, *k)).collect(), color: colors[0], dashed: false, markers: false }],
         bands: Vec::new(),
+    ..Default::default()
     }
     .write(dir, "gain")?;
     let angles = ["roll", "pitch", "heading"];
@@ -223,6 +225,7 @@ fn plots(dir: &std::path::Path, history: &[(f64, [gins_paper::calibrate::AxisEst
         y_label: "drift (deg)".into(),
         series: (0..3).flat_map(|i| [series(i, false), series(i, true)]).collect(),
         bands: Vec::new(),
+    ..Default::default()
     }
     .write(dir, "drift")?;
     Ok(())

@@ -343,7 +343,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         },
     };
     if let Some(dir) = &args.out {
-        write_out(&report, &traces, dir)?;
+        write_out(&report, &traces, &clean.reference_track, dir)?;
     }
     if args.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
@@ -392,36 +392,73 @@ fn pass_without_outages(d: &Dataset, nav: gins_fusion::nav::NavigatorConfig, sol
 }
 
 /// `--out`: report.json, trace.csv (the 1 Hz traces of each length's pass) and a plot.
-fn write_out(report: &ReplayReport, traces: &[(f64, Trace)], dir: &Path) -> anyhow::Result<()> {
-        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
-        std::fs::write(dir.join("report.json"), serde_json::to_string_pretty(&report)?)?;
-        let mut csv = std::io::BufWriter::new(std::fs::File::create(dir.join("trace.csv"))?);
-        writeln!(csv, "outage_length_s,t_s,horizontal_error_m,predicted_sigma_horizontal_m,in_outage")?;
-        for (l, trace) in traces {
-            for (t, e, s, w) in trace {
-                writeln!(csv, "{l},{t:.3},{e:.4},{s:.4},{w}")?;
-            }
+/// `--out`: the report, the 1 Hz traces as CSV, and the pictures a person checks
+/// (`crate::report::plot`, gins's own SVG writer: it already draws the shaded windows and
+/// needs no font or C library; resvg renders the PNG):
+/// - for each outage length, the horizontal error against time with its 3σ envelope, the
+///   windows shaded and the stretch after each (where GNSS is taken back) marked;
+/// - a plan view in local metres of the longest outages' pass: the reference, the solution,
+///   and the solution in the windows in a colour of its own, so drift shows where it happened.
+fn write_out(report: &ReplayReport, traces: &[(f64, Trace)], reference: &[(f64, gins_fusion::earth::Geodetic)], dir: &Path) -> anyhow::Result<()> {
+    use crate::report::plot::{Plot, Series};
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    std::fs::write(dir.join("report.json"), serde_json::to_string_pretty(&report)?)?;
+    let mut csv = std::io::BufWriter::new(std::fs::File::create(dir.join("trace.csv"))?);
+    writeln!(csv, "outage_length_s,t_s,horizontal_error_m,predicted_sigma_horizontal_m,in_outage,lat_deg,lon_deg")?;
+    for (l, trace) in traces {
+        for p in trace {
+            writeln!(csv, "{l},{:.3},{:.4},{:.4},{},{:.9},{:.9}", p.t_s, p.error_m, p.sigma_m, p.in_window, p.position.lat_rad.to_degrees(), p.position.lon_rad.to_degrees())?;
         }
-        csv.flush()?;
-        let colors = ["#1f5fbf", "#2e8b57", "#c0392b", "#8e44ad"];
-        crate::report::plot::Plot {
-            title: format!("{}: horizontal error against RTK ({:?} mode)", report.dataset, report.mode),
+    }
+    csv.flush()?;
+    let colors = ["#1f5fbf", "#2e8b57", "#c0392b", "#8e44ad"];
+    Plot {
+        title: format!("{}: horizontal error against the reference ({:?} mode)", report.dataset, report.mode),
+        x_label: "GPS time of week (s)".into(),
+        y_label: "horizontal error (m)".into(),
+        series: traces
+            .iter()
+            .enumerate()
+            .map(|(i, (l, t))| Series { name: format!("{l} s outages"), points: t.iter().filter(|p| p.error_m.is_finite()).map(|p| (p.t_s, p.error_m)).collect(), color: colors[i % colors.len()], dashed: false, markers: false })
+            .collect(),
+        ..Default::default()
+    }
+    .write(dir, "horizontal_error")?;
+    for ((l, trace), outage) in traces.iter().zip(&report.outages) {
+        let windows: Vec<(f64, f64)> = outage.windows.iter().map(|w| (w.start_s, w.start_s + l)).collect();
+        Plot {
+            title: format!("{}: {l} s outages, horizontal error and 3σ (shaded: withheld; blue: the {} s after)", report.dataset, crate::eval::score::AFTER_WINDOW_S),
             x_label: "GPS time of week (s)".into(),
             y_label: "horizontal error (m)".into(),
-            series: traces
-                .iter()
-                .enumerate()
-                .map(|(i, (l, t))| crate::report::plot::Series {
-                    name: format!("{l} s outages"),
-                    points: t.iter().filter(|p| p.1.is_finite()).map(|p| (p.0, p.1)).collect(),
-                    color: colors[i % colors.len()],
-                    dashed: false,
-                    markers: false,
-                })
-                .collect(),
-            bands: Vec::new(),
+            series: vec![
+                Series { name: "|error|".into(), points: trace.iter().filter(|p| p.error_m.is_finite()).map(|p| (p.t_s, p.error_m)).collect(), color: "#1f5fbf", dashed: false, markers: false },
+                Series { name: "3σ predicted".into(), points: trace.iter().map(|p| (p.t_s, 3.0 * p.sigma_m)).collect(), color: "#c0392b", dashed: true, markers: false },
+            ],
+            after_bands: windows.iter().map(|&(_, b)| (b, b + crate::eval::score::AFTER_WINDOW_S)).collect(),
+            bands: windows,
+            ..Default::default()
         }
-        .write(dir, "horizontal_error")?;
+        .write(dir, &format!("horizontal_error_{l}s"))?;
+    }
+    if let (Some((l, trace)), Some((_, origin))) = (traces.last(), reference.first()) {
+        let en = |p: &gins_fusion::earth::Geodetic| {
+            let d = gins_fusion::earth::ned_offset(origin, p);
+            (d.y, d.x)
+        };
+        Plot {
+            title: format!("{}: plan view, {l} s outages", report.dataset),
+            x_label: "east (m)".into(),
+            y_label: "north (m)".into(),
+            series: vec![
+                Series { name: "reference".into(), points: reference.iter().map(|(_, p)| en(p)).collect(), color: "#999999", dashed: false, markers: false },
+                Series { name: "solution".into(), points: trace.iter().map(|p| en(&p.position)).collect(), color: "#1f5fbf", dashed: false, markers: false },
+                Series { name: "solution, GNSS withheld".into(), points: trace.iter().filter(|p| p.in_window).map(|p| en(&p.position)).collect(), color: "#c0392b", dashed: false, markers: true },
+            ],
+            equal_aspect: true,
+            ..Default::default()
+        }
+        .write(dir, "plan_view")?;
+    }
     Ok(())
 }
 

@@ -405,6 +405,8 @@ fn plots(dir: &std::path::Path, report: &Report, run0: &crate::eval::experiment:
             Series { name: "3σ predicted".into(), points: epochs.iter().map(|e| (e.t_s, 3.0 * h(e.pos_sigma_n_m))).collect(), color: "#c0392b", dashed: true, markers: false },
         ],
         bands: run0.outages.iter().map(|o| (o.start_s, o.start_s + o.duration_s)).collect(),
+        after_bands: run0.outages.iter().map(|o| (o.start_s + o.duration_s, o.start_s + o.duration_s + crate::eval::score::AFTER_WINDOW_S)).collect(),
+        ..Default::default()
     }
     .write(dir, "horizontal_error")?;
     let by = |f: fn(&crate::eval::experiment::OutageSummary) -> f64| report.outages.iter().map(|o| (o.duration_s, f(o))).collect::<Vec<_>>();
@@ -418,7 +420,41 @@ fn plots(dir: &std::path::Path, report: &Report, run0: &crate::eval::experiment:
             Series { name: "3σ predicted".into(), points: by(|o| 3.0 * o.predicted_sigma_horizontal_m), color: "#c0392b", dashed: true, markers: false },
         ],
         bands: Vec::new(),
+    ..Default::default()
     }
     .write(dir, "error_vs_outage")?;
-    Ok(())
+    plan_view(dir, run0, x)
+}
+
+/// Run 0 from above in local metres: the truth, the solution (truth + its error at each
+/// sampled epoch), and the solution inside the outage windows in a colour of its own.
+fn plan_view(dir: &std::path::Path, run0: &crate::eval::experiment::RunResult, x: &Experiment) -> anyhow::Result<()> {
+    use crate::report::plot::{Plot, Series};
+    let trajectory = x.scenario.trajectory()?;
+    let dt = 1.0 / x.scenario.imu_rate_hz;
+    // The truth at each epoch's time: the same generator, walked once.
+    let mut truth = gins_fusion::sim::TruthGenerator::new(&trajectory, dt).map(|e| (e.state.t_s, e.state.position)).peekable();
+    let Some(&(_, origin)) = truth.peek() else { return Ok(()) };
+    let mut at_epochs = Vec::with_capacity(run0.epochs.len());
+    for e in &run0.epochs {
+        while truth.next_if(|(t, _)| *t < e.t_s - dt / 2.0).is_some() {}
+        if let Some(&(_, p)) = truth.peek() {
+            at_epochs.push((e, gins_fusion::earth::ned_offset(&origin, &p)));
+        }
+    }
+    let en = |v: gins_fusion::Vec3| (v.y, v.x);
+    let solution = |(e, t): &(&crate::eval::experiment::Epoch, gins_fusion::Vec3)| en(t + gins_fusion::Vec3::from(e.pos_err_n_m));
+    Plot {
+        title: format!("{}: plan view, run 0 ({})", x.scenario.name, x.sensor.name),
+        x_label: "east (m)".into(),
+        y_label: "north (m)".into(),
+        series: vec![
+            Series { name: "truth".into(), points: at_epochs.iter().map(|(_, t)| en(*t)).collect(), color: "#999999", dashed: false, markers: false },
+            Series { name: "solution".into(), points: at_epochs.iter().map(solution).collect(), color: "#1f5fbf", dashed: false, markers: false },
+            Series { name: "solution, GNSS withheld".into(), points: at_epochs.iter().filter(|(e, _)| e.in_outage).map(solution).collect(), color: "#c0392b", dashed: false, markers: true },
+        ],
+        equal_aspect: true,
+        ..Default::default()
+    }
+    .write(dir, "plan_view")
 }

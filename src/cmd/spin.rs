@@ -309,7 +309,7 @@ fn plots(dir: &std::path::Path, rows: &[Vec<f64>]) -> anyhow::Result<()> {
         markers: false,
     };
     let (blue, green, red) = ("#1f5fbf", "#2e8b57", "#c0392b");
-    let plot = |title: &str, y: &str, s: Vec<Series>| Plot { title: title.into(), x_label: "time (s)".into(), y_label: y.into(), series: s, bands: Vec::new() };
+    let plot = |title: &str, y: &str, s: Vec<Series>| Plot { title: title.into(), x_label: "time (s)".into(), y_label: y.into(), series: s, bands: Vec::new(), ..Default::default() };
     plot("roll rate", "deg/s", vec![series("truth", 1, blue, false), series("two skewed gyros", 2, green, true), series("orthogonal (saturated)", 3, red, false)]).write(dir, "roll_rate")?;
     plot("roll angle error", "deg", vec![series("two skewed gyros", 4, green, false), series("orthogonal", 5, red, false)]).write(dir, "roll_error")?;
     plot("yaw and pitch rates", "deg/s", vec![series("yaw rate, truth", 6, blue, false), series("yaw rate, two gyros", 7, green, true), series("pitch rate, truth", 8, red, false), series("pitch rate, two gyros", 9, "#8e44ad", true)]).write(dir, "yaw_pitch_rates")?;

@@ -60,9 +60,23 @@ pub fn windows(s: &crate::eval::dataset::OutageScoring, duration_s: f64, last_re
         .collect()
 }
 
-/// A pass's 1 Hz trace: (t, horizontal error to the latest RTK epoch or NaN, predicted σ_h,
-/// inside a window).
-pub type Trace = Vec<(f64, f64, f64, bool)>;
+/// One second of a pass, for the report's pictures.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TracePoint {
+    /// Time (s).
+    pub t_s: f64,
+    /// Horizontal error to the latest reference epoch (m), NaN before one.
+    pub error_m: f64,
+    /// Predicted σ_h (m).
+    pub sigma_m: f64,
+    /// Inside an outage window.
+    pub in_window: bool,
+    /// The solution's position (at the antenna's time, as scored).
+    pub position: gins_fusion::earth::Geodetic,
+}
+
+/// A pass's 1 Hz trace.
+pub type Trace = Vec<TracePoint>;
 
 /// One pass over the data.
 #[derive(Debug, Clone, PartialEq)]
@@ -93,6 +107,8 @@ pub struct Pass {
     pub gnss_innovations: gins_fusion::eskf::control::InnovationSums,
     /// 1 Hz trace.
     pub trace: Trace,
+    /// The reference epochs, one a second: (t, position).
+    pub reference_track: Vec<(f64, gins_fusion::earth::Geodetic)>,
     /// The files' span.
     pub span: GnssSpan,
     /// The first sample navigating (GNSS-aided), and the attitude σ then (largest axis, deg).
@@ -131,6 +147,7 @@ pub fn pass(
     let mut rejected_by_reason = std::collections::BTreeMap::new();
     let mut innovations = gins_fusion::eskf::control::InnovationSums::default();
     let mut trace = Vec::new();
+    let mut reference_track: Vec<(f64, gins_fusion::earth::Geodetic)> = Vec::new();
     let mut next_trace_s = f64::NEG_INFINITY;
     let mut span = GnssSpan::default();
     let mut reference = d.reference_stream()?;
@@ -211,6 +228,9 @@ pub fn pass(
         // the fixes ([`crate::input::recording`]).
         while let Some(r) = reference.next_before(here.t_s)? {
             span.last_reference_s = r.t_s;
+            if reference_track.last().is_none_or(|(t, _)| r.t_s >= t + 1.0) {
+                reference_track.push((r.t_s, r.position));
+            }
             scorer.push_reference(r);
         }
         scorer.push_solution(here, navigator.mode() == Mode::Navigating);
@@ -222,7 +242,7 @@ pub fn pass(
         }
         if n.t_s >= next_trace_s {
             next_trace_s = n.t_s + 1.0;
-            trace.push((n.t_s, scorer.last_error_m(), sigma_h, windows.iter().any(|w| w.contains(n.t_s))));
+            trace.push(TracePoint { t_s: n.t_s, error_m: scorer.last_error_m(), sigma_m: sigma_h, in_window: windows.iter().any(|w| w.contains(n.t_s)), position });
             progress((recording.progress() as f64 / imu_bytes).clamp(0.0, 1.0));
         }
     }
@@ -253,6 +273,7 @@ pub fn pass(
         gnss_rejected_by_reason: rejected_by_reason,
         gnss_innovations: innovations,
         trace,
+        reference_track,
         navigating_from,
         white_noise: navigator.filter().map(|f| crate::daemon::messages::WhiteNoise::of(f.noise())),
         installation: navigator.filter().map(gins_fusion::nav::installation::InstallationEstimate::of),

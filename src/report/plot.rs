@@ -34,6 +34,11 @@ pub struct Plot {
     pub series: Vec<Series>,
     /// Shaded x-intervals (e.g. outage windows).
     pub bands: Vec<(f64, f64)>,
+    /// x-intervals shaded in a second colour (e.g. the stretch after each window, where the
+    /// filter takes GNSS back).
+    pub after_bands: Vec<(f64, f64)>,
+    /// The same scale on both axes (a plan view in metres), the data centred.
+    pub equal_aspect: bool,
 }
 
 const W: f64 = 900.0;
@@ -69,16 +74,26 @@ impl Plot {
         if x1 <= x0 {
             x1 = x0 + 1.0;
         }
-        let (y0, y1) = if y1 > y0 { (1.05 * y0, 1.05 * y1) } else { (0.0, 1.0) };
+        let (mut y0, mut y1) = if y1 > y0 { (1.05 * y0, 1.05 * y1) } else { (0.0, 1.0) };
+        if self.equal_aspect {
+            // Metres per pixel the same on both axes: widen the narrower range about its centre.
+            let (w, h) = (W - LEFT - RIGHT, H - TOP - BOTTOM);
+            let scale = ((x1 - x0) / w).max((y1 - y0) / h);
+            let (cx, cy) = ((x0 + x1) / 2.0, (y0 + y1) / 2.0);
+            (x0, x1) = (cx - scale * w / 2.0, cx + scale * w / 2.0);
+            (y0, y1) = (cy - scale * h / 2.0, cy + scale * h / 2.0);
+        }
         let sx = |x: f64| LEFT + (x - x0) / (x1 - x0) * (W - LEFT - RIGHT);
         let sy = |y: f64| H - BOTTOM - (y - y0) / (y1 - y0) * (H - TOP - BOTTOM);
         let mut s = String::new();
         let _ = writeln!(s, r#"<svg xmlns="http://www.w3.org/2000/svg" width="{W}" height="{H}" viewBox="0 0 {W} {H}" font-family="DejaVu Sans, Arial, sans-serif" font-size="13">"#);
         let _ = writeln!(s, r#"<rect width="{W}" height="{H}" fill="white"/>"#);
-        for &(a, b) in &self.bands {
-            let (a, b) = (sx(a.max(x0)), sx(b.min(x1)));
-            if b > a {
-                let _ = writeln!(s, r##"<rect x="{a:.1}" y="{TOP}" width="{:.1}" height="{:.1}" fill="#ffd8a8" opacity="0.6"/>"##, b - a, H - TOP - BOTTOM);
+        for (bands, fill) in [(&self.bands, "#ffd8a8"), (&self.after_bands, "#cfe3ff")] {
+            for &(a, b) in bands {
+                let (a, b) = (sx(a.max(x0)), sx(b.min(x1)));
+                if b > a {
+                    let _ = writeln!(s, r##"<rect x="{a:.1}" y="{TOP}" width="{:.1}" height="{:.1}" fill="{fill}" opacity="0.6"/>"##, b - a, H - TOP - BOTTOM);
+                }
             }
         }
         // Axes and ticks.
@@ -105,7 +120,7 @@ impl Plot {
             let finite: Vec<(f64, f64)> = series.points.iter().copied().filter(|(x, y)| x.is_finite() && y.is_finite()).collect();
             if series.markers {
                 for (x, y) in &finite {
-                    let _ = writeln!(s, r#"<circle cx="{:.1}" cy="{:.1}" r="4" fill="{}"/>"#, sx(*x), sy(y.clamp(y0, y1)), series.color);
+                    let _ = writeln!(s, r#"<circle cx="{:.1}" cy="{:.1}" r="2.5" fill="{}"/>"#, sx(*x), sy(y.clamp(y0, y1)), series.color);
                 }
             } else {
                 let path: Vec<String> = finite.iter().map(|(x, y)| format!("{:.1},{:.1}", sx(*x), sy(y.clamp(y0, y1)))).collect();
@@ -180,6 +195,7 @@ mod tests {
             y_label: "y".into(),
             series: vec![Series { name: "a".into(), points: vec![(0.0, 1.0), (1.0, 3.0)], color: "blue", dashed: false, markers: false }],
             bands: vec![(0.2, 0.4)],
+            ..Default::default()
         };
         p.write(&dir, "p").unwrap();
         let svg = std::fs::read_to_string(dir.join("p.svg")).unwrap();
