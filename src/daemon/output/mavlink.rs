@@ -242,19 +242,12 @@ pub fn euler_from_attitude_error(yaw_rad: f64, pitch_rad: f64) -> Option<Mat3> {
 /// The upper-right triangle of a 6×6 symmetric matrix, row-major (MAVLink's 21 covariance
 /// entries), from its blocks [[a, b], [bᵀ, d]].
 fn upper_triangle(a: &Mat3, b: &Mat3, d: &Mat3) -> [f32; 21] {
-    let at = |i: usize, j: usize| -> f64 {
-        match (i < 3, j < 3) {
-            (true, true) => a[(i, j)],
-            (true, false) => b[(i, j - 3)],
-            (false, true) => b[(j, i - 3)],
-            (false, false) => d[(i - 3, j - 3)],
-        }
-    };
+    let m = super::covariance6(a, b, d);
     let mut out = [0f32; 21];
     let mut k = 0;
     for i in 0..6 {
         for j in i..6 {
-            out[k] = at(i, j) as f32;
+            out[k] = m[(i, j)] as f32;
             k += 1;
         }
     }

@@ -298,6 +298,17 @@ pub mod enu {
     }
 }
 
+/// The symmetric 6×6 matrix [[a, b], [bᵀ, d]] of two 3-vectors' covariances and their cross
+/// covariance: the pose (or twist) covariance of MAVLink's ODOMETRY and ROS's messages.
+pub fn covariance6(a: &Mat3, b: &Mat3, d: &Mat3) -> nalgebra::SMatrix<f64, 6, 6> {
+    let mut m = nalgebra::SMatrix::<f64, 6, 6>::zeros();
+    m.fixed_view_mut::<3, 3>(0, 0).copy_from(a);
+    m.fixed_view_mut::<3, 3>(0, 3).copy_from(b);
+    m.fixed_view_mut::<3, 3>(3, 0).copy_from(&b.transpose());
+    m.fixed_view_mut::<3, 3>(3, 3).copy_from(d);
+    m
+}
+
 /// An output's rate on the input's time base, kept on a grid so the mean rate is the one
 /// configured whatever the IMU rate.
 #[derive(Debug, Clone, Copy)]

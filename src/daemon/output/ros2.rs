@@ -252,15 +252,9 @@ fn header(cdr: &mut Cdr, t_s: f64, frame_id: &str) {
 
 /// A 6×6 row-major covariance from its blocks [[a, b], [bᵀ, d]].
 fn covariance6(cdr: &mut Cdr, a: &Mat3, b: &Mat3, d: &Mat3) {
-    for i in 0..6 {
-        for j in 0..6 {
-            cdr.f64(match (i < 3, j < 3) {
-                (true, true) => a[(i, j)],
-                (true, false) => b[(i, j - 3)],
-                (false, true) => b[(j, i - 3)],
-                (false, false) => d[(i - 3, j - 3)],
-            });
-        }
+    // Symmetric: its column-major storage is its row-major order.
+    for v in super::covariance6(a, b, d).iter() {
+        cdr.f64(*v);
     }
 }
 
