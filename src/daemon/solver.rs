@@ -347,3 +347,47 @@ impl Solver {
         self.seq
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use gins_fusion::imu::ImuSample;
+    use gins_fusion::Vec3;
+
+    /// Outputs get nothing while there is no solution (waiting, levelling at rest without a
+    /// position), and samples at their own rate once there is one.
+    #[test]
+    fn outputs_get_nothing_without_a_solution_and_their_rate_with_one() {
+        let text = "name = \"t\"\n[navigator]\nsensor = \"adis16465\"\nvehicle = \"ground\"\nstatic_s = 5.0\nheading = { source = \"fixed\", yaw_deg = 0.0, sigma_deg = 2.0 }\n[[source]]\nkind = \"zenoh\"\n";
+        let daemon = crate::daemon::config::DaemonConfig::parse(text, &crate::config::Origin::Embedded("test")).unwrap();
+        let config = crate::daemon::navigator_config(&daemon, &crate::config::load_catalog(None).unwrap()).unwrap();
+        let mut solver = Solver::new(config, 10.0, false).with_outputs(&[5.0]);
+        let p = gins_fusion::earth::Geodetic::from_deg(47.4, 8.5, 430.0);
+        let g = gins_fusion::earth::gravity_down_m_per_s2(p.lat_rad.sin(), p.h_m);
+        let mut fused = Vec::new();
+        let mut solution_from = None;
+        for k in 1..=6000 {
+            let t = f64::from(k) * 0.01;
+            let imu = ImuSample::from_rates(t, 0.01, Vec3::zeros(), Vec3::new(0.0, 0.0, -g));
+            solver.handle(&Input::Imu(imu), |o| if let Output::Fused(f, due) = o { fused.push((f.t_s, due)) });
+            if k > 1000 && k % 20 == 0 {
+                // A fix at rest from 10 s on: the levelling can take its position.
+                let fix = gins_fusion::gnss_fix::GnssFix {
+                    t_s: t,
+                    position: p,
+                    sigma_pos_n_m: Vec3::new(0.5, 0.5, 1.0),
+                    velocity: Some(gins_fusion::gnss_fix::Velocity { v_eb_n_m_per_s: Vec3::zeros(), sigma_n_m_per_s: Vec3::repeat(0.1), has_down: true }),
+                    ..gins_fusion::gnss_fix::GnssFix::example()
+                };
+                solver.handle(&Input::Gnss(fix), |_| {});
+            }
+            if solution_from.is_none() && solver.state().is_some() {
+                solution_from = Some(t);
+            }
+        }
+        let from = solution_from.expect("a solution within 60 s");
+        assert!(fused.iter().all(|(t, due)| *t >= from - 1e-9 && *due == 1), "nothing before the first solution at {from} s");
+        let span = fused.last().unwrap().0 - fused[0].0;
+        assert!((((fused.len() - 1) as f64 / span) - 5.0).abs() < 1e-6, "{} samples in {span} s", fused.len());
+    }
+}
