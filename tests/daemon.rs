@@ -964,7 +964,7 @@ async fn a_daemon_started_on_the_moving_drive_navigates_at_once_and_stays_honest
 
 /// The whole drive through the daemon with nothing tuned: only its catalog sensor named (no
 /// `[noise]`; the white noise is the navigator's own measurement at its rest), 30 s outages
-/// every 90 s from 243323 s withheld by the replay source (6 windows). Issue 19's bar, through
+/// every 90 s from 243323 s withheld by the replay source (6 windows). The bar for an untuned replay, through
 /// the daemon: fewer than 5 % of the fixes offered refused by the gate; every published state
 /// in a window inside 3σ_h (σ_h the state's, with the RTK fix's own); after each window a state
 /// inside 3σ within 2 s of its end; RMS with GNSS of the fresh navigating states ≤ 3 cm (at
@@ -1199,7 +1199,7 @@ async fn an_autopilot_receives_gps_input_and_odometry_that_match_the_state() {
     // Latest wins: at 25 × real time (ODOMETRY at 750 a second of wall time) on a loaded
     // machine an output task is behind now and then; what it skipped is counted, and the rate
     // check below holds with it (1.6 % skipped under the whole test suite).
-    assert!(outputs.iter().all(|o| o.failed == 0 && o.superseded * 25 < o.sent), "{outputs:?}");
+    assert!(outputs.iter().all(|o| o.failed == 0 && o.skipped * 25 < o.sent), "{outputs:?}");
     let (status, gps) = gps_client.finish();
     assert!(status.success());
     let (status, odom_all) = odom_client.finish();

@@ -267,7 +267,7 @@ pub struct Status {
     /// The live outage experiment (`[outages]`), when configured.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub outages: Option<OutageStatus>,
-    /// Each `[[output]]`'s counters: sent, failed, superseded (`crate::daemon::output`).
+    /// Each `[[output]]`'s counters: sent, failed, skipped (`crate::daemon::output`).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub outputs: Vec<crate::daemon::output::OutputStatus>,
 }

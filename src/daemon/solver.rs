@@ -124,7 +124,9 @@ impl Solver {
 
     /// Offer a sample to the outputs due at `t_s`.
     fn offer_outputs(&mut self, t_s: f64, out: &mut impl FnMut(Output)) {
-        if self.output_schedules.is_empty() || self.nav.solution().is_none() {
+        // A solution exists exactly when the filter runs (`Navigator::solution`); asking for
+        // the filter costs nothing, building the solution at every sample would.
+        if self.output_schedules.is_empty() || self.nav.filter().is_none() {
             return;
         }
         let due = self.output_schedules.iter_mut().enumerate().fold(0u64, |m, (k, s)| if s.due(t_s) { m | (1 << k) } else { m });

@@ -302,9 +302,9 @@ pub fn odometry(f: &Fused, origin: &Geodetic, reset_counter: u8) -> ODOMETRY_DAT
     }
 }
 
-/// SET_GPS_GLOBAL_ORIGIN for ODOMETRY's origin (altitude MSL, mm). MAVLink marks the message
-/// superseded by the command MAV_CMD_DO_SET_GLOBAL_ORIGIN (2025), but ArduPilot and PX4 read
-/// it, and older firmware knows nothing else.
+/// SET_GPS_GLOBAL_ORIGIN for ODOMETRY's origin (altitude MSL, mm). MAVLink now prefers the
+/// command MAV_CMD_DO_SET_GLOBAL_ORIGIN (2025), but ArduPilot and PX4 read this message, and
+/// older firmware knows nothing else.
 #[allow(deprecated)]
 pub fn origin_message(origin: &Geodetic, msl_m: f64, target_system: u8, t_usec: u64) -> SET_GPS_GLOBAL_ORIGIN_DATA {
     SET_GPS_GLOBAL_ORIGIN_DATA {

@@ -4,7 +4,7 @@
 //! innovation, status and outage message as published. The file is created before anything
 //! starts (a path that cannot be written is a configuration error) and closed at shutdown.
 //! A writer that falls behind never stalls the solver: what it could not take is counted
-//! (`superseded` for solution samples, `failed` for the rest).
+//! (`skipped` for solution samples, `failed` for the rest).
 
 use super::Slot;
 use crate::report::mcap::McapRecorder;
@@ -35,7 +35,7 @@ pub async fn run(recorder: Arc<McapRecorder>, slot: Arc<Slot>) {
         if recorder.try_solution((*f).clone()) {
             counters.sent();
         } else {
-            counters.superseded();
+            counters.skipped();
         }
     }
 }

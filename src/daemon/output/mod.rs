@@ -11,7 +11,7 @@
 //! When one is due and the navigator has a solution, the solver takes one [`Fused`] (the
 //! solution with its covariance blocks) and leaves it in the slot of each output due. An
 //! output task that is behind finds only the newest there: what it never saw is counted as
-//! superseded, and a link that refuses a message is counted as failed; both are shown in
+//! skipped, and a link that refuses a message is counted as failed; both are shown in
 //! `status` (`outputs`), and neither ever stalls the solver. A daemon whose sources all play
 //! at `speed = "max"` waits for each slot instead, as it waits for the publisher, so an
 //! offline run loses nothing.
@@ -346,7 +346,7 @@ pub struct OutputStatus {
     /// Messages the link refused (a write error), by the last reason.
     pub failed: u64,
     /// Samples that a newer one replaced before the output task took them (it was behind).
-    pub superseded: u64,
+    pub skipped: u64,
     /// The last error, if any.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub last_error: Option<String>,
@@ -358,7 +358,7 @@ pub struct OutputCounters {
     label: String,
     sent: AtomicU64,
     failed: AtomicU64,
-    superseded: AtomicU64,
+    skipped: AtomicU64,
     last_error: Mutex<Option<String>>,
 }
 
@@ -374,8 +374,8 @@ impl OutputCounters {
     }
 
     /// A sample the output could not take (it was behind).
-    pub fn superseded(&self) {
-        self.superseded.fetch_add(1, Ordering::Relaxed);
+    pub fn skipped(&self) {
+        self.skipped.fetch_add(1, Ordering::Relaxed);
     }
 
     /// The link refused a message.
@@ -395,7 +395,7 @@ impl OutputCounters {
             output: self.label.clone(),
             sent: self.sent.load(Ordering::Relaxed),
             failed: self.failed.load(Ordering::Relaxed),
-            superseded: self.superseded.load(Ordering::Relaxed),
+            skipped: self.skipped.load(Ordering::Relaxed),
             last_error: self.last_error.lock().unwrap_or_else(std::sync::PoisonError::into_inner).clone(),
         }
     }
@@ -426,10 +426,10 @@ impl Slot {
         f(&mut self.inner.lock().unwrap_or_else(std::sync::PoisonError::into_inner))
     }
 
-    /// Leave a sample; one not yet taken is replaced and counted as superseded.
+    /// Leave a sample; one not yet taken is replaced and counted as skipped.
     pub fn offer(&self, sample: Arc<Fused>) {
         if self.with(|s| s.sample.replace(sample).is_some()) {
-            self.counters.superseded.fetch_add(1, Ordering::Relaxed);
+            self.counters.skipped.fetch_add(1, Ordering::Relaxed);
         }
         self.ready.notify_one();
     }
@@ -491,13 +491,13 @@ pub(crate) mod tests {
 
     /// A slot keeps the newest sample and counts what it replaced.
     #[tokio::test]
-    async fn a_slot_keeps_the_newest_and_counts_the_superseded() {
+    async fn a_slot_keeps_the_newest_and_counts_the_skipped() {
         let slot = Slot::new(OutputCounters::new("t".into()));
         let sample = |t_s: f64| Arc::new(Fused { t_s, ..test_sample() });
         slot.offer(sample(1.0));
         slot.offer(sample(2.0));
         assert_eq!(slot.take().await.unwrap().t_s, 2.0);
-        assert_eq!(slot.counters().snapshot().superseded, 1);
+        assert_eq!(slot.counters().snapshot().skipped, 1);
         slot.room().await;
         slot.close();
         assert!(slot.take().await.is_none());
