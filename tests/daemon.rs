@@ -1492,3 +1492,42 @@ async fn every_output_example_runs_as_it_is_on_the_simulated_source() {
         }
     }
 }
+
+/// The live outage experiment through the MAVLink source, fed by pymavlink as PX4 sends (the
+/// vehicle at rest, examples/mavlink_feed.py): a window on time since start withholds its
+/// fixes at the solver, and each is scored against the coasting solution and summarized.
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn a_live_outage_through_the_mavlink_source_is_withheld_and_scored() {
+    let (port, udp) = (free_tcp_port(), free_udp_port());
+    let body = format!("{STATIC_NAV}\n[outages]\nschedule = \"windows:10+5\"\nclock = \"since_start\"\n[[source]]\nkind = \"mavlink\"\nbind = \"127.0.0.1:{udp}\"\n");
+    let cfg = config_at("pymav-outage", &listening(port), &body, 10.0);
+    let keys = Keys::new(&cfg.prefix());
+    let (stop, daemon) = start(cfg);
+    let session = connect_alive(port, &keys).await;
+    let records: Arc<Mutex<Vec<serde_json::Value>>> = Arc::default();
+    let _sub = session.declare_subscriber(keys.outage.clone()).callback(collect(&records)).await.unwrap();
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/examples/mavlink_feed.py");
+    let out = tokio::task::spawn_blocking(move || std::process::Command::new(python3()).args([script, "--target", &format!("127.0.0.1:{udp}"), "--seconds", "30", "--speed", "0"]).output().expect("the python3 of .venv/ runs"))
+        .await
+        .unwrap();
+    assert!(out.status.success(), "pymavlink sender failed: {}", String::from_utf8_lossy(&out.stderr));
+    // The sender is done; let the solver drain its queue, then stop.
+    for _ in 0..100 {
+        if query_state(&session, &keys).await.is_some_and(|s| s.t_s > 5.0 + 29.0) {
+            break;
+        }
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    stop.send(()).unwrap();
+    let summary = daemon.await.unwrap().unwrap();
+    let outages = summary.final_status.outages.expect("the experiment is in the status");
+    // 5 s of 5 Hz fixes.
+    assert!((24..=26).contains(&outages.withheld), "{outages:?}");
+    assert_eq!(summary.final_status.refused.get("gnss withheld (outage schedule)").copied(), Some(outages.withheld));
+    assert_eq!(outages.windows.len(), 1, "{outages:?}");
+    let w = &outages.windows[0];
+    assert!(w.epochs as u64 == outages.withheld && w.max_normalized_horizontal < 3.0, "at rest, inside 3σ: {w:?}");
+    let records = records.lock().unwrap();
+    assert_eq!(records.iter().filter(|m| m["kind"] == "fix").count() as u64, outages.withheld, "every withheld fix scored on <prefix>/outage");
+}
