@@ -277,8 +277,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let (mut outages, mut traces) = (Vec::new(), Vec::new());
     // The outage passes are independent: in parallel, one per core (rayon), a line each as it
     // ends in a log.
-    let progress = std::sync::Mutex::new(Progress::new("outage passes", groups.len() as u64, LogLines::EachStep, show));
-    let finished = std::sync::atomic::AtomicU64::new(0);
+    let progress = crate::report::progress::Steps::new(Progress::new("outage passes", groups.len() as u64, LogLines::EachStep, show));
     let passes = {
         use rayon::prelude::*;
         let last = groups.len().saturating_sub(1);
@@ -287,15 +286,12 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             .enumerate()
             .map(|(k, (_, w))| {
                 let p = pass(&d, nav, w, None, mcap_pass.filter(|_| k == last), |_| {});
-                let n = finished.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
-                if let Ok(mut bar) = progress.lock() {
-                    bar.set(n);
-                }
+                progress.step();
                 p
             })
             .collect::<anyhow::Result<Vec<_>>>()?
     };
-    progress.into_inner().map_err(|_| anyhow::anyhow!("the progress display failed"))?.finish();
+    progress.finish();
     if groups.is_empty() && !no_outages {
         if let Some(m) = mcap_pass {
             pass(&d, nav, &[], None, Some(m), |_| {})?;

@@ -253,17 +253,10 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let recorder = args.mcap.as_deref().map(crate::report::mcap::McapRecorder::create).transpose()?;
     let started = std::time::Instant::now();
     // Progress goes to stderr: bars on a terminal, a line per run in a log (on a cluster too).
-    let progress = std::sync::Mutex::new(Progress::new("run", count as u64, LogLines::EachStep, !args.json && count > 1));
-    let done = std::sync::atomic::AtomicU64::new(0);
-    let tick = || {
-        let n = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
-        if let Ok(mut p) = progress.lock() {
-            p.set(n);
-        }
-    };
+    let progress = crate::report::progress::Steps::new(Progress::new("run", count as u64, LogLines::EachStep, !args.json && count > 1));
     let first_seed = *seeds.start();
-    let (report, summaries, run0) = monte_carlo(&experiment, seeds, args.jobs.unwrap_or(0), tick)?;
-    progress.into_inner().map_err(|_| anyhow::anyhow!("the progress display failed"))?.finish();
+    let (report, summaries, run0) = monte_carlo(&experiment, seeds, args.jobs.unwrap_or(0), || progress.step())?;
+    progress.finish();
     if let Some(r) = recorder {
         // The first run again, recorded: the same seed flies the same run.
         crate::eval::experiment::run_recorded(&experiment, first_seed, Some(crate::eval::replay::McapPass { recorder: &r, rate_hz: args.mcap_rate_hz }))?;

@@ -66,3 +66,30 @@ impl Progress {
         }
     }
 }
+
+/// A [`Progress`] that parallel workers step through a shared reference (rayon's closures):
+/// each [`Steps::step`] counts one more done, in whatever order the workers end.
+#[derive(Debug)]
+pub struct Steps {
+    progress: std::sync::Mutex<Progress>,
+    done: std::sync::atomic::AtomicU64,
+}
+
+impl Steps {
+    /// Steps of `progress`.
+    pub fn new(progress: Progress) -> Self {
+        Self { progress: std::sync::Mutex::new(progress), done: std::sync::atomic::AtomicU64::new(0) }
+    }
+
+    /// One more step done.
+    pub fn step(&self) {
+        let n = self.done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+        // A poisoned lock only means a panic elsewhere mid-update; the display goes on.
+        self.progress.lock().unwrap_or_else(std::sync::PoisonError::into_inner).set(n);
+    }
+
+    /// The stage is over ([`Progress::finish`]).
+    pub fn finish(self) {
+        self.progress.into_inner().unwrap_or_else(std::sync::PoisonError::into_inner).finish();
+    }
+}
