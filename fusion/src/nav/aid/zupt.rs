@@ -2,6 +2,15 @@
 //! is at rest, from the IMU alone, with the navigation-frame acceleration once the filter
 //! runs; at rest the velocity is zero within σ, applied at most every `every` samples since
 //! the updates of neighbouring samples are correlated.
+//!
+//! One rest the detector calls is one hypothesis, and the gate decides it once: a rest whose
+//! update the gate refuses is refused until the detector sees motion again. An IMU-only
+//! detector cannot tell rest from steady straight motion (a car cruising on a smooth road, a
+//! simulated one always), and a gate asked again at every sample accepts the false rest in
+//! the end, once an outage has grown the velocity σ until the speed is under its bound: a
+//! 3-dof gate at 0.9999 passes 8 m/s at a σ of 1.7 m/s, and the updates that follow collapse
+//! σ around zero velocity (`gins sim --scenario ground-drive --sensor paper-adi`: 8 m/s of
+//! velocity error with a σ of 8 mm/s in its 60 s outage, before this rule).
 
 use crate::earth::{Geodetic, LocalEarth};
 use crate::eskf::measurement::ZeroVelocity;
@@ -40,11 +49,14 @@ pub struct ZuptConfig {
 pub(in crate::nav) struct ZuptAid {
     still: StillDetector,
     status: AidStatus,
+    /// The gate refused an update of the current rest: no more until the detector sees
+    /// motion (module docs).
+    rest_refused: bool,
 }
 
 impl ZuptAid {
     pub(in crate::nav) fn new() -> Self {
-        Self { still: StillDetector::new(), status: AidStatus::default() }
+        Self { still: StillDetector::new(), status: AidStatus::default(), rest_refused: false }
     }
 
     /// The latest update's status.
@@ -60,10 +72,14 @@ impl Navigator {
         let replaying = self.replaying();
         let core = &mut self.core;
         let Some(filter) = core.phase.filter_mut() else { return };
-        if z.during_navigation && still.is_still(&z) && sample.is_multiple_of(u64::from(z.every.max(1))) {
+        if !still.is_still(&z) {
+            core.zupt.rest_refused = false;
+        }
+        if z.during_navigation && still.is_still(&z) && !core.zupt.rest_refused && sample.is_multiple_of(u64::from(z.every.max(1))) {
             let m = ZeroVelocity { sigma_m_per_s: z.sigma_m_per_s }.linearize(filter.nominal());
             let gate = self.gates[3];
             let stats = filter.update(&m, Some(gate));
+            core.zupt.rest_refused = stats.as_ref().is_some_and(|s| !s.applied);
             core.zupt.status.record(&diagnostic(t_s, &m, stats.as_ref(), gate));
             // Counted once: a rewind re-applies the updates of the samples it re-runs.
             if stats.is_some_and(|s| s.applied) && !replaying {
