@@ -426,6 +426,7 @@ impl Navigator {
         p.fixed_rows_mut::<3>(ATT.start).copy_from(&cross);
         p.fixed_columns_mut::<3>(ATT.start).copy_from(&cross.transpose());
         let noise = self.in_motion_noise(&a);
+        self.forecast_floor(self.config.white_noise_from_rest && a.white_noise.is_some());
         // A source without vertical velocity (NMEA, MAVLink's GPS_RAW_INT): the window's
         // mean, from its heights.
         let mut v = fix.velocity.map_or_else(Vec3::zeros, |v| v.v_eb_n_m_per_s);
@@ -523,11 +524,10 @@ impl Navigator {
     /// `white_noise_from_rest` (the same switch: measured white noise, here on the move), each
     /// bounded by the sensor's range as the rest's is, and scaled by the forecasts so far.
     pub(super) fn in_motion_noise(&self, a: &InMotionAttitude) -> ProcessNoise {
-        let measured = match (self.config.white_noise_from_rest, a.white_noise) {
-            (true, Some((arw, vrw, dt))) => super::raise_white_noise(&self.config.noise, (arw, vrw), dt, &self.config.imu_limits),
-            _ => self.config.noise,
-        };
-        self.forecast_scaled(&measured)
+        match (self.config.white_noise_from_rest, a.white_noise) {
+            (true, Some((arw, vrw, dt))) => self.forecast_scaled(&super::raise_white_noise(&self.config.noise, (arw, vrw), dt, &self.config.imu_limits), true),
+            _ => self.forecast_scaled(&self.config.noise, false),
+        }
     }
 
     /// The process noise the filter starts with: the configured one, its white terms raised
@@ -538,13 +538,14 @@ impl Navigator {
             true => self.core.alignment.rest.noise.applied_to(&self.config.noise, &self.config.imu_limits),
             false => self.config.noise,
         };
-        self.forecast_scaled(&measured)
+        self.forecast_scaled(&measured, false)
     }
 
     /// Start the filter: attitude from the levelled rest period and the given heading, the
     /// gyro bias from the rest rate less the Earth rate, position and velocity as given.
     #[allow(clippy::too_many_arguments)]
     pub(super) fn start(&mut self, position: Geodetic, sigma_pos: Vec3, velocity: Vec3, sigma_vel: Vec3, yaw: f64, sigma_yaw: f64, t_s: f64) {
+        self.forecast_floor(false);
         let averaging = self.rest_rate_error();
         let noise = self.process_noise();
         let step = self.step();

@@ -21,15 +21,21 @@
 //! Up to [`TESTS`] forecasts make one decision, by the two-sided χ² test of their NIS sum at
 //! [`DECISION_PROBABILITY`]: beyond its upper bound the white noise (ARW, VRW on every axis)
 //! is scaled up by the ratio of the observed to the predicted variance, below its lower bound
-//! down by it, never below the figure the filter started with (the configured, datasheet or
-//! measured one), never above the sensor's range. The white noise stands for every error that
+//! down by it, never below the datasheet's, never above the sensor's range, and never below
+//! the figure the filter started with unless that was measured on the move (below). The white noise stands for every error that
 //! grows as a random walk over an outage, so that is the term the forecasts set; scaling a
 //! variance that also holds the initial uncertainty by the full ratio under-corrects, so the
 //! scale approaches its value from one side over several decisions. Each rescale is counted.
 //!
-//! Lowering below the start is not allowed: on the recorded drive the forecasts found the
-//! rest-measured σ too large at 10 s, but the 60 s outages need it (the error does not grow as
-//! a white noise's would; docs/datasets.md, "The outage forecasts").
+//! Lowering below a start that was configured, from the datasheet or measured at rest is not
+//! allowed: those are lower bounds on what the installed sensor shows, and on the recorded
+//! drive the forecasts found the rest-measured σ too large at 10 s while the 60 s outages need
+//! it (the error does not grow as a white noise's would; docs/datasets.md, "The outage
+//! forecasts"). A white noise measured on the move ([`super::in_motion`]'s second differences)
+//! is an upper bound instead, the engine's vibration above the band the error growth feels
+//! included, so from such a start the forecasts may lower it down to the datasheet's: on the
+//! drive started at 16 m/s, from ARW 12.5 / 56.7 / 4.2 °/√h to 1.7 / 7.7 / 0.57 °/√h
+//! (docs/datasets.md, "Started on the move, untuned").
 
 use super::{Navigator, NavigatorConfig};
 use crate::gnss_fix::GnssFix;
@@ -79,8 +85,14 @@ pub(super) struct Forecast {
     last_check_t_s: f64,
     /// The horizontal NIS of the forecasts since the last decision.
     nis: Vec<f64>,
-    /// The white noise's PSD scale (≥ 1).
+    /// The white noise's PSD scale, never below `floor`.
     pub(super) psd_scale: f64,
+    /// The lowest `psd_scale` the forecasts may set: 1 for a white noise that is configured,
+    /// from the datasheet or measured at rest (a lower bound on what the installed sensor
+    /// shows), 0 for one measured on the move (an upper bound: the second differences also
+    /// hold vibration above the band the error growth feels), which they lower towards the
+    /// datasheet's.
+    floor: f64,
     /// The observed over the predicted variance of the last complete block of forecasts (or
     /// of the forecasts that made the last decision).
     last_ratio: Option<f64>,
@@ -90,7 +102,7 @@ pub(super) struct Forecast {
 
 impl Forecast {
     pub(super) fn new() -> Self {
-        Self { psd_scale: 1.0, ..Self::default() }
+        Self { psd_scale: 1.0, floor: 1.0, ..Self::default() }
     }
 }
 
@@ -140,12 +152,23 @@ impl Navigator {
         self.start_forecast(fix.t_s);
     }
 
-    /// `noise` with its white terms scaled by what the forecasts found: a filter started
-    /// again keeps it.
-    pub(super) fn forecast_scaled(&self, noise: &crate::eskf::process::ProcessNoise) -> crate::eskf::process::ProcessNoise {
-        let density = self.forecast.psd_scale.sqrt();
+    /// `noise` with its white terms scaled by what the forecasts found, never below the
+    /// datasheet's: a filter started again keeps it. `in_motion`: `noise` was measured on the
+    /// move, an upper bound the forecasts may have lowered (`Forecast::floor`).
+    pub(super) fn forecast_scaled(&self, noise: &crate::eskf::process::ProcessNoise, in_motion: bool) -> crate::eskf::process::ProcessNoise {
+        let scale = if in_motion { self.forecast.psd_scale } else { self.forecast.psd_scale.max(1.0) };
+        let density = scale.sqrt();
+        let datasheet = &self.config.noise;
         let (gyro, accel) = super::range_bounded(&self.config.imu_limits, self.forecast.last_dt_s, noise.gyro_white * density, noise.accel_white * density);
-        crate::eskf::process::ProcessNoise { gyro_white: gyro, accel_white: accel, ..*noise }
+        crate::eskf::process::ProcessNoise { gyro_white: gyro.sup(&datasheet.gyro_white), accel_white: accel.sup(&datasheet.accel_white), ..*noise }
+    }
+
+    /// A filter starts with a white noise measured on the move (`in_motion`) or not: the
+    /// forecasts' floor follows ([`Forecast::floor`]), and a scale below 1 learnt for a
+    /// measure on the move does not lower one that is not.
+    pub(super) fn forecast_floor(&mut self, in_motion: bool) {
+        self.forecast.floor = if in_motion { 0.0 } else { 1.0 };
+        self.forecast.psd_scale = self.forecast.psd_scale.max(self.forecast.floor);
     }
 
     /// The decision on the forecasts since the last one (module docs): up as soon as their
@@ -168,7 +191,7 @@ impl Navigator {
         let (limits, dt, datasheet) = (self.config.imu_limits, self.forecast.last_dt_s, self.config.noise);
         let Some(filter) = self.core.phase.filter_mut().filter(|_| decided) else { return };
         let before = self.forecast.psd_scale;
-        let after = (before * total / dof as f64).max(1.0);
+        let after = (before * total / dof as f64).max(self.forecast.floor);
         let density = (after / before).sqrt();
         let noise = *filter.noise();
         let (gyro, accel) = super::range_bounded(&limits, dt, noise.gyro_white * density, noise.accel_white * density);

@@ -136,8 +136,8 @@ pub struct NavigatorSettings {
     /// (never below the datasheet's or `noise`'s); on unless set false.
     pub white_noise_from_rest: Option<bool>,
     /// Rescale the white noise by the outage forecasts: a shadow run without GNSS for 10 s,
-    /// scored against the next fix (never below what the filter started with); on unless set
-    /// false.
+    /// scored against the next fix (never below what the filter started with, unless that was
+    /// measured on the move: then down to the datasheet's); on unless set false.
     pub white_noise_forecasts: Option<bool>,
     /// Estimate the gyro and accelerometer misalignment (the off-diagonal sensing errors) as
     /// states; on for a part whose datasheet gives one (`false`: a filter of biases and scale
