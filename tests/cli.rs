@@ -166,6 +166,35 @@ fn sim_json_and_output_files() {
     std::fs::remove_dir_all(dir).ok();
 }
 
+/// The simulated car with the paper's Analog Devices parts (ADXRS150 gyros, ADXL105
+/// accelerometers) cruises the straight after its circle at a steady 8 m/s through its 60 s
+/// outage. An IMU-only stillness detector calls that rest (nothing in the sensors tells them
+/// apart), and the gate, asked again at every sample while the outage grows the velocity σ,
+/// used to accept it in the end: 8 m/s of velocity error with a σ of 8 mm/s, a velocity ANEES
+/// of 4341 over 3 runs. A rest the gate refuses now stays refused until the detector sees
+/// motion (`gins_fusion::nav::aid::zupt`): over 10 runs the three ANEES are inside their
+/// bounds, and no epoch has its velocity error beyond 10σ.
+#[test]
+fn a_steady_cruise_through_an_outage_is_not_taken_for_a_stop() {
+    let dir = scratch_dir("cruise");
+    let out = gins(&["sim", "--scenario", "ground-drive", "--sensor", "paper-adi", "--runs", "10", "--json", "--out", dir.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let nees = &v["nees"];
+    let bounds = (nees["bounds"][0].as_f64().unwrap(), nees["bounds"][1].as_f64().unwrap());
+    for k in ["position", "velocity", "attitude"] {
+        let x = nees[k].as_f64().unwrap();
+        assert!((bounds.0..=bounds.1).contains(&x), "{k} ANEES {x} outside {bounds:?}");
+    }
+    // Run 0's epochs: the velocity NEES over its 3 dof; 10σ on one axis is a NEES of 100.
+    let csv = std::fs::read_to_string(dir.join("run0.csv")).unwrap();
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    let col = header.iter().position(|h| *h == "nees_vel").unwrap();
+    let worst = csv.lines().skip(1).map(|l| l.split(',').nth(col).unwrap().parse::<f64>().unwrap()).fold(0.0, f64::max);
+    assert!(worst < 100.0, "velocity NEES {worst} at its worst epoch");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 /// An SVG of `crate::report::plot`: each legend entry there, `windows` outage bands and as
 /// many after-window bands, and markers where a series is drawn as points (a plan view's
 /// withheld stretch).
@@ -465,6 +494,48 @@ fn a_replay_started_on_the_move_aligns_in_motion() {
             assert_eq!(o["inside_3_sigma"].as_u64(), Some(windows), "{start} {mode}: {o}");
         }
     }
+}
+
+/// Started on the move, the white noise is what the moving window's second differences show
+/// (an upper bound: they also hold the engine's vibration), and the outage forecasts lower it
+/// towards the datasheet's (`gins_fusion::nav::forecast`, `Forecast::floor`). The drive begun
+/// at 243550 s (16 m/s), general mode: at the end every axis's white noise is below the
+/// moving window's measure and not below the datasheet's, every window is inside 3σ, and the
+/// median of the windows' worst error/σ is at least 0.5. Held at the moving window's measure,
+/// as before, σ was generous: that median was 0.26.
+#[test]
+fn a_moving_start_lowers_its_white_noise_from_the_moving_measure_by_its_forecasts() {
+    let dir = scratch_dir("moving-start-noise");
+    let root = env!("CARGO_MANIFEST_DIR");
+    let base = std::fs::read_to_string(format!("{root}/config/datasets/rtklib-drive.toml")).unwrap().replace("\"data/", &format!("\"{root}/data/"));
+    assert!(base.contains("\n[navigator]\n"));
+    let held = dir.join("held.toml");
+    std::fs::write(&held, base.replace("\n[navigator]\n", "\n[navigator]\nwhite_noise_forecasts = false\n")).unwrap();
+    let white = |v: &serde_json::Value| {
+        let w = &v["pass_without_outages"]["white_noise"];
+        let axes = |k: &str| w[k].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect::<Vec<_>>();
+        (axes("arw_deg_per_sqrt_h"), axes("vrw_m_per_s_per_sqrt_h"))
+    };
+    let args = ["--start-s", "243550"];
+    let moving = white(&replay_json(&held, &args));
+    let v = replay_json(std::path::Path::new("config/datasets/rtklib-drive.toml"), &args);
+    let lowered = white(&v);
+    // The drive's part, the ISM330DHCX: 0.3 °/√h, 60 µg/√Hz = 0.0353 m/s/√h.
+    let datasheet = (0.3, 60e-6 * 9.80665 * 60.0);
+    println!("white noise on the move {moving:?}, at the end {lowered:?}");
+    for (m, l) in moving.0.iter().zip(&lowered.0) {
+        assert!(*l < *m && *l >= datasheet.0 * (1.0 - 1e-9), "ARW {l} against {m} on the move");
+    }
+    for (m, l) in moving.1.iter().zip(&lowered.1) {
+        assert!(*l < *m && *l >= datasheet.1 * (1.0 - 1e-6), "VRW {l} against {m} on the move");
+    }
+    let mut worst: Vec<f64> = v["outages"].as_array().unwrap().iter().flat_map(|o| o["windows"].as_array().unwrap().iter().map(|w| w["max_normalized_horizontal"].as_f64().unwrap())).collect();
+    worst.sort_by(f64::total_cmp);
+    let median = if worst.len() % 2 == 1 { worst[worst.len() / 2] } else { 0.5 * (worst[worst.len() / 2 - 1] + worst[worst.len() / 2]) };
+    println!("windows' worst error/σ {worst:?}, median {median}");
+    assert!(worst.last().is_some_and(|w| *w <= 3.0), "{worst:?}");
+    assert!(median >= 0.5, "{worst:?}");
+    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 /// The drive with gins configured as the peer filter (its noise figures, RTKLIB's σ as

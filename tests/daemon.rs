@@ -1190,15 +1190,16 @@ async fn an_autopilot_receives_gps_input_and_odometry_that_match_the_state() {
         window.0,
         window.1 - window.0
     );
-    let body = format!("{}\n{outputs}", drive_replay(DRIVE_UNTUNED, "speed = 25.0\n"));
+    let body = format!("{}\n{outputs}", drive_replay(DRIVE_UNTUNED, "speed = 10.0\n"));
     let cfg = config_at("to-autopilot", &listening(port), &body, 1000.0);
     let (summary, mut states) = run_collecting_states(cfg, port).await;
     states.sort_by(|a, b| a.t_s.total_cmp(&b.t_s));
     let outputs = &summary.final_status.outputs;
     assert_eq!(outputs.len(), 2, "{outputs:?}");
-    // Latest wins: at 25 × real time (ODOMETRY at 750 a second of wall time) on a loaded
+    // Latest wins: at 10 × real time (ODOMETRY at 300 a second of wall time) on a loaded
     // machine an output task is behind now and then; what it skipped is counted, and the rate
-    // check below holds with it (1.6 % skipped under the whole test suite).
+    // check below holds with it. At 25 × it skipped 1.6 % under the whole test suite once and
+    // 9.7 % another time.
     assert!(outputs.iter().all(|o| o.failed == 0 && o.skipped * 25 < o.sent), "{outputs:?}");
     let (status, gps) = gps_client.finish();
     assert!(status.success());
