@@ -538,6 +538,27 @@ fn a_moving_start_lowers_its_white_noise_from_the_moving_measure_by_its_forecast
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// The drive with the paper's wide-range part, `paper-memsens-1200`: its MMAS250
+/// accelerometers' turn-on bias of 500 mg leaves the levelling a tilt σ of 27°, beyond the
+/// error state's small angle. The levelling at rest refuses to start the filter, counted
+/// (`levelled_tilt_refused`), and the replay says it never navigated; before, it navigated
+/// after 55.5 s with that σ, and the simulator's attitude ANEES for the part was 31.
+#[test]
+fn a_levelling_whose_tilt_is_beyond_the_small_angle_does_not_start() {
+    let dir = scratch_dir("memsens");
+    let root = env!("CARGO_MANIFEST_DIR");
+    let base = std::fs::read_to_string(format!("{root}/config/datasets/rtklib-drive.toml")).unwrap().replace("\"data/", &format!("\"{root}/data/"));
+    assert!(base.contains("sensor = \"ism330dhcx\"\n"));
+    let config = dir.join("memsens.toml");
+    std::fs::write(&config, base.replace("sensor = \"ism330dhcx\"\n", "sensor = \"paper-memsens-1200\"\n")).unwrap();
+    let v = replay_json(&config, &["--outages", "none"]);
+    assert!(v["alignment"]["navigating_after_s"].is_null(), "{}", v["alignment"]);
+    let n = &v["pass_without_outages"]["navigator"];
+    assert!(n["levelled_tilt_refused"].as_u64().unwrap() >= 1, "{n}");
+    assert_eq!(n["transitions"]["started_at_rest"], 0, "{n}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 /// The drive with gins configured as the peer filter (its noise figures, RTKLIB's σ as
 /// reported, no gate: `rtklib-drive-as-peer.toml`) gives the peer's published figures at 10
 /// and 30 s, 4.3 and 37 m, within 20 %: the same inputs through the same kind of filter agree.

@@ -328,7 +328,7 @@ impl Navigator {
             let known_heading = known_heading.filter(|&(_, sigma)| sigma <= MAX_HEADING_SIGMA_RAD);
             if let (Some((yaw, sigma_yaw)), Some(position)) = (known_heading, self.core.alignment.position) {
                 let sigma_pos = self.core.alignment.position_sigma_m;
-                self.start(position, sigma_pos, Vec3::zeros(), Vec3::repeat(0.05), yaw, sigma_yaw, raw.t_s);
+                let _ = self.start(position, sigma_pos, Vec3::zeros(), Vec3::repeat(0.05), yaw, sigma_yaw, raw.t_s);
             }
         }
     }
@@ -399,7 +399,9 @@ impl Navigator {
             let scale = self.config.gnss.sigma_scale;
             let t = self.core.imu.last_t_s.unwrap_or(fix.t_s);
             let position = displaced(&fix.position, &(v.v_eb_n_m_per_s * (t - fix.t_s)));
-            self.start(position, fix.sigma_pos_n_m * scale, v.v_eb_n_m_per_s, v.sigma_n_m_per_s * scale, course, sigma_course, t);
+            if !self.start(position, fix.sigma_pos_n_m * scale, v.v_eb_n_m_per_s, v.sigma_n_m_per_s * scale, course, sigma_course, t) {
+                return;
+            }
             self.counters.yaws_from_manoeuvres += u64::from(counted);
             self.core.gnss.taken_by_alignment(fix.t_s, true);
             self.transition(Transition::Aided);
@@ -544,7 +546,24 @@ impl Navigator {
     /// Start the filter: attitude from the levelled rest period and the given heading, the
     /// gyro bias from the rest rate less the Earth rate, position and velocity as given.
     #[allow(clippy::too_many_arguments)]
-    pub(super) fn start(&mut self, position: Geodetic, sigma_pos: Vec3, velocity: Vec3, sigma_vel: Vec3, yaw: f64, sigma_yaw: f64, t_s: f64) {
+    ///
+    /// A levelling whose tilt σ, the accelerometer bias over g, is beyond the error state's
+    /// small angle ([`in_motion::MAX_SIGMA_RAD`], as a start in motion) does not start: the
+    /// filter would linearize about a tilt wrong by tens of degrees and publish a σ that holds
+    /// only for small ones (the MMAS250's 500 mg leaves 27°; `gins sim --sensor
+    /// paper-memsens-1200` had an attitude ANEES of 31 over 30 runs). The levelling begins
+    /// again, counted as `levelled_tilt_refused`; `false` then.
+    #[must_use]
+    pub(super) fn start(&mut self, position: Geodetic, sigma_pos: Vec3, velocity: Vec3, sigma_vel: Vec3, yaw: f64, sigma_yaw: f64, t_s: f64) -> bool {
+        let g = LocalEarth::at(position.lat_rad, position.h_m).g_n.z;
+        if self.config.noise.accel_bias_initial_sigma / g > in_motion::MAX_SIGMA_RAD {
+            self.core.alignment.rest = Rest::new();
+            if let Phase::Aligning(step) = &mut self.core.phase {
+                *step = AlignStep::Levelling { resume: step.resume() };
+            }
+            self.counters.levelled_tilt_refused += 1;
+            return false;
+        }
         self.forecast_floor(false);
         let averaging = self.rest_rate_error();
         let noise = self.process_noise();
@@ -605,6 +624,7 @@ impl Navigator {
         let from_fix = self.core.alignment.position_fix;
         self.core.gnss.position_taken(&mut filter, &self.config, from_fix, &sigma_pos, &velocity);
         self.transition(Transition::Started(filter, Start::AtRest));
+        true
     }
 
 }

@@ -488,6 +488,10 @@ pub struct NavCounters {
     /// Alignments on a moving vehicle, by velocity matching ([`in_motion`]).
     #[serde(default)]
     pub in_motion_alignments: u64,
+    /// Levellings that did not start the filter: the tilt σ they leave (the accelerometer bias
+    /// over g) is beyond the error state's small angle ([`in_motion::MAX_SIGMA_RAD`]).
+    #[serde(default)]
+    pub levelled_tilt_refused: u64,
     /// Yaws found again by velocity matching because their σ had outgrown the error state's
     /// small-angle regime ([`Navigator::realign_unsure_yaw`]).
     #[serde(default)]
