@@ -365,15 +365,19 @@ fn print_report(r: &Report, wall_s: f64, x: &Header) {
     print!("\n{}", t.render());
     let c = &r.consistency;
     println!("\nRMS horizontal error with GNSS: {:.3} m", r.rms_horizontal_m_with_gnss);
-    println!(
-        "NEES per degree of freedom (1 = consistent; 95 % bounds for {} runs: {:.3}..{:.3}):\n  position {:.3} ({:.0} % of epochs inside), velocity {:.3} ({:.0} %), attitude {:.3} ({:.0} %)",
-        r.runs, c.bounds[0], c.bounds[1], c.nees[0], 100.0 * c.nees_inside[0], c.nees[1], 100.0 * c.nees_inside[1], c.nees[2], 100.0 * c.nees_inside[2]
-    );
+    if c.nees.iter().any(|v| v.is_nan()) {
+        println!("NEES: none, a run never navigated (no epoch every run has)");
+    } else {
+        println!(
+            "NEES per degree of freedom (1 = consistent; 95 % bounds for {} runs: {:.3}..{:.3}):\n  position {:.3} ({:.0} % of epochs inside), velocity {:.3} ({:.0} %), attitude {:.3} ({:.0} %)",
+            r.runs, c.bounds[0], c.bounds[1], c.nees[0], 100.0 * c.nees_inside[0], c.nees[1], 100.0 * c.nees_inside[1], c.nees[2], 100.0 * c.nees_inside[2]
+        );
+    }
     println!(
         "NIS of fused GNSS positions per dof: {:.3} (95 % bounds {:.3}..{:.3}); their innovations' log-likelihood {:.3} per fix",
         c.nis, c.nis_bounds[0], c.nis_bounds[1], c.log_likelihood_per_fix
     );
-    let outside = c.nees.iter().any(|v| !(c.bounds[0]..=c.bounds[1]).contains(v));
+    let outside = c.nees.iter().any(|v| !v.is_nan() && !(c.bounds[0]..=c.bounds[1]).contains(v));
     if outside && x.unmodelled_errors {
         println!("  (this sensor model has errors the filter does not estimate — nonlinearity, quantization,\n   bandwidth; `--errors modelled` runs the consistency experiment without them)");
     }

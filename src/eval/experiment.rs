@@ -394,11 +394,13 @@ pub fn combine(runs: &[RunSummary]) -> Report {
     let outages = durations
         .iter()
         .map(|&d| {
-            let all: Vec<&OutageScore> = runs.iter().flat_map(|r| r.outages.iter()).filter(|o| (o.duration_s - d).abs() < 1e-6).collect();
+            // A window without a solution in it (the run had not started navigating) scores
+            // nothing: no error of 0 m.
+            let all: Vec<&OutageScore> = runs.iter().flat_map(|r| r.outages.iter()).filter(|o| (o.duration_s - d).abs() < 1e-6 && o.final_horizontal_m.is_finite()).collect();
             let mut maxh: Vec<f64> = all.iter().map(|o| o.max_horizontal_m).collect();
             let mut finalh: Vec<f64> = all.iter().map(|o| o.final_horizontal_m).collect();
             let mut maxv: Vec<f64> = all.iter().map(|o| o.max_vertical_m).collect();
-            let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
+            let mean = |v: &[f64]| if v.is_empty() { f64::NAN } else { v.iter().sum::<f64>() / v.len() as f64 };
             OutageSummary {
                 duration_s: d,
                 windows: all.len(),
@@ -411,7 +413,7 @@ pub fn combine(runs: &[RunSummary]) -> Report {
             }
         })
         .collect();
-    // ANEES per epoch index (runs share the sampling grid).
+    // ANEES per epoch index (runs share the sampling grid), over the epochs every run has.
     let epochs = runs.iter().map(|r| r.nees.len()).min().unwrap_or(0);
     let lo = chi2_quantile(0.025, 3 * n) / (3 * n) as f64;
     let hi = chi2_quantile(0.975, 3 * n) / (3 * n) as f64;
@@ -425,6 +427,10 @@ pub fn combine(runs: &[RunSummary]) -> Report {
                 inside[b] += 1.0 / epochs.max(1) as f64;
             }
         }
+    }
+    if epochs == 0 {
+        // A run that never navigated has no epoch to average over: no figure, not a zero.
+        (nees, inside) = ([f64::NAN; 3], [f64::NAN; 3]);
     }
     let innovations = runs.iter().fold(InnovationSums::default(), |a, r| a.merged(&r.position_innovations));
     let m = (innovations.count as usize).max(1);
