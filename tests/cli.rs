@@ -506,11 +506,7 @@ fn a_replay_started_on_the_move_aligns_in_motion() {
 #[test]
 fn a_moving_start_lowers_its_white_noise_from_the_moving_measure_by_its_forecasts() {
     let dir = scratch_dir("moving-start-noise");
-    let root = env!("CARGO_MANIFEST_DIR");
-    let base = std::fs::read_to_string(format!("{root}/config/datasets/rtklib-drive.toml")).unwrap().replace("\"data/", &format!("\"{root}/data/"));
-    assert!(base.contains("\n[navigator]\n"));
-    let held = dir.join("held.toml");
-    std::fs::write(&held, base.replace("\n[navigator]\n", "\n[navigator]\nwhite_noise_forecasts = false\n")).unwrap();
+    let held = drive_config_with(&dir, "held.toml", &[("\n[navigator]\n", "\n[navigator]\nwhite_noise_forecasts = false\n")]);
     let white = |v: &serde_json::Value| {
         let w = &v["pass_without_outages"]["white_noise"];
         let axes = |k: &str| w[k].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect::<Vec<_>>();
@@ -546,11 +542,7 @@ fn a_moving_start_lowers_its_white_noise_from_the_moving_measure_by_its_forecast
 #[test]
 fn a_levelling_whose_tilt_is_beyond_the_small_angle_does_not_start() {
     let dir = scratch_dir("memsens");
-    let root = env!("CARGO_MANIFEST_DIR");
-    let base = std::fs::read_to_string(format!("{root}/config/datasets/rtklib-drive.toml")).unwrap().replace("\"data/", &format!("\"{root}/data/"));
-    assert!(base.contains("sensor = \"ism330dhcx\"\n"));
-    let config = dir.join("memsens.toml");
-    std::fs::write(&config, base.replace("sensor = \"ism330dhcx\"\n", "sensor = \"paper-memsens-1200\"\n")).unwrap();
+    let config = drive_config_with(&dir, "memsens.toml", &[("sensor = \"ism330dhcx\"\n", "sensor = \"paper-memsens-1200\"\n")]);
     let v = replay_json(&config, &["--outages", "none"]);
     assert!(v["alignment"]["navigating_after_s"].is_null(), "{}", v["alignment"]);
     let n = &v["pass_without_outages"]["navigator"];
@@ -846,6 +838,20 @@ fn ground_mode_on_the_drive_bridges_better_than_general() {
 /// The drive's `sensor_to_body` as its rows, and the same turned by `yaw_deg`, `pitch_deg`
 /// (C_bs ← R_z(ψ) R_y(θ) C_bs: the body the mount is measured to, turned), written into a copy
 /// of the dataset file (paths made absolute) in `dir`.
+/// The drive's dataset file with each `(from, to)` replaced (every `from` must be there), its
+/// data paths made absolute, written into `dir` as `name`.
+fn drive_config_with(dir: &std::path::Path, name: &str, edits: &[(&str, &str)]) -> std::path::PathBuf {
+    let root = env!("CARGO_MANIFEST_DIR");
+    let mut text = std::fs::read_to_string(format!("{root}/config/datasets/rtklib-drive.toml")).unwrap().replace("\"data/", &format!("\"{root}/data/"));
+    for (from, to) in edits {
+        assert!(text.contains(from), "{from:?} is not in the drive's file");
+        text = text.replace(from, to);
+    }
+    let config = dir.join(name);
+    std::fs::write(&config, text).unwrap();
+    config
+}
+
 fn drive_with_mount_turned(dir: &std::path::Path, yaw_deg: f64, pitch_deg: f64) -> std::path::PathBuf {
     let root = env!("CARGO_MANIFEST_DIR");
     let base = std::fs::read_to_string(format!("{root}/config/datasets/rtklib-drive.toml")).unwrap();
@@ -910,14 +916,10 @@ fn a_mount_turned_by_degrees_is_learnt_and_ground_mode_stays_honest() {
 /// outside 3σ with the receiver's σ as reported.
 #[test]
 fn shifted_gnss_stamps_are_found_by_the_time_tag_state() {
-    let root = env!("CARGO_MANIFEST_DIR");
     let dir = scratch_dir("time-tag");
-    let base = std::fs::read_to_string(format!("{root}/config/datasets/rtklib-drive.toml")).unwrap();
-    assert!(base.contains("imu_time_offset_s = -0.111\n") && base.contains("sigma_scale = 3\n"));
     let run = |shift_s: f64| {
-        let config = dir.join(format!("drive-shift-{shift_s}.toml"));
-        let text = base.replace("imu_time_offset_s = -0.111\n", &format!("imu_time_offset_s = {}\n", -0.111 - shift_s)).replace("sigma_scale = 3\n", "sigma_scale = 1\n").replace("\"data/", &format!("\"{root}/data/"));
-        std::fs::write(&config, text).unwrap();
+        let offset = format!("imu_time_offset_s = {}\n", -0.111 - shift_s);
+        let config = drive_config_with(&dir, &format!("drive-shift-{shift_s}.toml"), &[("imu_time_offset_s = -0.111\n", &offset), ("sigma_scale = 3\n", "sigma_scale = 1\n")]);
         let v = replay_json(&config, &[]);
         let (_, inside, windows) = outage_figures(&v);
         let i = &v["pass_without_outages"]["installation"];
