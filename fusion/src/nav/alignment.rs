@@ -359,11 +359,16 @@ impl Navigator {
 
     /// Forget the levelling sums (the vehicle was not at rest), counted.
     fn restart_levelling(&mut self) {
+        self.forget_rest();
+        self.counters.levelling_restarts += 1;
+    }
+
+    /// Begin the levelling again from nothing, keeping what a resumed start carries.
+    fn forget_rest(&mut self) {
         self.core.alignment.rest = Rest::new();
         if let Phase::Aligning(step) = &mut self.core.phase {
             *step = AlignStep::Levelling { resume: step.resume() };
         }
-        self.counters.levelling_restarts += 1;
     }
 
     /// A fix before the filter exists gives the alignment its position — and, with the
@@ -557,10 +562,7 @@ impl Navigator {
     pub(super) fn start(&mut self, position: Geodetic, sigma_pos: Vec3, velocity: Vec3, sigma_vel: Vec3, yaw: f64, sigma_yaw: f64, t_s: f64) -> bool {
         let g = LocalEarth::at(position.lat_rad, position.h_m).g_n.z;
         if self.config.noise.accel_bias_initial_sigma / g > in_motion::MAX_SIGMA_RAD {
-            self.core.alignment.rest = Rest::new();
-            if let Phase::Aligning(step) = &mut self.core.phase {
-                *step = AlignStep::Levelling { resume: step.resume() };
-            }
+            self.forget_rest();
             self.counters.levelled_tilt_refused += 1;
             return false;
         }
