@@ -101,7 +101,7 @@ fn thirty_runs_of_the_adis16465_with_every_sensor_error_are_consistent() {
 
 /// The consumer ICM-42688-P joined in flight, straight and level (200 s) and in a 9 °/s turn
 /// (220 s): 10 runs' ANEES of position, velocity and the body's attitude inside the two-sided
-/// 95 % interval for 10 runs, and every outage's p95 inside 3σ_h. Issue 20's bar. It rests on
+/// 95 % interval for 10 runs, and every outage's p95 inside 3σ_h. It rests on
 /// the gyro misalignment estimated as its symmetric part, with the triad's rotation against
 /// the body a consider parameter (`gins_fusion::eskf::filter` docs): with all six gyro
 /// cross-axis terms estimated the attitude ANEES here was 2.17 and 3.57, overconfident along

@@ -288,7 +288,7 @@ mod tests {
 
     #[test]
     fn periodic_schedule_matches_the_replay_definition() {
-        // Issue 7: L = 30 s from 243323.0 every 90 s, ending ≥ 1 s before the last epoch.
+        // The drive's windows: L = 30 s from 243323.0 every 90 s, ending ≥ 1 s before the last epoch.
         let s: OutageSchedule = "periodic:start=243323,every=90,for=30,until=243808".parse().unwrap();
         let w = s.windows(243_000.0, 244_000.0);
         assert_eq!(w.len(), 6);
