@@ -784,15 +784,19 @@ async fn run_seeing_the_start(config: impl Fn(u16) -> DaemonConfig) -> (Summary,
 }
 
 /// The first navigating state, when the message before it was received too (their sequence
-/// numbers are consecutive): then it is the daemon's first, not the first that a subscriber
-/// which came up late, or a publisher that dropped states, let through.
+/// numbers are consecutive) and was not yet a solution (no solution, or aligning): then it is
+/// the daemon's first, not the first that a subscriber which came up late, or a publisher that
+/// dropped states, let through. A subscriber that missed the start can see a coasting state
+/// and then a navigating one, consecutive, at the end of the first outage window.
 fn first_navigating(messages: &[StateMessage]) -> Option<State> {
     let seq = |m: &StateMessage| match m {
         StateMessage::Solution(s) => s.seq,
         StateMessage::NoSolution(n) => n.seq,
     };
     let i = messages.iter().position(|m| m.solution().is_some_and(|s| s.mode == Mode::Navigating))?;
-    (i > 0 && seq(&messages[i - 1]) + 1 == seq(&messages[i])).then(|| messages[i].solution().cloned()).flatten()
+    let before = messages.get(i.checked_sub(1)?)?;
+    let not_yet = before.solution().is_none_or(|s| s.mode == Mode::Aligning);
+    (not_yet && seq(before) + 1 == seq(&messages[i])).then(|| messages[i].solution().cloned()).flatten()
 }
 
 /// The drive dataset's navigator settings without its [noise] tuning
