@@ -174,11 +174,18 @@ impl StillDetector {
 }
 
 impl Navigator {
-    /// The detector's verdict on one sample; it runs only when zero-velocity updates are
-    /// configured (otherwise every mean is infinite: never still).
+    /// The detector's verdict on one sample; it runs only where a zero-velocity update can
+    /// follow: configured, and before navigation or with `during_navigation` (otherwise every
+    /// mean is infinite: never still). A navigator that does not fuse rests while it navigates
+    /// starts the detector afresh, should the filter be dropped.
     pub(in crate::nav) fn detect_stillness(&mut self, raw: &ImuSample, position: Option<Geodetic>) -> Stillness {
         let core = &mut self.core;
+        let never = Stillness { rate: f64::INFINITY, accel: f64::INFINITY, accel_n: f64::INFINITY, f_b_change: f64::INFINITY, held: 0 };
         match self.config.zupt {
+            Some(z) if !z.during_navigation && core.phase.filter().is_some() => {
+                core.zupt.still = StillDetector::new();
+                never
+            }
             Some(z) => {
                 let p = core.phase.filter().map(|f| f.nominal().nav.position).or(position).unwrap_or(Geodetic { lat_rad: 0.0, lon_rad: 0.0, h_m: 0.0 });
                 let g = LocalEarth::at(p.lat_rad, p.h_m).g_n.z;
@@ -192,7 +199,7 @@ impl Navigator {
                 });
                 core.zupt.still.push(raw.dtheta_b_rad.norm() / raw.dt_s, f_b, g, accel_n, &z)
             }
-            None => Stillness { rate: f64::INFINITY, accel: f64::INFINITY, accel_n: f64::INFINITY, f_b_change: f64::INFINITY, held: 0 },
+            None => never,
         }
     }
 }
