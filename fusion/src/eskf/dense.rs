@@ -37,6 +37,16 @@ pub fn mul_to<const R: usize, const K: usize, const C: usize>(dst: &mut SMatrix<
     product(dst, a, b);
 }
 
+/// dst = a[:, ..used] · b[..used, :] for any fixed shapes (R×K by K×C): the product when a's
+/// later columns are known to be zero, without their multiply-adds.
+pub fn mul_leading<const R: usize, const K: usize, const C: usize>(dst: &mut SMatrix<f64, R, C>, a: &SMatrix<f64, R, K>, used: usize, b: &SMatrix<f64, K, C>) {
+    let a = MatRef::from_column_major_slice(a.as_slice(), R, K).subcols(0, used);
+    let b = MatRef::from_column_major_slice(b.as_slice(), K, C).subrows(0, used);
+    let dst = MatMut::from_column_major_slice_mut(dst.as_mut_slice(), R, C);
+    matmul(dst, Accum::Replace, a, b, 1.0, Par::Seq);
+    clear_upper_vector_state();
+}
+
 /// dst = a · bᵀ for any fixed shapes (R×K by (C×K)ᵀ).
 pub fn mul_transposed<const R: usize, const K: usize, const C: usize>(dst: &mut SMatrix<f64, R, C>, a: &SMatrix<f64, R, K>, b: &SMatrix<f64, C, K>) {
     let b = MatRef::from_column_major_slice(b.as_slice(), C, K).transpose();

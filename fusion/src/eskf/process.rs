@@ -35,7 +35,7 @@ use crate::earth::LocalEarth;
 use crate::earth::OMEGA_IE_RAD_PER_S;
 use crate::imu::spec::ImuSpec;
 use crate::{Mat3, Vec3};
-use super::dense::{mul_to, Square};
+use super::dense::{mul_leading, Square};
 use nalgebra::{SMatrix, SVector};
 use std::ops::Range;
 
@@ -197,6 +197,13 @@ pub struct LinearizationPoint {
 pub const COUPLED: usize = ATT.end;
 const _: () = assert!(POS.start == 0 && VEL.start == POS.end && ATT.start == VEL.end && COUPLED.is_multiple_of(3));
 
+/// The columns of F's coupled rows that can be non-zero: the navigation error and the IMU's
+/// errors (biases, scale factors, misalignments). The installation states after them (GNSS
+/// wander, mounting, vehicle motion, constraint point, time tag) enter only the measurements,
+/// so T P and T Pᵀ-products in [`Discrete::propagate`] run over these columns alone (33 of 46;
+/// the dropped terms are exact zeros). `set_block` refuses a block beyond them.
+pub const F_COUPLED_COLUMNS: usize = MAL.end;
+
 /// F's coupled rows, and the diagonal of the rest ([`COUPLED`]).
 #[derive(Debug, Clone, PartialEq)]
 pub struct SystemMatrix {
@@ -220,6 +227,7 @@ impl SystemMatrix {
     }
 
     fn set_block(&mut self, rows: Range<usize>, cols: Range<usize>, b: &Mat3) {
+        assert!(cols.end <= F_COUPLED_COLUMNS, "F's coupled rows have no entry in columns {cols:?} (F_COUPLED_COLUMNS)");
         self.coupled.fixed_view_mut::<3, 3>(rows.start, cols.start).copy_from(b);
     }
 
@@ -335,20 +343,29 @@ impl Discrete {
     /// (Φ P Φᵀ)₁₁ = A Tᵀ, (Φ P Φᵀ)₁₂ = A₂ D (A₂ A's later columns) and
     /// (Φ P Φᵀ)₂₂ = D P₂₂ D. The result is exactly symmetric (A Tᵀ's upper triangle mirrored).
     pub fn propagate(&mut self, p: &mut Square, cross: &mut SMatrix<f64, N, 3>) {
-        mul_to(&mut self.phi_p, &self.phi_coupled, p);
-        let d = &self.phi_diagonal;
+        mul_leading(&mut self.phi_p, &self.phi_coupled, F_COUPLED_COLUMNS, p);
+        let d = self.phi_diagonal.as_slice();
+        // Column by column on slices (P is column-major): the D P₂₂ D loop vectorizes, and no
+        // index is bounds-checked inside it.
+        let (ps, phi_p, qd) = (p.as_mut_slice(), self.phi_p.as_slice(), self.qd_coupled.as_slice());
         for j in COUPLED..N {
-            for i in COUPLED..N {
-                p[(i, j)] *= d[i] * d[j];
+            let dj = d[j];
+            // Columns 0..j (where the mirrored entries go: i < COUPLED ≤ j) and column j.
+            let (before, rest) = ps.split_at_mut(j * N);
+            let column = &mut rest[..N];
+            for (x, di) in column[COUPLED..].iter_mut().zip(&d[COUPLED..]) {
+                *x *= di * dj;
             }
-            p[(j, j)] += self.qd_diagonal[j];
+            column[j] += self.qd_diagonal[j];
+            let (a, q) = (&phi_p[j * COUPLED..(j + 1) * COUPLED], &qd[j * COUPLED..(j + 1) * COUPLED]);
             for i in 0..COUPLED {
-                let v = self.phi_p[(i, j)] * d[j] + self.qd_coupled[(i, j)];
-                p[(i, j)] = v;
-                p[(j, i)] = v;
+                let v = a[i] * dj + q[i];
+                column[i] = v;
+                before[i * N + j] = v;
             }
         }
-        let nav: SMatrix<f64, COUPLED, COUPLED> = self.phi_p * self.phi_coupled.transpose() + self.qd_coupled.fixed_columns::<COUPLED>(0);
+        let (a, t) = (self.phi_p.fixed_columns::<F_COUPLED_COLUMNS>(0), self.phi_coupled.fixed_columns::<F_COUPLED_COLUMNS>(0));
+        let nav: SMatrix<f64, COUPLED, COUPLED> = a * t.transpose() + self.qd_coupled.fixed_columns::<COUPLED>(0);
         // Its upper triangle, mirrored: P stays exactly symmetric.
         for j in 0..COUPLED {
             for i in 0..=j {
@@ -356,7 +373,7 @@ impl Discrete {
                 p[(j, i)] = nav[(i, j)];
             }
         }
-        let top: SMatrix<f64, COUPLED, 3> = self.phi_coupled * *cross;
+        let top: SMatrix<f64, COUPLED, 3> = t * cross.fixed_rows::<F_COUPLED_COLUMNS>(0);
         for i in COUPLED..N {
             for k in 0..3 {
                 cross[(i, k)] *= d[i];

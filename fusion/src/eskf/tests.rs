@@ -330,9 +330,11 @@ fn per_axis_white_noise_is_rotated_into_n_and_discretized_as_the_dense_form() {
 
 /// A system matrix of the process model's shape with every allowed entry non-zero.
 fn structured_f() -> super::process::SystemMatrix {
-    use super::process::{SystemMatrix, COUPLED};
+    use super::process::{SystemMatrix, COUPLED, F_COUPLED_COLUMNS};
     let mut f = SystemMatrix::zeros();
-    f.coupled = nalgebra::SMatrix::from_fn(|i, j| ((i * 7 + j * 3) % 11) as f64 * 0.01 - 0.05);
+    // The coupled rows have entries only in the navigation and IMU-error columns (the
+    // mechanization depends on no installation state: `system_matrix_matches_the_nonlinear_mechanization`).
+    f.coupled = nalgebra::SMatrix::from_fn(|i, j| if j < F_COUPLED_COLUMNS { ((i * 7 + j * 3) % 11) as f64 * 0.01 - 0.05 } else { 0.0 });
     for i in COUPLED..N {
         f.decay[i] = -1.0 / (10.0 + i as f64);
     }
