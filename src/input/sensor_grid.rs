@@ -281,6 +281,9 @@ impl SensorGrid {
 /// residual on the samples it was fitted on.
 struct Predictor {
     taps: [SVector<f64, ORDER>; 6],
+    /// The same taps by lag, the six channels side by side: what [`Predictor::predict`] runs
+    /// on, so its inner loop is over the channels of one grid row.
+    taps_by_lag: [[f64; 6]; ORDER],
     sigma: [f64; 6],
 }
 
@@ -292,7 +295,9 @@ impl Predictor {
     /// summed; the rest follows along the diagonals, φ(i+1, j+1) = φ(i, j) + x_{ORDER−1−i}
     /// x_{ORDER−1−j} − x_{N−1−i} x_{N−1−j}. `None` when a channel's equations are singular.
     fn fit(samples: &VecDeque<[f64; 6]>) -> Option<Self> {
-        let (x, n) = (samples, samples.len());
+        // Contiguous: the sums below index it at every term.
+        let x: Vec<[f64; 6]> = samples.iter().copied().collect();
+        let n = x.len();
         let mut taps = [SVector::<f64, ORDER>::zeros(); 6];
         let mut sigma = [0.0; 6];
         for c in 0..6 {
@@ -320,13 +325,22 @@ impl Predictor {
             sigma[c] = rms.max(1e-12 * (1.0 + x.iter().map(|v| v[c].abs()).fold(0.0, f64::max)));
             taps[c] = a;
         }
-        Some(Self { taps, sigma })
+        let taps_by_lag = std::array::from_fn(|i| std::array::from_fn(|c| taps[c][i]));
+        Some(Self { taps, taps_by_lag, sigma })
     }
 
-    /// The next sample after the last ORDER of `grid`.
+    /// The next sample after the last ORDER of `grid`: Σᵢ aᵢ x_{n−i} per channel, summed in
+    /// the order of the lags from −0.0 (as `Iterator::sum` does, so the figures are those of
+    /// the plain sum).
     fn predict(&self, grid: &[[f64; 6]]) -> [f64; 6] {
-        let n = grid.len();
-        std::array::from_fn(|c| (0..ORDER).map(|i| self.taps[c][i] * grid[n - 1 - i][c]).sum())
+        let recent = &grid[grid.len() - ORDER..];
+        let mut out = [-0.0; 6];
+        for (lag, x) in self.taps_by_lag.iter().zip(recent.iter().rev()) {
+            for c in 0..6 {
+                out[c] += lag[c] * x[c];
+            }
+        }
+        out
     }
 
     /// The squared one-step residual of `next` after `history`, each channel over its σ.
