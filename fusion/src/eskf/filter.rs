@@ -247,6 +247,30 @@ struct Recent {
 struct Scratch {
     f: SystemMatrix,
     discrete: Discrete,
+    sensing: SensingInverses,
+}
+
+/// The inverse sensing matrices (I + diag(s) + M)⁻¹ of gyro and accelerometer, kept with the
+/// scale factors and misalignments they were computed from: those move only at updates, and
+/// every sample's correction needs the inverses (two 3×3 inversions a sample otherwise).
+#[derive(Debug, Clone, Copy, Default)]
+struct SensingInverses {
+    of: Option<[Vec3; 6]>,
+    gyro: crate::Mat3,
+    accel: crate::Mat3,
+}
+
+impl SensingInverses {
+    /// The gyro's and the accelerometer's inverse for `n`, computed again only when its
+    /// scale factors or misalignments differ from the last ones'.
+    fn get(&mut self, n: &Nominal) -> (crate::Mat3, crate::Mat3) {
+        let (g, a) = (&n.gyro_misalignment, &n.accel_misalignment);
+        let key = [n.gyro_scale, g.upper, g.lower, n.accel_scale, a.upper, a.lower];
+        if self.of != Some(key) {
+            (self.gyro, self.accel, self.of) = (n.gyro_sensing_inverse(), n.accel_sensing_inverse(), Some(key));
+        }
+        (self.gyro, self.accel)
+    }
 }
 
 impl ErrorStateFilter {
@@ -270,7 +294,7 @@ impl ErrorStateFilter {
             noise,
             covariance_every: covariance_every.max(1),
             recent: Recent::default(),
-            scratch: Box::new(Scratch { f: SystemMatrix::zeros(), discrete: Discrete::zeros() }),
+            scratch: Box::new(Scratch { f: SystemMatrix::zeros(), discrete: Discrete::zeros(), sensing: SensingInverses::default() }),
         }
     }
 
@@ -405,7 +429,8 @@ impl ErrorStateFilter {
     /// Advance by one raw IMU sample: correct it with the estimated sensor errors, run the
     /// strapdown, and propagate the covariance (every `covariance_every` samples).
     pub fn propagate(&mut self, raw: &ImuSample) -> Result<(), InputError> {
-        let corrected = self.nominal.correct(raw);
+        let (gyro_inverse, accel_inverse) = self.scratch.sensing.get(&self.nominal);
+        let corrected = self.nominal.correct_with(raw, &gyro_inverse, &accel_inverse);
         let nav = *self.strapdown.step(&corrected)?;
         let alpha = (corrected.dt_s / ACCELERATION_SMOOTHING_S).min(1.0);
         self.recent.a_n += ((nav.v_eb_n - self.nominal.nav.v_eb_n) / corrected.dt_s - self.recent.a_n) * alpha;
@@ -429,6 +454,7 @@ impl ErrorStateFilter {
             return;
         }
         let dt = self.recent.pending_dt_s;
+        let (gyro_sensing_inverse, accel_sensing_inverse) = self.scratch.sensing.get(&self.nominal);
         let lp = LinearizationPoint {
             lat_rad: self.nominal.nav.position.lat_rad,
             h_m: self.nominal.nav.position.h_m,
@@ -436,8 +462,8 @@ impl ErrorStateFilter {
             c_nb: *self.nominal.nav.q_nb.to_rotation_matrix().matrix(),
             f_ib_b: self.recent.pending_dv / dt,
             omega_ib_b: self.recent.pending_dtheta / dt,
-            gyro_sensing_inverse: self.nominal.gyro_sensing_inverse(),
-            accel_sensing_inverse: self.nominal.accel_sensing_inverse(),
+            gyro_sensing_inverse,
+            accel_sensing_inverse,
         };
         // The Gauss–Markov states' nominal values decay as their errors do (F's −1/τ).
         let i = &mut self.nominal.installation;

@@ -203,12 +203,18 @@ impl Nominal {
 
     /// The IMU sample with the estimated sensor errors removed: Δ_corrected = S⁻¹ (Δ − b·dt).
     pub fn correct(&self, raw: &ImuSample) -> ImuSample {
+        self.correct_with(raw, &self.gyro_sensing_inverse(), &self.accel_sensing_inverse())
+    }
+
+    /// [`Self::correct`] with the inverse sensing matrices given (computed by the caller from
+    /// this state's scale factors and misalignments).
+    pub fn correct_with(&self, raw: &ImuSample, gyro_sensing_inverse: &Mat3, accel_sensing_inverse: &Mat3) -> ImuSample {
         let dt = raw.dt_s;
         ImuSample {
             t_s: raw.t_s,
             dt_s: dt,
-            dtheta_b_rad: self.gyro_sensing_inverse() * (raw.dtheta_b_rad - self.gyro_bias_rad_per_s * dt),
-            dv_b_m_per_s: self.accel_sensing_inverse() * (raw.dv_b_m_per_s - self.accel_bias_m_per_s2 * dt),
+            dtheta_b_rad: gyro_sensing_inverse * (raw.dtheta_b_rad - self.gyro_bias_rad_per_s * dt),
+            dv_b_m_per_s: accel_sensing_inverse * (raw.dv_b_m_per_s - self.accel_bias_m_per_s2 * dt),
         }
     }
 

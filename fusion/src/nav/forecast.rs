@@ -72,6 +72,20 @@ const SHADOW_COVARIANCE_EVERY: u32 = 20;
 /// each check propagates the shadow's covariance to the fix.
 const CHECK_EVERY_S: f64 = 1.0;
 
+/// The two-sided χ²(2k) bounds at [`DECISION_PROBABILITY`] for the NIS sum of `k` forecasts:
+/// a table for 1…[`TESTS`], computed once (each quantile is an iterative inversion).
+fn decision_bounds(k: usize) -> (f64, f64) {
+    let bounds = |k: usize| {
+        let tail = 0.5 * (1.0 - DECISION_PROBABILITY);
+        (crate::stats::chi2_quantile(tail, 2 * k), crate::stats::chi2_quantile(1.0 - tail, 2 * k))
+    };
+    static TABLE: std::sync::OnceLock<[(f64, f64); TESTS]> = std::sync::OnceLock::new();
+    match k {
+        1..=TESTS => TABLE.get_or_init(|| std::array::from_fn(|i| bounds(i + 1)))[k - 1],
+        _ => bounds(k),
+    }
+}
+
 /// The running forecast and the evidence so far.
 #[derive(Debug, Default)]
 pub(super) struct Forecast {
@@ -181,8 +195,7 @@ impl Navigator {
         }
         let dof = 2 * k;
         let total: f64 = self.forecast.nis.iter().sum();
-        let tail = 0.5 * (1.0 - DECISION_PROBABILITY);
-        let (low, high) = (crate::stats::chi2_quantile(tail, dof), crate::stats::chi2_quantile(1.0 - tail, dof));
+        let (low, high) = decision_bounds(k);
         let decided = total > high || (k >= TESTS && total < low);
         if k >= TESTS || decided {
             self.forecast.nis.clear();
@@ -222,7 +235,7 @@ impl Navigator {
         // The covariance at 5 Hz at most: the outage figures move by under 2 % between every
         // sample and every 20th (docs/datasets.md, `covariance_every`).
         let config = NavigatorConfig { covariance_every: self.config.covariance_every.max(SHADOW_COVARIANCE_EVERY), ..self.config };
-        let mut shadow = Navigator::new(config);
+        let mut shadow = Navigator::with_gates(config, self.gates);
         shadow.core = self.core.clone();
         if let Some(f) = shadow.core.phase.filter_mut() {
             f.set_covariance_every(config.covariance_every);

@@ -554,6 +554,12 @@ impl ClockCheck {
 impl Navigator {
     /// A navigator waiting for data.
     pub fn new(config: NavigatorConfig) -> Self {
+        Self::with_gates(config, [0, 1, 2, 3].map(|k| gate_threshold(config.gnss.gate_probability, k)))
+    }
+
+    /// A navigator waiting for data, with the χ² gates of `config.gnss.gate_probability`
+    /// already computed (by 0…3 components): a forecast's shadow takes its parent's.
+    fn with_gates(config: NavigatorConfig, gates: [f64; 4]) -> Self {
         let position = config.alignment.position;
         Self {
             core: Core {
@@ -568,7 +574,7 @@ impl Navigator {
             rewind: rewind::History::default(),
             diagnostics: Vec::new(),
             counters: NavCounters::default(),
-            gates: [0, 1, 2, 3].map(|k| gate_threshold(config.gnss.gate_probability, k)),
+            gates,
             clock: ClockCheck::default(),
             yaw: aid::yaw::YawAid::default(),
             forecast: forecast::Forecast::new(),
