@@ -102,17 +102,19 @@ impl AnyReader {
             AnyReader::Ubx(r) => r.push(bytes, |x| sink(x.map_err(Into::into))),
             AnyReader::Nmea(r) => r.push(bytes, |x| sink(x.map_err(Into::into))),
             AnyReader::Pos { parser, line, line_no } => {
-                for &b in bytes {
-                    if b == b'\n' {
-                        *line_no += 1;
-                        let text = String::from_utf8_lossy(line).into_owned();
-                        line.clear();
-                        if let Some(x) = parser.parse_line(*line_no, &text).transpose() {
-                            sink(x.map_err(Into::into));
-                        }
-                    } else if line.len() < 4096 {
-                        line.push(b);
+                // Whole lines at a time (a line longer than 4096 bytes keeps its first 4096).
+                let mut rest = bytes;
+                while !rest.is_empty() {
+                    let end = rest.iter().position(|&b| b == b'\n');
+                    let piece = &rest[..end.unwrap_or(rest.len())];
+                    line.extend_from_slice(&piece[..piece.len().min(4096usize.saturating_sub(line.len()))]);
+                    let Some(end) = end else { break };
+                    rest = &rest[end + 1..];
+                    *line_no += 1;
+                    if let Some(x) = parser.parse_line(*line_no, &String::from_utf8_lossy(line)).transpose() {
+                        sink(x.map_err(Into::into));
                     }
+                    line.clear();
                 }
             }
         }

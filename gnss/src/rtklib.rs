@@ -132,7 +132,14 @@ impl PosParser {
         if let Some(what) = &self.unsupported {
             return Err(PosError::Unsupported { line, what: what.clone() });
         }
-        let cols: Vec<&str> = t.split_whitespace().collect();
+        // The columns read: the 24 of a line with velocities at the most (a line may have more).
+        let mut cols = [""; 24];
+        let mut count = 0;
+        for (slot, col) in cols.iter_mut().zip(t.split_ascii_whitespace()) {
+            *slot = col;
+            count += 1;
+        }
+        let cols = &cols[..count];
         let syntax = |why: String| PosError::Syntax { line, why };
         if cols.len() < 15 {
             return Err(syntax(format!("{} columns, a solution line has at least 15", cols.len())));
@@ -141,11 +148,15 @@ impl PosParser {
             cols[i].parse::<f64>().map_err(|_| PosError::Syntax { line, why: format!("column {} '{}' is not a number", i + 1, cols[i]) })
         };
         let time = if cols[0].contains('/') {
-            let ymd: Vec<&str> = cols[0].split('/').collect();
-            let hms: Vec<&str> = cols[1].split(':').collect();
+            /// Exactly three parts of `text` between `sep`s.
+            fn three(text: &str, sep: char) -> Option<[&str; 3]> {
+                let mut parts = text.split(sep);
+                let v = [parts.next()?, parts.next()?, parts.next()?];
+                parts.next().is_none().then_some(v)
+            }
             let parse = |s: &str| s.parse::<f64>().ok();
-            match (ymd.as_slice(), hms.as_slice()) {
-                ([y, m, d], [hh, mm, ss]) => {
+            match (three(cols[0], '/'), three(cols[1], ':')) {
+                (Some([y, m, d]), Some([hh, mm, ss])) => {
                     let (y, m, d) = (y.parse::<i32>().ok(), m.parse::<u32>().ok(), d.parse::<u32>().ok());
                     let sod = parse(hh).zip(parse(mm)).zip(parse(ss)).map(|((h, mi), s)| h * 3600.0 + mi * 60.0 + s);
                     match (y, m, d, sod) {
