@@ -324,20 +324,17 @@ fn plain_decimal(field: &[u8]) -> Option<f64> {
         match c {
             b'0'..=b'9' => {
                 any = true;
-                if m != 0 || c != b'0' {
-                    significant += 1;
-                }
-                m = m * 10 + u64::from(c - b'0');
+                // A digit is significant once m is non-zero with it; past 15 the result is
+                // refused below (m may wrap after 19, never before the count has passed 15).
+                m = m.wrapping_mul(10).wrapping_add(u64::from(c - b'0'));
+                significant += usize::from(m != 0);
                 fraction_digits += usize::from(point);
-                if significant > 15 {
-                    return None;
-                }
             }
             b'.' if !point => point = true,
             _ => return None,
         }
     }
-    if !any || fraction_digits >= POW10.len() {
+    if !any || significant > 15 || fraction_digits >= POW10.len() {
         return None;
     }
     let x = m as f64 / POW10[fraction_digits];
@@ -464,10 +461,10 @@ mod tests {
     /// rest (exponents, 16+ significant digits, words, stray characters) to it.
     #[test]
     fn plain_decimals_read_as_str_parse_does() {
-        for s in ["0", "-0", "1.137571", "-0.006266", "243261.8540", "+9.80665", "123456789012345", "0.000000000000000000001", ".5", "5.", "-.25", "1e3", "1234567890123456", "nan", "inf", "1.2.3", "-", ".", "", "12a", "0x10"] {
+        for s in ["0", "-0", "1.137571", "-0.006266", "243261.8540", "+9.80665", "123456789012345", "0.000000000000000000001", ".5", "5.", "-.25", "1e3", "1234567890123456", "12345678901234567890123456", "000000000000000000000000012.5", "nan", "inf", "1.2.3", "-", ".", "", "12a", "0x10"] {
             match plain_decimal(s.as_bytes()) {
                 Some(x) => assert_eq!(x.to_bits(), s.parse::<f64>().unwrap().to_bits(), "{s}"),
-                None => assert!(["1e3", "1234567890123456", "nan", "inf", "1.2.3", "-", ".", "", "12a", "0x10"].contains(&s), "{s} fell back"),
+                None => assert!(["1e3", "1234567890123456", "12345678901234567890123456", "nan", "inf", "1.2.3", "-", ".", "", "12a", "0x10"].contains(&s), "{s} fell back"),
             }
         }
     }
