@@ -47,6 +47,16 @@ pub fn mul_leading<const R: usize, const K: usize, const C: usize>(dst: &mut SMa
     clear_upper_vector_state();
 }
 
+/// dst = a[:, ..used] · b[:, ..used]ᵀ for any fixed shapes (R×K by (C×K)ᵀ): the product when
+/// the later columns of a or of b are known to be zero.
+pub fn mul_leading_transposed<const R: usize, const K: usize, const C: usize>(dst: &mut SMatrix<f64, R, C>, a: &SMatrix<f64, R, K>, used: usize, b: &SMatrix<f64, C, K>) {
+    let a = MatRef::from_column_major_slice(a.as_slice(), R, K).subcols(0, used);
+    let b = MatRef::from_column_major_slice(b.as_slice(), C, K).subcols(0, used).transpose();
+    let dst = MatMut::from_column_major_slice_mut(dst.as_mut_slice(), R, C);
+    matmul(dst, Accum::Replace, a, b, 1.0, Par::Seq);
+    clear_upper_vector_state();
+}
+
 /// dst = a · bᵀ for any fixed shapes (R×K by (C×K)ᵀ).
 pub fn mul_transposed<const R: usize, const K: usize, const C: usize>(dst: &mut SMatrix<f64, R, C>, a: &SMatrix<f64, R, K>, b: &SMatrix<f64, C, K>) {
     let b = MatRef::from_column_major_slice(b.as_slice(), C, K).transpose();

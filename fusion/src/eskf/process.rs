@@ -35,7 +35,7 @@ use crate::earth::LocalEarth;
 use crate::earth::OMEGA_IE_RAD_PER_S;
 use crate::imu::spec::ImuSpec;
 use crate::{Mat3, Vec3};
-use super::dense::{mul_leading, Square};
+use super::dense::{mul_leading, mul_leading_transposed, Square};
 use nalgebra::{SMatrix, SVector};
 use std::ops::Range;
 
@@ -364,8 +364,10 @@ impl Discrete {
                 before[i * N + j] = v;
             }
         }
-        let (a, t) = (self.phi_p.fixed_columns::<F_COUPLED_COLUMNS>(0), self.phi_coupled.fixed_columns::<F_COUPLED_COLUMNS>(0));
-        let nav: SMatrix<f64, COUPLED, COUPLED> = a * t.transpose() + self.qd_coupled.fixed_columns::<COUPLED>(0);
+        let mut nav = SMatrix::<f64, COUPLED, COUPLED>::zeros();
+        mul_leading_transposed(&mut nav, &self.phi_p, F_COUPLED_COLUMNS, &self.phi_coupled);
+        nav += self.qd_coupled.fixed_columns::<COUPLED>(0);
+        let t = self.phi_coupled.fixed_columns::<F_COUPLED_COLUMNS>(0);
         // Its upper triangle, mirrored: P stays exactly symmetric.
         for j in 0..COUPLED {
             for i in 0..=j {
