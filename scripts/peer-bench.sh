@@ -15,7 +15,7 @@
 #      configuration) with KF-GINS, both writing a solution at every IMU sample, and prints the
 #      median wall and CPU (user + system) time of each and their ratios.
 #
-# Needs: git, cmake, a C++ compiler, cargo, /usr/bin/time (GNU time; Debian: `time`).
+# Needs: git, cmake, a C++ compiler, cargo, python3.
 set -eu
 pairs=${1:-15}
 dataset=${2:-config/datasets/rtklib-drive.toml}
@@ -76,7 +76,15 @@ imunoise:
 antlever: [ ${lever:-0, 0, 0} ]
 EOF
 
-timed() { /usr/bin/time -f "%e %U %S" "$@" 2>&1 >/dev/null | tail -1; }
+# Wall, user and system seconds of one command, to the microsecond (os.wait4's rusage; GNU
+# time's %e/%U/%S round to 10 ms, a tenth of gins's run).
+timed() {
+    python3 -c 'import os, subprocess, sys, time
+t = time.perf_counter()
+p = subprocess.Popen(sys.argv[1:], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+_, _, ru = os.wait4(p.pid, 0)
+print("%.4f %.4f %.4f" % (time.perf_counter() - t, ru.ru_utime, ru.ru_stime))' "$@"
+}
 : >"$work/times.txt"
 i=0
 while [ "$i" -lt "$pairs" ]; do
