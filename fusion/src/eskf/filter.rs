@@ -379,7 +379,14 @@ impl ErrorStateFilter {
         let installation = s3(&i.gnss_bias_n_m) + s4(&i.q_bv.coords) + s3(&i.motion_rad) + s3(&i.nhc_point_b_m) + i.gnss_time_offset_s;
         let pending = r.pending_dt_s + s3(&r.pending_dtheta) + s3(&r.pending_dv) + s3(&r.omega_ib_b) + s3(&r.f_ib_b) + s3(&r.a_n);
         let p = self.p.as_slice();
-        let variances: f64 = p.iter().step_by(N + 1).sum();
+        // The diagonal in four running sums: one sum's chain of N dependent additions was the
+        // longest wait of this check (perf, the drive).
+        let d = |i: usize| p[i * (N + 1)];
+        let mut lanes = [0.0; 4];
+        for i in (0..N - N % 4).step_by(4) {
+            lanes = [lanes[0] + d(i), lanes[1] + d(i + 1), lanes[2] + d(i + 2), lanes[3] + d(i + 3)];
+        }
+        let variances = (lanes[0] + lanes[1]) + (lanes[2] + lanes[3]) + (N - N % 4..N).map(d).sum::<f64>();
         let attitude = ATT.map(|i| p[i * (N + 1)]).fold(0.0, f64::max);
         // P's diagonal is not negative by construction (`symmetrize` after every change).
         (values + sensor + installation + pending + variances).is_finite() && (q.norm_squared() - 1.0).abs() < 2e-6 && attitude <= std::f64::consts::PI.powi(2)
