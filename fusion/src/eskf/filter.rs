@@ -74,17 +74,22 @@ fn p_ht<const M: usize>(p: &Square, h: &SMatrix<f64, M, N>) -> SMatrix<f64, N, M
     out
 }
 
-/// P ← P − K (PHᵀ)ᵀ − (PHᵀ) Kᵀ + (K S) Kᵀ, column by column (the expanded Joseph form).
+/// P ← P − K (PHᵀ)ᵀ − (PHᵀ) Kᵀ + (K S) Kᵀ (the expanded Joseph form), left exactly
+/// symmetric: the update of a symmetric P is symmetric, so each element on and below the
+/// diagonal is computed once, from the mean of P's two mirrored entries, and written to both.
+/// Column by column; each element takes its M terms in register, in the order of m.
 fn joseph_expanded<const M: usize>(p: &mut Square, k: &SMatrix<f64, N, M>, pht: &SMatrix<f64, N, M>, s: &SMatrix<f64, M, M>) {
     let ks = k * s;
     let ps = p.as_mut_slice();
     for j in 0..N {
-        let col = &mut ps[j * N..(j + 1) * N];
-        for m in 0..M {
-            let (a, b, c) = (pht[(j, m)], k[(j, m)], k[(j, m)]);
-            for i in 0..N {
-                col[i] += -k[(i, m)] * a - pht[(i, m)] * b + ks[(i, m)] * c;
+        let coefficients: [(f64, f64); M] = std::array::from_fn(|m| (pht[(j, m)], k[(j, m)]));
+        for i in j..N {
+            let mut v = 0.5 * (ps[j * N + i] + ps[i * N + j]);
+            for (m, &(a, b)) in coefficients.iter().enumerate() {
+                v += -k[(i, m)] * a - pht[(i, m)] * b + ks[(i, m)] * b;
             }
+            ps[j * N + i] = v;
+            ps[i * N + j] = v;
         }
     }
 }
@@ -625,7 +630,7 @@ impl ErrorStateFilter {
         // With ρ considered, PHᵀ is Cov(δx, z) and S the full innovation covariance
         // ([`Self::evaluate`]): the same expansion holds.
         joseph_expanded(&mut self.p, &k, &pht, &s);
-        self.symmetrize();
+        self.clamp_negative_variances();
         // C ← (I − K H) C − K H_ρ Σ_ρ: ρ's own row of K is zero (considered, not estimated).
         let correction = m.h * self.triad.cross + self.h_rho(m) * crate::Mat3::from_diagonal(&self.triad.var_b);
         self.triad.cross -= k * correction;
