@@ -280,9 +280,9 @@ impl SensorGrid {
 /// One linear predictor per channel: x̂_k = Σᵢ aᵢ x_{k−i}, i = 1…ORDER, with the σ of its
 /// residual on the samples it was fitted on.
 struct Predictor {
-    taps: [SVector<f64, ORDER>; 6],
-    /// The same taps by lag, the six channels side by side: what [`Predictor::predict`] runs
-    /// on, so its inner loop is over the channels of one grid row.
+    /// The taps by lag, a_i of the six channels side by side: the inner loops of
+    /// [`Predictor::predict`] and [`Predictor::interpolate`] are over the channels of one grid
+    /// row.
     taps_by_lag: [[f64; 6]; ORDER],
     sigma: [f64; 6],
 }
@@ -298,12 +298,22 @@ impl Predictor {
         // Contiguous: the sums below index it at every term.
         let x: Vec<[f64; 6]> = samples.iter().copied().collect();
         let n = x.len();
+        // φ(0, j) of every channel, the 66 sums side by side so that they do not wait on each
+        // other; each is summed over k in order from −0.0, as `Iterator::sum` would.
+        let mut first_row = [[-0.0; 6]; ORDER + 1];
+        for k in ORDER..n {
+            for (j, sums) in first_row.iter_mut().enumerate() {
+                for c in 0..6 {
+                    sums[c] += x[k][c] * x[k - j][c];
+                }
+            }
+        }
         let mut taps = [SVector::<f64, ORDER>::zeros(); 6];
         let mut sigma = [0.0; 6];
         for c in 0..6 {
             let mut phi = SMatrix::<f64, { ORDER + 1 }, { ORDER + 1 }>::zeros();
             for j in 0..=ORDER {
-                phi[(0, j)] = (ORDER..n).map(|k| x[k][c] * x[k - j][c]).sum();
+                phi[(0, j)] = first_row[j][c];
                 phi[(j, 0)] = phi[(0, j)];
             }
             for i in 0..ORDER {
@@ -326,7 +336,7 @@ impl Predictor {
             taps[c] = a;
         }
         let taps_by_lag = std::array::from_fn(|i| std::array::from_fn(|c| taps[c][i]));
-        Some(Self { taps, taps_by_lag, sigma })
+        Some(Self { taps_by_lag, sigma })
     }
 
     /// The next sample after the last ORDER of `grid`: Σᵢ aᵢ x_{n−i} per channel, summed in
@@ -378,21 +388,29 @@ impl Predictor {
     /// Least-squares interpolation of the samples at `losses` in `grid` (module docs): each in
     /// turn set to minimise Σ_k e_k² over the residuals e_k = x_k − Σᵢ aᵢ x_{k−i} it enters.
     fn interpolate(&self, grid: &mut [[f64; 6]], losses: &[usize]) {
+        // e_k = Σ_{i=0..ORDER} w_i x_{k−i}, w_0 = 1, w_i = −a_i; the six channels side by side
+        // (each is its own least-squares problem, summed in the same order as alone).
+        let w: [[f64; 6]; ORDER + 1] = std::array::from_fn(|i| if i == 0 { [1.0; 6] } else { self.taps_by_lag[i - 1].map(|a| -a) });
         for _ in 0..SWEEPS {
             for &h in losses {
-                for c in 0..6 {
-                    // e_k = Σ_{i=0..ORDER} w_i x_{k−i}, w_0 = 1, w_i = −a_i.
-                    let w = |i: usize| if i == 0 { 1.0 } else { -self.taps[c][i - 1] };
-                    let (mut num, mut den) = (0.0, 0.0);
-                    for k in h..grid.len().min(h + ORDER + 1) {
-                        if k < ORDER {
-                            continue;
+                let (mut num, mut den) = ([0.0; 6], [0.0; 6]);
+                for k in h.max(ORDER)..grid.len().min(h + ORDER + 1) {
+                    let mut rest = [-0.0; 6];
+                    for (i, wi) in w.iter().enumerate() {
+                        if k - i != h {
+                            for c in 0..6 {
+                                rest[c] += wi[c] * grid[k - i][c];
+                            }
                         }
-                        let rest: f64 = (0..=ORDER).filter(|&i| k - i != h).map(|i| w(i) * grid[k - i][c]).sum();
-                        num += w(k - h) * rest;
-                        den += w(k - h).powi(2);
                     }
-                    grid[h][c] = -num / den;
+                    let wh = &w[k - h];
+                    for c in 0..6 {
+                        num[c] += wh[c] * rest[c];
+                        den[c] += wh[c].powi(2);
+                    }
+                }
+                for c in 0..6 {
+                    grid[h][c] = -num[c] / den[c];
                 }
             }
         }
