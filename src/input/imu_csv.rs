@@ -27,7 +27,7 @@
 //!
 //! The reader splits its rows itself rather than with the csv crate, whose single delimiter
 //! does not read the whitespace-padded layouts (KF-GINS increments files), and it reads the
-//! plain decimals IMU logs are written in by [`plain_decimal`] before falling back to
+//! plain decimals IMU logs are written in by [`scan_decimal`] before falling back to
 //! `str::parse`: parsing is a share of a replay pass that this fast path measurably shortens,
 //! bit for bit the same numbers (tested below).
 
@@ -276,19 +276,29 @@ impl<R: BufRead> ImuCsvReader<R> {
         ImuCsvError::Row { path: self.path.clone(), line: self.line, reason, message }
     }
 
-    /// Parse one row into (t, accel, gyro) without allocating.
+    /// Parse one row into (t, accel, gyro) without allocating, in one pass: each field is
+    /// read as it is scanned for its end ([`scan_decimal`]).
     fn parse_row(&self, row: &[u8]) -> Result<[f64; 7], ImuCsvError> {
         let mut v = [0.0; 7];
         let mut n = 0;
-        for field in row.split(|&c| c == b',' || c.is_ascii_whitespace()).filter(|f| !f.is_empty()) {
-            if n == 7 {
-                // Extra columns (temperature, counters) are allowed and ignored.
+        let mut at = 0;
+        // Extra columns (temperature, counters) are allowed and ignored.
+        while n < 7 {
+            while at < row.len() && is_separator(row[at]) {
+                at += 1;
+            }
+            if at == row.len() {
                 break;
             }
-            let text = || String::from_utf8_lossy(field);
-            v[n] = match plain_decimal(field) {
+            let (value, len) = scan_decimal(&row[at..]);
+            let field = &row[at..at + len];
+            at += len;
+            v[n] = match value {
                 Some(x) => x,
-                None => text().parse::<f64>().map_err(|_| self.row_error("not a number", format!("column {}: not a number: {:?}", n + 1, text())))?,
+                None => {
+                    let text = String::from_utf8_lossy(field);
+                    text.parse::<f64>().map_err(|_| self.row_error("not a number", format!("column {}: not a number: {text:?}", n + 1)))?
+                }
             };
             n += 1;
         }
@@ -306,21 +316,37 @@ impl<R: BufRead> ImuCsvReader<R> {
     }
 }
 
-/// A plain decimal — an optional sign, then digits with at most one point, nothing else, at
-/// most 15 significant digits: the form IMU logs are written in — read exactly as
-/// `str::parse` would: the digits make an integer m < 2^53 and m / 10^k (k ≤ 22) is one
-/// correctly rounded division of two exactly represented numbers (Clinger's fast path,
-/// Clinger 1990, "How to read floating point numbers accurately"). `None` for anything else,
-/// which the caller hands to `str::parse`.
+/// A column separator: a comma or ASCII whitespace.
+fn is_separator(c: u8) -> bool {
+    c == b',' || c.is_ascii_whitespace()
+}
+
+/// `field` read as a plain decimal ([`scan_decimal`]), when it is one whole.
+#[cfg(test)]
 fn plain_decimal(field: &[u8]) -> Option<f64> {
+    match scan_decimal(field) {
+        (value, len) if len == field.len() => value,
+        _ => None,
+    }
+}
+
+/// The field at the start of `text`, up to the first separator or the end: its length, and
+/// its value when it is a plain decimal — an optional sign, then digits with at most one
+/// point, nothing else, at most 15 significant digits: the form IMU logs are written in —
+/// read exactly as `str::parse` would: the digits make an integer m < 2^53 and m / 10^k
+/// (k ≤ 22) is one correctly rounded division of two exactly represented numbers (Clinger's
+/// fast path, Clinger 1990, "How to read floating point numbers accurately"). `None` for any
+/// other field, which the caller hands to `str::parse`.
+fn scan_decimal(text: &[u8]) -> (Option<f64>, usize) {
     const POW10: [f64; 23] = [1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15, 1e16, 1e17, 1e18, 1e19, 1e20, 1e21, 1e22];
-    let (negative, digits) = match field.split_first()? {
-        (b'-', rest) => (true, rest),
-        (b'+', rest) => (false, rest),
-        _ => (false, field),
+    let (negative, start) = match text.first() {
+        Some(b'-') => (true, 1),
+        Some(b'+') => (false, 1),
+        _ => (false, 0),
     };
-    let (mut m, mut significant, mut fraction_digits, mut point, mut any) = (0u64, 0usize, 0usize, false, false);
-    for &c in digits {
+    let (mut m, mut significant, mut fraction_digits, mut point, mut any, mut plain) = (0u64, 0usize, 0usize, false, false, true);
+    let mut len = start;
+    while let Some(&c) = text.get(len) {
         match c {
             b'0'..=b'9' => {
                 any = true;
@@ -331,14 +357,16 @@ fn plain_decimal(field: &[u8]) -> Option<f64> {
                 fraction_digits += usize::from(point);
             }
             b'.' if !point => point = true,
-            _ => return None,
+            c if is_separator(c) => break,
+            _ => plain = false,
         }
+        len += 1;
     }
-    if !any || significant > 15 || fraction_digits >= POW10.len() {
-        return None;
+    if !plain || !any || significant > 15 || fraction_digits >= POW10.len() {
+        return (None, len);
     }
     let x = m as f64 / POW10[fraction_digits];
-    Some(if negative { -x } else { x })
+    (Some(if negative { -x } else { x }), len)
 }
 
 impl<R: BufRead> Iterator for ImuCsvReader<R> {
@@ -466,6 +494,10 @@ mod tests {
                 Some(x) => assert_eq!(x.to_bits(), s.parse::<f64>().unwrap().to_bits(), "{s}"),
                 None => assert!(["1e3", "1234567890123456", "12345678901234567890123456", "nan", "inf", "1.2.3", "-", ".", "", "12a", "0x10"].contains(&s), "{s} fell back"),
             }
+        }
+        // A field ends at the first separator, read or not.
+        for (text, value, len) in [("1.5,2", Some(1.5), 3), ("-0.25 7", Some(-0.25), 5), ("1e3\t4", None, 3), ("12a,", None, 3), ("7", Some(7.0), 1)] {
+            assert_eq!(scan_decimal(text.as_bytes()), (value, len), "{text}");
         }
     }
 
