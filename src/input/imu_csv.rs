@@ -331,12 +331,13 @@ fn plain_decimal(field: &[u8]) -> Option<f64> {
 }
 
 /// The field at the start of `text`, up to the first separator or the end: its length, and
-/// its value when it is a plain decimal — an optional sign, then digits with at most one
-/// point, nothing else, at most 15 significant digits: the form IMU logs are written in —
-/// read exactly as `str::parse` would: the digits make an integer m < 2^53 and m / 10^k
-/// (k ≤ 22) is one correctly rounded division of two exactly represented numbers (Clinger's
-/// fast path, Clinger 1990, "How to read floating point numbers accurately"). `None` for any
-/// other field, which the caller hands to `str::parse`.
+/// its value when it is a plain decimal — an optional sign, then at most 19 digits with at
+/// most one point, nothing else: the form IMU logs are written in — whose digits make an
+/// integer m ≤ 2^53, read exactly as `str::parse` would: m / 10^k (k ≤ 22) is one correctly
+/// rounded division of two exactly represented numbers (Clinger's fast path, Clinger 1990,
+/// "How to read floating point numbers accurately"). `None` for any other field, which the
+/// caller hands to `str::parse`. At most 19 digits, m cannot wrap; the digits are counted from
+/// the length, not one by one.
 fn scan_decimal(text: &[u8]) -> (Option<f64>, usize) {
     const POW10: [f64; 23] = [1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15, 1e16, 1e17, 1e18, 1e19, 1e20, 1e21, 1e22];
     let (negative, start) = match text.first() {
@@ -344,25 +345,24 @@ fn scan_decimal(text: &[u8]) -> (Option<f64>, usize) {
         Some(b'+') => (false, 1),
         _ => (false, 0),
     };
-    let (mut m, mut significant, mut fraction_digits, mut point, mut any, mut plain) = (0u64, 0usize, 0usize, false, false, true);
+    let (mut m, mut point_at, mut plain) = (0u64, None, true);
     let mut len = start;
     while let Some(&c) = text.get(len) {
-        match c {
-            b'0'..=b'9' => {
-                any = true;
-                // A digit is significant once m is non-zero with it; past 15 the result is
-                // refused below (m may wrap after 19, never before the count has passed 15).
-                m = m.wrapping_mul(10).wrapping_add(u64::from(c - b'0'));
-                significant += usize::from(m != 0);
-                fraction_digits += usize::from(point);
-            }
-            b'.' if !point => point = true,
-            c if is_separator(c) => break,
-            _ => plain = false,
+        let digit = c.wrapping_sub(b'0');
+        if digit < 10 {
+            m = m.wrapping_mul(10).wrapping_add(u64::from(digit));
+        } else if c == b'.' && point_at.is_none() {
+            point_at = Some(len);
+        } else if is_separator(c) {
+            break;
+        } else {
+            plain = false;
         }
         len += 1;
     }
-    if !plain || !any || significant > 15 || fraction_digits >= POW10.len() {
+    let digits = len - start - usize::from(point_at.is_some());
+    let fraction_digits = point_at.map_or(0, |p| len - p - 1);
+    if !plain || digits == 0 || digits > 19 || m > 1 << 53 || fraction_digits >= POW10.len() {
         return (None, len);
     }
     let x = m as f64 / POW10[fraction_digits];
@@ -486,13 +486,14 @@ mod tests {
     use super::*;
 
     /// The fast path reads every plain decimal exactly as `str::parse` does, and leaves the
-    /// rest (exponents, 16+ significant digits, words, stray characters) to it.
+    /// rest (exponents, digits beyond 2^53 or beyond 19, words, stray characters) to it.
     #[test]
     fn plain_decimals_read_as_str_parse_does() {
-        for s in ["0", "-0", "1.137571", "-0.006266", "243261.8540", "+9.80665", "123456789012345", "0.000000000000000000001", ".5", "5.", "-.25", "1e3", "1234567890123456", "12345678901234567890123456", "000000000000000000000000012.5", "nan", "inf", "1.2.3", "-", ".", "", "12a", "0x10"] {
+        let fall_back = ["1e3", "9007199254740993", "12345678901234567890123456", "000000000000000000000000012.5", "0.000000000000000000001", "nan", "inf", "1.2.3", "-", ".", "", "12a", "0x10"];
+        for s in ["0", "-0", "1.137571", "-0.006266", "243261.8540", "+9.80665", "123456789012345", "1234567890123456", "9007199254740992", "0.0000000000000001", ".5", "5.", "-.25"].iter().chain(&fall_back) {
             match plain_decimal(s.as_bytes()) {
-                Some(x) => assert_eq!(x.to_bits(), s.parse::<f64>().unwrap().to_bits(), "{s}"),
-                None => assert!(["1e3", "1234567890123456", "12345678901234567890123456", "nan", "inf", "1.2.3", "-", ".", "", "12a", "0x10"].contains(&s), "{s} fell back"),
+                Some(x) => assert!(!fall_back.contains(s) && x.to_bits() == s.parse::<f64>().unwrap().to_bits(), "{s}"),
+                None => assert!(fall_back.contains(s), "{s} fell back"),
             }
         }
         // A field ends at the first separator, read or not.
