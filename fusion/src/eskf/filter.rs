@@ -393,7 +393,8 @@ impl ErrorStateFilter {
         }
         let variances = (lanes[0] + lanes[1]) + (lanes[2] + lanes[3]) + (N - N % 4..N).map(d).sum::<f64>();
         let attitude = ATT.map(|i| p[i * (N + 1)]).fold(0.0, f64::max);
-        // P's diagonal is not negative by construction (`symmetrize` after every change).
+        // P's diagonal is not negative by construction (negative variances are clamped after
+        // every change).
         (values + sensor + installation + pending + variances).is_finite() && (q.norm_squared() - 1.0).abs() < 2e-6 && attitude <= std::f64::consts::PI.powi(2)
     }
 
